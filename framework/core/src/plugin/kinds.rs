@@ -1,0 +1,159 @@
+//! The plugin traits, one per kind.
+//!
+//! Every plugin is `Send` so the runtime can hold it in an ECS resource; none needs to be `Sync`
+//! (the runtime serialises calls).
+
+use super::PluginResult;
+use crate::types::{
+    ActionChunk, CameraFrame, Command, FeatureMap, Mask, ObsWindow, Pixel, RgbImage, RobotState,
+};
+
+/// Identifies the features a backbone produces, so a reference made with one backbone is never
+/// matched against another's features.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct BackboneId {
+    /// Model name, e.g. `dinov2-vits14`.
+    pub model: String,
+    /// Hex sha256 of the weights file, or another stable fingerprint of the weights.
+    pub weights: String,
+}
+
+/// Turns an RGB image into a dense feature map (the vision backbone).
+pub trait FeatureExtractor: Send {
+    /// Which model and weights produce the features.
+    fn backbone_id(&self) -> BackboneId;
+    /// Feature dimension D of the maps this extractor returns.
+    fn feature_dim(&self) -> usize;
+    /// Extracts the patch-grid feature map of `image`.
+    fn extract(&mut self, image: &RgbImage) -> PluginResult<FeatureMap>;
+}
+
+/// Chooses N keypoint pixels on the reference image.
+pub trait KeypointProposer: Send {
+    /// Proposes `count` pixels inside `mask` from the reference image's `features`; `seed` makes
+    /// stochastic proposers reproducible.
+    fn propose(
+        &mut self,
+        features: &FeatureMap,
+        mask: &Mask,
+        count: usize,
+        seed: u64,
+    ) -> PluginResult<Vec<Pixel>>;
+}
+
+/// Picks the pixels of the objects of interest in a camera frame.
+pub trait MaskSource: Send {
+    /// The mask of the task's objects in `frame`.
+    fn mask(&mut self, frame: &CameraFrame) -> PluginResult<Mask>;
+}
+
+/// Static facts about a policy that the runtime needs to drive it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PolicyInfo {
+    /// Observation horizon T_o: frames in the window the policy acts on.
+    pub obs_horizon: usize,
+    /// Action horizon T_a: actions of each predicted chunk that are executed.
+    pub action_horizon: usize,
+    /// Action dimension A.
+    pub action_dim: usize,
+}
+
+/// Maps an observation window to a chunk of actions.
+pub trait Policy: Send {
+    /// Horizons and dimensions.
+    fn info(&self) -> PolicyInfo;
+    /// Clears per-episode state (called at every episode start).
+    fn reset(&mut self);
+    /// The actions to execute next, `action_horizon × action_dim`, oldest first.
+    fn act(&mut self, obs: &ObsWindow) -> PluginResult<ActionChunk>;
+}
+
+/// Lifecycle states of a robot plugin, after ros2_control's hardware components.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Lifecycle {
+    /// Created, not yet connected or configured.
+    Unconfigured,
+    /// Configured (connections open, parameters applied); reports state, ignores commands.
+    Inactive,
+    /// Accepts commands.
+    Active,
+    /// A fault occurred; must be configured again.
+    Failed,
+}
+
+/// Static facts about a robot plugin.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RobotInfo {
+    /// Robot name, e.g. `franka`.
+    pub name: String,
+    /// Names of the actuated joints, in command order.
+    pub joint_names: Vec<String>,
+    /// Length of [`RobotState::vector`].
+    pub state_dim: usize,
+    /// Length of the actions [`Robot::action_to_command`] accepts.
+    pub action_dim: usize,
+}
+
+/// The hardware abstraction layer of one robot: real hardware or a simulated backend.
+pub trait Robot: Send {
+    /// Names and dimensions.
+    fn info(&self) -> RobotInfo;
+    /// The current lifecycle state.
+    fn lifecycle(&self) -> Lifecycle;
+    /// Unconfigured → Inactive.
+    fn configure(&mut self) -> PluginResult<()>;
+    /// Inactive → Active.
+    fn activate(&mut self) -> PluginResult<()>;
+    /// Active → Inactive (stops motion).
+    fn deactivate(&mut self) -> PluginResult<()>;
+    /// Reads the state interfaces.
+    fn state(&mut self) -> PluginResult<RobotState>;
+    /// Maps one action of the robot's action space to a command, given the current state.
+    fn action_to_command(&mut self, action: &[f32], state: &RobotState) -> PluginResult<Command>;
+    /// Writes the command interfaces (only in [`Lifecycle::Active`]).
+    fn command(&mut self, command: &Command) -> PluginResult<()>;
+    /// Returns to the home configuration for a new episode.
+    fn reset(&mut self) -> PluginResult<()>;
+}
+
+/// How an episode is set up: which objects and which environment changes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct EpisodeSetup {
+    /// Seed of the episode's randomisation (object poses, distractors, colours).
+    pub seed: u64,
+    /// Which instance set the objects come from.
+    pub split: Split,
+    /// The paper's situation: 0 none, 1 distractors, 2 background change, 3 both.
+    pub situation: u8,
+}
+
+/// Training or test instances of the task's objects.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Split {
+    /// The instances demonstrations are collected on.
+    #[default]
+    Train,
+    /// Unseen instances for evaluation.
+    Test,
+}
+
+/// Progress of the task in the current episode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct TaskStatus {
+    /// The success predicate holds now.
+    pub success: bool,
+    /// The episode cannot succeed any more (e.g. the object fell off the table).
+    pub failed: bool,
+}
+
+/// The world a robot acts in: a simulator, or a bridge to another one.
+pub trait Environment: Send {
+    /// Builds the scene of a new episode.
+    fn reset(&mut self, setup: &EpisodeSetup) -> PluginResult<()>;
+    /// Captures the camera frame for this tick.
+    fn render(&mut self) -> PluginResult<CameraFrame>;
+    /// Advances the world by `dt` seconds.
+    fn step(&mut self, dt: f64) -> PluginResult<()>;
+    /// Evaluates the task's success predicate.
+    fn status(&mut self) -> PluginResult<TaskStatus>;
+}

@@ -1,0 +1,77 @@
+//! The safety guard: every command passes through a [`CommandGuard`] before the HAL sees it.
+//!
+//! [`BasicGuard`] checks what needs no robot model (finite numbers, lengths). The URDF- and
+//! parry3d-based guard that checks workspace, limits, speeds and collisions lives beside it.
+
+use crate::types::{Command, RobotState};
+
+/// The guard's decision about one command.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Verdict {
+    /// The command is safe as it is.
+    Accept,
+    /// The command was changed to be safe (e.g. a speed limit scaled it down).
+    Clamp {
+        /// The safe command to execute instead.
+        command: Command,
+        /// Why it was changed.
+        reason: String,
+    },
+    /// The command is unsafe; the last safe command is held.
+    Reject {
+        /// Why it was refused.
+        reason: String,
+    },
+}
+
+/// Checks commands before they reach the robot.
+pub trait CommandGuard: Send {
+    /// Judges `command` given the robot's current `state`.
+    fn check(&mut self, state: &RobotState, command: &Command) -> Verdict;
+}
+
+/// Rejects commands with non-finite numbers or with a joint-target count that differs from the
+/// robot's state.
+#[derive(Debug, Clone, Default)]
+pub struct BasicGuard;
+
+impl CommandGuard for BasicGuard {
+    fn check(&mut self, state: &RobotState, command: &Command) -> Verdict {
+        if !command.is_finite() {
+            return Verdict::Reject {
+                reason: "command contains NaN or infinite values".into(),
+            };
+        }
+        if command.joint_targets.len() != state.joint_positions.len() {
+            return Verdict::Reject {
+                reason: format!(
+                    "command has {} joint targets, the robot has {} joints",
+                    command.joint_targets.len(),
+                    state.joint_positions.len()
+                ),
+            };
+        }
+        Verdict::Accept
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn basic_guard_rejects_nan_and_wrong_length() {
+        let state = RobotState::zeros(3);
+        let mut g = BasicGuard;
+        assert_eq!(g.check(&state, &Command::hold(&state)), Verdict::Accept);
+        let mut nan = Command::hold(&state);
+        nan.joint_targets[0] = f64::NAN;
+        assert!(matches!(g.check(&state, &nan), Verdict::Reject { .. }));
+        let mut short = Command::hold(&state);
+        short.joint_targets.pop();
+        let Verdict::Reject { reason } = g.check(&state, &short) else {
+            panic!("short command accepted")
+        };
+        assert_eq!(reason, "command has 2 joint targets, the robot has 3 joints");
+    }
+}

@@ -8,5 +8,6 @@
 //! their plugin uses.
 
 pub mod plugin;
+pub mod spec;
 pub mod types;
 pub mod safety;

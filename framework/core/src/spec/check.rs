@@ -1,0 +1,460 @@
+//! Semantic checks run after parsing: counts, horizons, sizes, ranges, cross-references between
+//! sections, referenced files, and plugin names.
+
+use std::collections::BTreeSet;
+use std::path::Path;
+
+use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
+
+use super::{
+    CameraSection, ColourSpec, Predicate, SceneSection, SpecError, TaskSpec,
+};
+use crate::plugin::{PluginKind, Registry, is_library_path};
+use crate::types::{CameraExtrinsics, CameraIntrinsics};
+
+/// Collects errors located in the spec's files.
+struct Errors<'a> {
+    spec: &'a TaskSpec,
+    list: Vec<SpecError>,
+}
+
+impl Errors<'_> {
+    fn add(&mut self, key: &str, message: impl Into<String>) {
+        self.list.push(self.spec.error_at(key, message));
+    }
+
+    fn require(&mut self, ok: bool, key: &str, message: impl Into<String>) {
+        if !ok {
+            self.add(key, message);
+        }
+    }
+
+    fn positive(&mut self, value: f64, key: &str, what: &str) {
+        self.require(
+            value.is_finite() && value > 0.0,
+            key,
+            format!("{what} must be a finite number > 0, found {value}"),
+        );
+    }
+
+    fn range(&mut self, r: [f64; 2], key: &str) {
+        self.require(
+            r.iter().all(|x| x.is_finite()) && r[0] <= r[1],
+            key,
+            format!("expected [min, max] with min ≤ max, found [{}, {}]", r[0], r[1]),
+        );
+    }
+
+    fn colour(&mut self, c: &Option<ColourSpec>, key: &str) {
+        if let Some(ColourSpec::Rgb(rgb)) = c {
+            self.require(
+                rgb.iter().all(|x| (0.0..=1.0).contains(x)),
+                key,
+                format!("colour components must lie in [0, 1], found {rgb:?}"),
+            );
+        }
+    }
+}
+
+/// Checks that need no plugin registry.
+pub(super) fn structure(spec: &TaskSpec) -> Vec<SpecError> {
+    let mut e = Errors {
+        spec,
+        list: Vec::new(),
+    };
+    let t = &spec.task;
+    e.require(!t.name.trim().is_empty(), "task.name", "must not be empty");
+    e.require(t.max_steps >= 1, "task.max_steps", "must be ≥ 1, found 0");
+    e.positive(t.control_hz, "task.control_hz", "control rate (Hz)");
+    e.require(!spec.robot.plugin.is_empty(), "robot.plugin", "must name a robot plugin");
+
+    if let Some(cam) = &spec.camera {
+        camera(&mut e, cam);
+    }
+    let objects: BTreeSet<&str> = spec
+        .scene
+        .iter()
+        .flat_map(|s| s.objects.iter().map(|o| o.name.as_str()))
+        .collect();
+    if let Some(scene) = &spec.scene {
+        self::scene(&mut e, scene);
+    }
+    // Only cross-check object names when the spec has a scene to refer to.
+    let object_known = |e: &mut Errors, frame: &str, key: &str| {
+        if spec.scene.is_none() {
+            return;
+        }
+        let object = frame.split('.').next().unwrap_or(frame);
+        if !objects.contains(object) {
+            let known: Vec<&str> = objects.iter().copied().collect();
+            e.add(
+                key,
+                format!(
+                    "no object named `{object}` in [scene] (objects: {})",
+                    if known.is_empty() { "none".into() } else { known.join(", ") }
+                ),
+            );
+        }
+    };
+    if let Some(expert) = &spec.expert {
+        for (i, ph) in expert.phase.iter().enumerate() {
+            let key = format!("expert.phase[{i}]");
+            let acts = ph.move_to.is_some() as u8 + ph.move_by.is_some() as u8;
+            e.require(
+                acts <= 1,
+                &key,
+                format!("phase `{}` has both move_to and move_by; use one per phase", ph.name),
+            );
+            e.require(
+                acts + ph.gripper.is_some() as u8 + ph.wait.is_some() as u8 >= 1,
+                &key,
+                format!("phase `{}` does nothing: give it move_to, move_by, gripper or wait", ph.name),
+            );
+            if let Some(m) = &ph.move_to {
+                object_known(&mut e, &m.frame, &format!("{key}.move_to.frame"));
+            }
+            if let Some(s) = ph.speed {
+                e.positive(s, &format!("{key}.speed"), "speed (m/s)");
+            }
+            if let Some(tol) = ph.tolerance {
+                e.positive(tol, &format!("{key}.tolerance"), "tolerance (m)");
+            }
+            if let Some(w) = &ph.wait {
+                e.require(w.timeout_steps >= 1, &format!("{key}.wait.timeout_steps"), "must be ≥ 1");
+                if let Some(obj) = &w.object {
+                    object_known(&mut e, obj, &format!("{key}.wait.object"));
+                }
+            }
+        }
+    }
+    if let Some(success) = &spec.success {
+        e.require(
+            !(success.all.is_empty() && success.any.is_empty()),
+            "success",
+            "needs at least one predicate in `all` or `any`",
+        );
+        for (list, preds) in [("all", &success.all), ("any", &success.any)] {
+            for (i, p) in preds.iter().enumerate() {
+                let key = format!("success.{list}[{i}]");
+                for (obj, sub) in predicate_objects(p) {
+                    object_known(&mut e, obj, &format!("{key}.{sub}"));
+                }
+                if let Predicate::PartInBox { min, max, .. } = p {
+                    e.require(
+                        (0..3).all(|k| min[k] <= max[k]),
+                        &key,
+                        "box min must be ≤ max on every axis",
+                    );
+                }
+            }
+        }
+    }
+    if let Some(kp) = &spec.keypoints {
+        e.require(
+            kp.count >= 1,
+            "keypoints.count",
+            "must be ≥ 1 (the paper uses 10–30 keypoints)",
+        );
+        if let Some(mask) = &kp.mask {
+            for (i, obj) in mask.params.get("objects").and_then(|v| v.as_array()).into_iter().flatten().enumerate() {
+                if let Some(name) = obj.as_str() {
+                    object_known(&mut e, name, &format!("keypoints.mask.objects[{i}]"));
+                }
+            }
+            if let Some(p) = mask.params.get("path").and_then(|v| v.as_str()) {
+                file_exists(&mut e, spec, Path::new(p), "keypoints.mask.path");
+            }
+        }
+        if let Some(r) = &kp.reference {
+            let sources = r.image.is_some() as u8
+                + r.episode.is_some() as u8
+                + r.render_seed.is_some() as u8;
+            e.require(
+                sources == 1,
+                "keypoints.reference",
+                "give exactly one of `image`, `episode` (with optional `frame`) or `render_seed`",
+            );
+            e.require(
+                r.frame.is_none() || r.episode.is_some(),
+                "keypoints.reference.frame",
+                "`frame` needs `episode`",
+            );
+            if let Some(img) = &r.image {
+                file_exists(&mut e, spec, img, "keypoints.reference.image");
+            }
+        }
+    }
+    if let Some(p) = &spec.policy {
+        e.require(p.obs_horizon >= 1, "policy.obs_horizon", "must be ≥ 1");
+        e.require(p.action_horizon >= 1, "policy.action_horizon", "must be ≥ 1");
+        e.require(p.prediction_horizon >= 1, "policy.prediction_horizon", "must be ≥ 1");
+        e.require(
+            p.action_horizon <= p.prediction_horizon,
+            "policy.action_horizon",
+            format!(
+                "action horizon {} exceeds the prediction horizon {}",
+                p.action_horizon, p.prediction_horizon
+            ),
+        );
+        if p.obs_horizon >= 1 && p.action_horizon <= p.prediction_horizon {
+            // The executed slice is [T_o − 1, T_o − 1 + T_a) of the predicted horizon.
+            e.require(
+                p.obs_horizon - 1 + p.action_horizon <= p.prediction_horizon,
+                "policy.prediction_horizon",
+                format!(
+                    "the executed actions [T_o−1, T_o−1+T_a) = [{}, {}) do not fit in the prediction horizon {}",
+                    p.obs_horizon - 1,
+                    p.obs_horizon - 1 + p.action_horizon,
+                    p.prediction_horizon
+                ),
+            );
+        }
+        if let Some(preset) = &p.preset {
+            e.require(
+                matches!(preset.as_str(), "cpu" | "paper"),
+                "policy.preset",
+                format!("expected \"cpu\" or \"paper\", found \"{preset}\""),
+            );
+        }
+        if let Some(tr) = &p.train {
+            e.require(tr.demos >= 1, "policy.train.demos", "must be ≥ 1");
+            e.require(tr.epochs >= 1, "policy.train.epochs", "must be ≥ 1");
+            e.require(tr.batch_size >= 1, "policy.train.batch_size", "must be ≥ 1");
+            e.require(tr.checkpoint_every >= 1, "policy.train.checkpoint_every", "must be ≥ 1");
+            e.positive(tr.lr, "policy.train.lr", "learning rate");
+            e.require(
+                tr.weight_decay.is_finite() && tr.weight_decay >= 0.0,
+                "policy.train.weight_decay",
+                "must be a finite number ≥ 0",
+            );
+            e.require(
+                (0.0..1.0).contains(&tr.validation_fraction),
+                "policy.train.validation_fraction",
+                format!("must lie in [0, 1), found {}", tr.validation_fraction),
+            );
+        }
+        if let Some(ev) = &p.eval {
+            e.require(ev.episodes_per_instance >= 1, "policy.eval.episodes_per_instance", "must be ≥ 1");
+            e.require(ev.ensemble >= 1, "policy.eval.ensemble", "must be ≥ 1");
+        }
+    }
+    if let Some(s) = &spec.safety {
+        if let Some(ws) = &s.workspace {
+            e.require(
+                (0..3).all(|k| ws.min[k].is_finite() && ws.max[k].is_finite() && ws.min[k] < ws.max[k]),
+                "safety.workspace",
+                format!("min must be < max on every axis, found min {:?} max {:?}", ws.min, ws.max),
+            );
+        }
+        e.require(
+            s.margin.is_finite() && s.margin >= 0.0,
+            "safety.margin",
+            format!("must be a finite distance ≥ 0 m, found {}", s.margin),
+        );
+        if let Some(v) = s.max_ee_speed {
+            e.positive(v, "safety.max_ee_speed", "end-effector speed limit (m/s)");
+        }
+        if let Some(v) = s.max_joint_speed {
+            e.positive(v, "safety.max_joint_speed", "joint speed limit (rad/s)");
+        }
+        for (i, o) in s.obstacles.iter().enumerate() {
+            let key = format!("safety.obstacles[{i}]");
+            match o {
+                super::ObstacleSpec::Box { size, .. } => e.require(
+                    size.iter().all(|x| x.is_finite() && *x > 0.0),
+                    &key,
+                    "box sizes must be > 0",
+                ),
+                super::ObstacleSpec::Sphere { radius, .. } => e.positive(*radius, &key, "sphere radius"),
+                super::ObstacleSpec::Cylinder { radius, length, .. } => {
+                    e.positive(*radius, &key, "cylinder radius");
+                    e.positive(*length, &key, "cylinder length");
+                }
+            }
+        }
+    }
+    e.list
+}
+
+fn camera(e: &mut Errors, cam: &CameraSection) {
+    e.require(cam.width > 0, "camera.width", "image width must be > 0 pixels");
+    e.require(cam.height > 0, "camera.height", "image height must be > 0 pixels");
+    match (&cam.fov_y_deg, &cam.intrinsics) {
+        (Some(f), None) => e.require(
+            f.is_finite() && *f > 0.0 && *f < 180.0,
+            "camera.fov_y_deg",
+            format!("field of view must lie in (0, 180) degrees, found {f}"),
+        ),
+        (None, Some(k)) => {
+            e.positive(k.fx, "camera.intrinsics.fx", "focal length (px)");
+            e.positive(k.fy, "camera.intrinsics.fy", "focal length (px)");
+        }
+        _ => e.add("camera", "give exactly one of `fov_y_deg` or `intrinsics`"),
+    }
+    match (&cam.position, &cam.look_at, &cam.pose) {
+        (Some(_), Some(_), None) => e.require(
+            camera_model(cam).is_some(),
+            "camera.look_at",
+            "the camera looks at its own position, or straight along `up`",
+        ),
+        (None, None, Some(p)) => e.require(
+            p.quaternion.iter().map(|x| x * x).sum::<f64>() > 1e-12,
+            "camera.pose.quaternion",
+            "must be a non-zero quaternion [w, x, y, z]",
+        ),
+        _ => e.add("camera", "give either `position` and `look_at`, or `pose`"),
+    }
+    if let Some(n) = &cam.depth_noise {
+        e.require(n.std.is_finite() && n.std >= 0.0, "camera.depth_noise.std", "must be ≥ 0 m");
+        e.require(
+            (0.0..=1.0).contains(&n.dropout),
+            "camera.depth_noise.dropout",
+            format!("must lie in [0, 1], found {}", n.dropout),
+        );
+    }
+}
+
+fn scene(e: &mut Errors, scene: &SceneSection) {
+    e.colour(&scene.background, "scene.background");
+    if let Some(t) = &scene.table {
+        e.require(t.size.iter().all(|x| x.is_finite() && *x > 0.0), "scene.table.size", "table sizes must be > 0 m");
+        e.colour(&t.colour, "scene.table.colour");
+    }
+    if let Some(p) = &scene.physics {
+        e.positive(p.dt, "scene.physics.dt", "physics step (s)");
+        e.require(p.substeps >= 1, "scene.physics.substeps", "must be ≥ 1");
+    }
+    let mut seen = BTreeSet::new();
+    for (i, o) in scene.objects.iter().enumerate() {
+        let key = format!("scene.objects[{i}]");
+        e.require(
+            seen.insert(o.name.as_str()),
+            &format!("{key}.name"),
+            format!("object name `{}` is used twice", o.name),
+        );
+        e.require(
+            !o.name.contains('.') && !o.name.is_empty(),
+            &format!("{key}.name"),
+            "object names must be non-empty and contain no `.` (it separates object and part)",
+        );
+        if let Some(p) = &o.position {
+            e.range(p.x, &format!("{key}.position.x"));
+            e.range(p.y, &format!("{key}.position.y"));
+            if let Some(z) = p.z {
+                e.range(z, &format!("{key}.position.z"));
+            }
+        }
+        if let Some(y) = o.yaw_deg {
+            e.range(y, &format!("{key}.yaw_deg"));
+        }
+        let overlap: Vec<u64> = o
+            .train_instances
+            .iter()
+            .filter(|s| o.test_instances.contains(s))
+            .copied()
+            .collect();
+        e.require(
+            overlap.is_empty(),
+            &format!("{key}.test_instances"),
+            format!("instances {overlap:?} are in both the train and the test set"),
+        );
+    }
+    for (k, s) in &scene.situations {
+        let key = format!("scene.situations.{k}");
+        e.require(
+            matches!(k.as_str(), "0" | "1" | "2" | "3"),
+            &key,
+            format!("situations are numbered 0–3 as in the paper, found `{k}`"),
+        );
+        e.colour(&s.table_colour, &format!("{key}.table_colour"));
+        e.colour(&s.background, &format!("{key}.background"));
+    }
+}
+
+fn predicate_objects(p: &Predicate) -> Vec<(&str, &'static str)> {
+    match p {
+        Predicate::ObjectInRegion { object, region, .. } => {
+            vec![(object.as_str(), "object"), (region.as_str(), "region")]
+        }
+        Predicate::PartInBox { part, .. } => vec![(part.as_str(), "part")],
+        Predicate::JointAbove { object, .. }
+        | Predicate::JointAtLimit { object, .. }
+        | Predicate::Lifted { object, .. } => vec![(object.as_str(), "object")],
+        Predicate::Grasped(o) => vec![(o.as_str(), "grasped")],
+        Predicate::NotGrasped(o) => vec![(o.as_str(), "not_grasped")],
+    }
+}
+
+fn file_exists(e: &mut Errors, spec: &TaskSpec, p: &Path, key: &str) {
+    let resolved = spec.resolve_path(p);
+    if !resolved.is_file() {
+        e.add(key, format!("file not found: {}", resolved.display()));
+    }
+}
+
+/// Checks every plugin name against the registry; library paths are loaded and their ABI checked.
+pub(super) fn plugins(spec: &TaskSpec, registry: &Registry) -> Vec<SpecError> {
+    let mut named: Vec<(PluginKind, &str, &str)> =
+        vec![(PluginKind::Robot, spec.robot.plugin.as_str(), "robot.plugin")];
+    if let Some(env) = &spec.task.environment {
+        named.push((PluginKind::Environment, env, "task.environment"));
+    }
+    if let Some(f) = &spec.features {
+        named.push((PluginKind::FeatureExtractor, &f.plugin, "features.plugin"));
+    }
+    if let Some(k) = &spec.keypoints {
+        named.push((PluginKind::KeypointProposer, &k.proposer, "keypoints.proposer"));
+        if let Some(m) = &k.mask {
+            named.push((PluginKind::MaskSource, &m.source, "keypoints.mask.source"));
+        }
+    }
+    if let Some(p) = &spec.policy {
+        named.push((PluginKind::Policy, &p.plugin, "policy.plugin"));
+    }
+    let mut errors = Vec::new();
+    for (kind, name, key) in named {
+        let resolved = spec.plugin_name(name);
+        if is_library_path(name) && !Path::new(&resolved).is_file() {
+            errors.push(spec.error_at(key, format!("plugin library not found: {resolved}")));
+            continue;
+        }
+        if let Err(err) = registry.resolve(kind, &resolved) {
+            errors.push(spec.error_at(key, err.to_string()));
+        }
+    }
+    errors
+}
+
+/// The camera model of a `[camera]` section; `None` when its pose is degenerate.
+pub(super) fn camera_model(cam: &CameraSection) -> Option<(CameraIntrinsics, CameraExtrinsics)> {
+    let intr = match (&cam.fov_y_deg, &cam.intrinsics) {
+        (Some(f), _) => CameraIntrinsics::from_fov_y(cam.width, cam.height, *f),
+        (None, Some(k)) => CameraIntrinsics {
+            fx: k.fx,
+            fy: k.fy,
+            cx: k.cx,
+            cy: k.cy,
+            width: cam.width,
+            height: cam.height,
+        },
+        (None, None) => return None,
+    };
+    let extr = match (&cam.position, &cam.look_at, &cam.pose) {
+        (Some(eye), Some(at), _) => CameraExtrinsics::look_at(
+            Point3::from(*eye),
+            Point3::from(*at),
+            Vector3::from(cam.up),
+        )?,
+        (_, _, Some(p)) => {
+            let [w, x, y, z] = p.quaternion;
+            CameraExtrinsics {
+                camera_to_base: Isometry3::from_parts(
+                    Translation3::from(Vector3::from(p.position)),
+                    UnitQuaternion::try_new(Quaternion::new(w, x, y, z), 1e-12)?,
+                ),
+            }
+        }
+        _ => return None,
+    };
+    Some((intr, extr))
+}

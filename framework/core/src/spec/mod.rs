@@ -1,0 +1,182 @@
+//! The task spec: one TOML file per task, typed sections, `extends` for shared defaults, and
+//! errors that name the file, key path, line and column.
+//!
+//! ```no_run
+//! use skil_core::spec::TaskSpec;
+//! let spec = TaskSpec::load("tasks/metaworld/button_press.toml".as_ref())?;
+//! println!("{} runs at {} Hz", spec.task.name, spec.task.control_hz);
+//! # Ok::<(), skil_core::spec::SpecErrors>(())
+//! ```
+//!
+//! Relative paths inside a spec (`extends`, `keypoints.reference.image`, library plugins) are
+//! resolved against the directory of the file that names them; a library plugin path that does
+//! not exist there is tried against the current directory, so `plugin =
+//! "target/release/libmy_plugin.so"` works from the workspace root.
+
+mod check;
+mod error;
+mod load;
+mod sections;
+mod source;
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use serde::Deserialize;
+
+pub use error::{SpecError, SpecErrors};
+pub use sections::*;
+pub use source::{KeySegment, MAX_SPEC_BYTES, SourceFile, format_path, parse_path};
+
+use crate::plugin::Registry;
+use crate::types::{CameraExtrinsics, CameraIntrinsics};
+
+/// A parsed, merged and structurally checked task spec.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskSpec {
+    /// `[task]` (required).
+    pub task: TaskSection,
+    /// `[robot]` (required): the robot plugin and its parameters.
+    pub robot: PluginRef,
+    /// `[camera]`.
+    #[serde(default)]
+    pub camera: Option<CameraSection>,
+    /// `[scene]` (simulation).
+    #[serde(default)]
+    pub scene: Option<SceneSection>,
+    /// `[expert]` (simulation).
+    #[serde(default)]
+    pub expert: Option<ExpertSection>,
+    /// `[success]`.
+    #[serde(default)]
+    pub success: Option<SuccessSection>,
+    /// `[features]`: the feature extractor plugin.
+    #[serde(default)]
+    pub features: Option<PluginRef>,
+    /// `[keypoints]`.
+    #[serde(default)]
+    pub keypoints: Option<KeypointsSection>,
+    /// `[policy]`.
+    #[serde(default)]
+    pub policy: Option<PolicySection>,
+    /// `[safety]`.
+    #[serde(default)]
+    pub safety: Option<SafetySection>,
+    #[serde(skip)]
+    sources: Sources,
+}
+
+/// The files a spec was read from, most derived first (kept to locate later errors).
+#[derive(Debug, Clone, Default)]
+struct Sources(Arc<Vec<SourceFile>>);
+
+impl PartialEq for Sources {
+    fn eq(&self, _: &Self) -> bool {
+        // Two specs are equal when their contents are, wherever they were read from.
+        true
+    }
+}
+
+impl TaskSpec {
+    /// Reads, merges and structurally checks the spec at `path` (no plugin lookups; see
+    /// [`TaskSpec::check_plugins`]). Returns every problem found.
+    pub fn load(path: &Path) -> Result<Self, SpecErrors> {
+        Self::finish(load::read_chain(path)?)
+    }
+
+    /// Like [`TaskSpec::load`] for a spec held in memory; `path` is used in messages and to
+    /// resolve relative paths.
+    pub fn parse_str(text: &str, path: &Path) -> Result<Self, SpecErrors> {
+        if text.len() as u64 > MAX_SPEC_BYTES {
+            return Err(SpecError::file(
+                path,
+                format!(
+                    "spec is {} bytes, larger than the {MAX_SPEC_BYTES} byte limit",
+                    text.len()
+                ),
+            )
+            .into());
+        }
+        let first = SourceFile {
+            path: path.to_path_buf(),
+            text: text.to_string(),
+        };
+        Self::finish(load::read_chain_from(path.to_path_buf(), Some(first))?)
+    }
+
+    fn finish(merged: load::Merged) -> Result<Self, SpecErrors> {
+        let (mut spec, files) = load::deserialize(merged)?;
+        spec.sources = Sources(Arc::new(files));
+        let errors = check::structure(&spec);
+        if errors.is_empty() {
+            Ok(spec)
+        } else {
+            Err(SpecErrors(errors))
+        }
+    }
+
+    /// Reads the spec and checks it completely, including that every plugin it names is
+    /// registered in `registry` or is a loadable shared library.
+    pub fn validate(path: &Path, registry: &Registry) -> Result<Self, SpecErrors> {
+        let spec = Self::load(path)?;
+        spec.check_plugins(registry)?;
+        Ok(spec)
+    }
+
+    /// Checks that every plugin the spec names exists (loading shared libraries it names).
+    pub fn check_plugins(&self, registry: &Registry) -> Result<(), SpecErrors> {
+        let errors = check::plugins(self, registry);
+        if errors.is_empty() {
+            Ok(())
+        } else {
+            Err(SpecErrors(errors))
+        }
+    }
+
+    /// The file the spec was loaded from (the most derived one).
+    pub fn path(&self) -> &Path {
+        self.sources
+            .0
+            .first()
+            .map_or(Path::new(""), |f| f.path.as_path())
+    }
+
+    /// Every file of the `extends` chain, most derived first.
+    pub fn files(&self) -> impl Iterator<Item = &Path> {
+        self.sources.0.iter().map(|f| f.path.as_path())
+    }
+
+    /// Resolves a path written in the spec: relative to the spec's directory when it exists
+    /// there, else as given (relative to the current directory).
+    pub fn resolve_path(&self, p: &Path) -> PathBuf {
+        if p.is_absolute() {
+            return p.to_path_buf();
+        }
+        let beside = self.path().parent().unwrap_or(Path::new(".")).join(p);
+        if beside.exists() { beside } else { p.to_path_buf() }
+    }
+
+    /// A plugin name as the registry should see it: library paths resolved with
+    /// [`TaskSpec::resolve_path`], registered names unchanged.
+    pub fn plugin_name(&self, name: &str) -> String {
+        if crate::plugin::is_library_path(name) {
+            self.resolve_path(Path::new(name)).display().to_string()
+        } else {
+            name.to_string()
+        }
+    }
+
+    /// An error about `key` (a dotted path), located in the file that sets it.
+    pub fn error_at(&self, key: &str, message: impl Into<String>) -> SpecError {
+        load::locate_error(&self.sources.0, &parse_path(key), message.into())
+    }
+
+    /// The camera model of `[camera]`, if the section exists.
+    pub fn camera_model(&self) -> Option<(CameraIntrinsics, CameraExtrinsics)> {
+        self.camera.as_ref().and_then(check::camera_model)
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,234 @@
+//! Runtime tests with small in-test plugins whose behaviour is known exactly.
+
+use std::sync::{Arc, Mutex};
+
+use super::*;
+use crate::plugin::{PluginResult, PolicyInfo, RobotInfo, Split, TaskStatus};
+use crate::types::{ActionChunk, CameraFrame, Command};
+
+/// A 2-joint robot that applies commands exactly and logs them.
+struct LogRobot {
+    q: Vec<f64>,
+    life: Lifecycle,
+    log: Arc<Mutex<Vec<Vec<f64>>>>,
+}
+
+impl Robot for LogRobot {
+    fn info(&self) -> RobotInfo {
+        RobotInfo {
+            name: "log".into(),
+            joint_names: vec!["a".into(), "b".into()],
+            state_dim: 7,
+            action_dim: 2,
+        }
+    }
+    fn lifecycle(&self) -> Lifecycle {
+        self.life
+    }
+    fn configure(&mut self) -> PluginResult<()> {
+        self.life = Lifecycle::Inactive;
+        Ok(())
+    }
+    fn activate(&mut self) -> PluginResult<()> {
+        self.life = Lifecycle::Active;
+        Ok(())
+    }
+    fn deactivate(&mut self) -> PluginResult<()> {
+        self.life = Lifecycle::Inactive;
+        Ok(())
+    }
+    fn state(&mut self) -> PluginResult<RobotState> {
+        let mut s = RobotState::zeros(2);
+        s.joint_positions = self.q.clone();
+        Ok(s)
+    }
+    fn action_to_command(&mut self, action: &[f32], state: &RobotState) -> PluginResult<Command> {
+        let mut c = Command::hold(state);
+        // Delta joint action.
+        for (t, a) in c.joint_targets.iter_mut().zip(action) {
+            *t += f64::from(*a);
+        }
+        Ok(c)
+    }
+    fn command(&mut self, command: &Command) -> PluginResult<()> {
+        assert_eq!(self.life, Lifecycle::Active, "commanded while not active");
+        self.q = command.joint_targets.clone();
+        self.log.lock().unwrap().push(self.q.clone());
+        Ok(())
+    }
+    fn reset(&mut self) -> PluginResult<()> {
+        self.q = vec![0.0, 0.0];
+        Ok(())
+    }
+}
+
+/// Emits chunks of `[+0.1, −0.1]` actions, two per chunk, and counts calls.
+struct StepPolicy {
+    calls: Arc<Mutex<usize>>,
+    fail_at: Option<usize>,
+}
+
+impl Policy for StepPolicy {
+    fn info(&self) -> PolicyInfo {
+        PolicyInfo {
+            obs_horizon: 2,
+            action_horizon: 2,
+            action_dim: 2,
+        }
+    }
+    fn reset(&mut self) {}
+    fn act(&mut self, obs: &ObsWindow) -> PluginResult<ActionChunk> {
+        assert_eq!(obs.frames().len(), 2);
+        let mut calls = self.calls.lock().unwrap();
+        *calls += 1;
+        if Some(*calls) == self.fail_at {
+            return Err(PluginError::failed("step", "diverged"));
+        }
+        Ok(ActionChunk::from_raw(2, vec![0.1, -0.1, 0.1, -0.1]).unwrap())
+    }
+}
+
+/// Succeeds once joint a reaches 0.45.
+struct ReachEnv {
+    steps: usize,
+    q_a: Arc<Mutex<Vec<Vec<f64>>>>,
+}
+
+impl Environment for ReachEnv {
+    fn reset(&mut self, _: &EpisodeSetup) -> PluginResult<()> {
+        self.steps = 0;
+        Ok(())
+    }
+    fn render(&mut self) -> PluginResult<CameraFrame> {
+        Err(PluginError::failed("reach", "no camera in this test"))
+    }
+    fn step(&mut self, _: f64) -> PluginResult<()> {
+        self.steps += 1;
+        Ok(())
+    }
+    fn status(&mut self) -> PluginResult<TaskStatus> {
+        let a = self.q_a.lock().unwrap().last().map_or(0.0, |q| q[0]);
+        Ok(TaskStatus {
+            success: a >= 0.45,
+            failed: false,
+        })
+    }
+}
+
+fn setup() -> EpisodeSetup {
+    EpisodeSetup {
+        seed: 1,
+        split: Split::Train,
+        situation: 0,
+    }
+}
+
+fn runtime(fail_at: Option<usize>) -> (Runtime, Arc<Mutex<Vec<Vec<f64>>>>, Arc<Mutex<usize>>) {
+    let log = Arc::new(Mutex::new(Vec::new()));
+    let calls = Arc::new(Mutex::new(0));
+    let rt = Runtime::new(RuntimeConfig {
+        control_hz: 20.0,
+        max_steps: 50,
+        obs_horizon: 2,
+        pacing: Pacing::AsFastAsPossible,
+    })
+    .with_robot(Box::new(LogRobot {
+        q: vec![],
+        life: Lifecycle::Unconfigured,
+        log: log.clone(),
+    }))
+    .with_policy(Box::new(StepPolicy {
+        calls: calls.clone(),
+        fail_at,
+    }));
+    (rt, log, calls)
+}
+
+#[test]
+fn ticks_run_policy_per_chunk_and_apply_commands_in_order() {
+    let (mut rt, log, calls) = runtime(None);
+    rt.reset_episode(setup()).unwrap();
+    for _ in 0..4 {
+        assert_eq!(rt.tick(), None);
+    }
+    // Two actions per chunk: 4 ticks → 2 policy calls; joints integrate the deltas.
+    assert_eq!(*calls.lock().unwrap(), 2);
+    let log = log.lock().unwrap();
+    assert_eq!(log.len(), 4);
+    assert!((log[3][0] - 0.4).abs() < 1e-6 && (log[3][1] + 0.4).abs() < 1e-6, "{log:?}");
+    assert_eq!(rt.world().resource::<Clock>().tick, 4);
+    assert!((rt.world().resource::<Clock>().time - 0.2).abs() < 1e-12);
+}
+
+#[test]
+fn every_set_is_timed_each_tick() {
+    let (mut rt, _, _) = runtime(None);
+    rt.reset_episode(setup()).unwrap();
+    for _ in 0..5 {
+        rt.tick();
+    }
+    for set in SkilSet::ORDER {
+        assert_eq!(rt.metrics().set(set).count, 5, "{set:?}");
+    }
+    assert_eq!(rt.metrics().stage("policy").count, 3);
+}
+
+#[test]
+fn episode_ends_on_success_and_on_timeout() {
+    let (rt, log, _) = runtime(None);
+    let mut rt = rt.with_environment(Box::new(ReachEnv {
+        steps: 0,
+        q_a: log.clone(),
+    }));
+    // Camera render fails in this env: the episode ends as a fault in the first tick.
+    let s = rt.run_episode(setup()).unwrap();
+    assert!(matches!(&s.end, EpisodeEnd::Fault(m) if m.contains("camera render")), "{s:?}");
+    assert_eq!(s.steps, 1);
+    assert_eq!(rt.metrics().counter("plugin_error"), 1);
+
+    let (mut rt, _, _) = runtime(None);
+    let s = rt.run_episode(setup()).unwrap();
+    assert_eq!(s, EpisodeSummary { end: EpisodeEnd::Timeout, steps: 50 });
+}
+
+#[test]
+fn policy_error_mid_episode_fails_the_episode_with_the_reason() {
+    let (mut rt, _, _) = runtime(Some(2));
+    let s = rt.run_episode(setup()).unwrap();
+    assert_eq!(s.steps, 3);
+    let EpisodeEnd::Fault(reason) = s.end else {
+        panic!("{s:?}")
+    };
+    assert_eq!(reason, "decide set: policy: plugin `step` failed: diverged");
+    // The next episode runs normally.
+    assert_eq!(rt.run_episode(setup()).unwrap().end, EpisodeEnd::Timeout);
+}
+
+/// Rejects any target beyond ±0.25 rad.
+struct LimitGuard;
+impl CommandGuard for LimitGuard {
+    fn check(&mut self, _: &RobotState, c: &Command) -> crate::safety::Verdict {
+        if c.joint_targets.iter().any(|q| q.abs() > 0.25) {
+            crate::safety::Verdict::Reject {
+                reason: "beyond ±0.25".into(),
+            }
+        } else {
+            crate::safety::Verdict::Accept
+        }
+    }
+}
+
+#[test]
+fn rejected_commands_hold_the_last_safe_one() {
+    let (rt, log, _) = runtime(None);
+    let mut rt = rt.with_guard(Box::new(LimitGuard));
+    rt.reset_episode(setup()).unwrap();
+    for _ in 0..5 {
+        rt.tick();
+    }
+    let log = log.lock().unwrap();
+    // 0.1, 0.2 accepted; 0.3 rejected → hold 0.2 (the robot is at 0.2, so 0.3 again next tick).
+    let a: Vec<f64> = log.iter().map(|q| (q[0] * 10.0).round() / 10.0).collect();
+    assert_eq!(a, [0.1, 0.2, 0.2, 0.2, 0.2]);
+    assert_eq!(rt.metrics().counter("guard_reject"), 3);
+}

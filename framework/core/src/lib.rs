@@ -8,6 +8,7 @@
 //! their plugin uses.
 
 pub mod plugin;
+pub mod runtime;
 pub mod spec;
 pub mod types;
 pub mod safety;

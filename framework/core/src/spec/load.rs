@@ -178,10 +178,15 @@ pub(crate) fn deserialize(merged: Merged) -> Result<(TaskSpec, Vec<SourceFile>),
             let message = err.inner().message().trim().to_string();
             // serde reports unknown and missing keys at their parent; point at the key itself.
             if let Some(name) = backticked(&message, "unknown field `")
-                .or_else(|| backticked(&message, "unknown variant `"))
+                && path.last() != Some(&KeySegment::Key(name.clone()))
             {
-                if path.last() != Some(&KeySegment::Key(name.clone())) {
-                    path.push(KeySegment::Key(name));
+                path.push(KeySegment::Key(name));
+            } else if let Some(name) = backticked(&message, "unknown variant `") {
+                // A variant is a key only in table form (`{ liftd = {…} }`), not as a string value.
+                let mut with = path.clone();
+                with.push(KeySegment::Key(name));
+                if files.iter().any(|f| f.locate_exact(&with).is_some()) {
+                    path = with;
                 }
             }
             let message = if message.starts_with("missing field") && path.is_empty() {

@@ -386,9 +386,15 @@ fn predicate_objects(p: &Predicate) -> Vec<(&str, &'static str)> {
 }
 
 fn file_exists(e: &mut Errors, spec: &TaskSpec, p: &Path, key: &str) {
-    let resolved = spec.resolve_path(p);
-    if !resolved.is_file() {
-        e.add(key, format!("file not found: {}", resolved.display()));
+    if !spec.resolve_path(p).is_file() {
+        let beside = spec.path().parent().unwrap_or(Path::new(".")).join(p);
+        e.add(
+            key,
+            format!(
+                "file not found: {} (paths are relative to the spec's folder, then the current folder)",
+                beside.display()
+            ),
+        );
     }
 }
 

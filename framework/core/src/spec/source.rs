@@ -161,11 +161,12 @@ pub fn parse_path(path: &str) -> Vec<KeySegment> {
         if let Some(open) = rest.find('[') {
             out.push(KeySegment::Key(rest[..open].to_string()));
             rest = &rest[open..];
-            while let Some(close) = rest.find(']') {
-                if let Ok(i) = rest[1..close].parse() {
+            while let Some(inner) = rest.strip_prefix('[') {
+                let Some(close) = inner.find(']') else { break };
+                if let Ok(i) = inner[..close].parse() {
                     out.push(KeySegment::Index(i));
                 }
-                rest = &rest[close + 1..];
+                rest = &inner[close + 1..];
             }
         } else {
             out.push(KeySegment::Key(rest.to_string()));
@@ -188,6 +189,14 @@ mod tests {
         assert_eq!(f.locate(&parse_path("scene.objects[1].category")), Some((8, 1)));
         // A key the file lacks falls back to its deepest existing prefix.
         assert_eq!(f.locate(&parse_path("task.missing")), Some((1, 2)));
+    }
+
+    #[test]
+    fn malformed_paths_do_not_panic() {
+        for p in ["a[1]]", "a]", "a[", "[", "]", "a[x].b", "..", "a[99999999999999999999]"] {
+            let _ = parse_path(p);
+        }
+        assert_eq!(parse_path("a[1]]"), vec![KeySegment::Key("a".into()), KeySegment::Index(1)]);
     }
 
     #[test]

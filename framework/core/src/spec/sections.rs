@@ -202,7 +202,8 @@ pub struct ObjectSpec {
     /// Generator seeds of the training instances.
     #[serde(default)]
     pub train_instances: Vec<u64>,
-    /// Generator seeds of the unseen test instances.
+    /// Generator seeds of the unseen test instances. Empty: the test split reuses the training
+    /// instances (benchmarks such as MetaWorld test on new poses, not new objects).
     #[serde(default)]
     pub test_instances: Vec<u64>,
     /// Position ranges on the table, metres.

@@ -9,7 +9,7 @@
 
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{ScheduleLabel, SingleThreadedExecutor};
-use skil_core::plugin::{EpisodeSetup, Policy, PluginResult, PolicyInfo, Split};
+use skil_core::plugin::{EpisodeSetup, PluginResult, Policy, PolicyInfo, Split};
 use skil_core::runtime::{
     ActuatorCommand, GuardStage, PolicyPlugin, RobotEntity, RuntimeConfig, SensedState, SkilSet,
     add_to_schedule, begin_episode, init_world,
@@ -70,8 +70,14 @@ impl Policy for ReachPolicy {
     fn reset(&mut self) {}
     fn act(&mut self, obs: &ObsWindow) -> PluginResult<ActionChunk> {
         // The host's state vector puts the joint positions first (see `sense_arm`).
-        let s = &obs.latest().map(|f| f.robot_state.clone()).unwrap_or_default();
-        let q = [s.first().copied().unwrap_or(0.0), s.get(1).copied().unwrap_or(0.0)];
+        let s = &obs
+            .latest()
+            .map(|f| f.robot_state.clone())
+            .unwrap_or_default();
+        let q = [
+            s.first().copied().unwrap_or(0.0),
+            s.get(1).copied().unwrap_or(0.0),
+        ];
         let a: Vec<f32> = (0..2)
             .map(|i| q[i] + self.gain * (self.goal[i] - q[i]))
             .collect();

@@ -12,7 +12,11 @@ fn host_drives_framework_and_receives_the_guarded_command_stream() {
     let log = host.world.resource::<CommandLog>().0.clone();
     assert_eq!(log.len(), 60, "one command per tick");
     // The first command is 30 % of the way from rest to the goal.
-    assert!((log[0][0] - 0.24).abs() < 1e-6 && (log[0][1] + 0.15).abs() < 1e-6, "{:?}", log[0]);
+    assert!(
+        (log[0][0] - 0.24).abs() < 1e-6 && (log[0][1] + 0.15).abs() < 1e-6,
+        "{:?}",
+        log[0]
+    );
     // Each command is computed from the state the host reported, so the error to the goal
     // shrinks monotonically and the arm ends at the goal.
     let err = |c: &[f64; 2]| ((c[0] - goal[0]).powi(2) + (c[1] - goal[1]).powi(2)).sqrt();
@@ -20,7 +24,10 @@ fn host_drives_framework_and_receives_the_guarded_command_stream() {
         assert!(err(&w[1]) <= err(&w[0]) + 1e-9, "{:?}", w);
     }
     let arm = host.arm();
-    assert!((arm.q[0] - goal[0]).abs() < 1e-3 && (arm.q[1] - goal[1]).abs() < 1e-3, "{arm:?}");
+    assert!(
+        (arm.q[0] - goal[0]).abs() < 1e-3 && (arm.q[1] - goal[1]).abs() < 1e-3,
+        "{arm:?}"
+    );
 
     // The host's own systems and entities ran alongside.
     assert_eq!(host.world.resource::<PhysicsSteps>().0, 600);

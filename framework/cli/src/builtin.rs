@@ -1,10 +1,14 @@
 //! The plugins compiled into `skil`. Each in-tree plugin crate exposes `register(&Registry)`.
 
-use skil_core::plugin::Registry;
+use skil_core::plugin::{PluginResult, Registry};
 
 /// A registry with every built-in plugin.
-pub fn registry() -> Registry {
+pub fn registry() -> PluginResult<Registry> {
     let registry = Registry::new();
-    // In-tree plugin crates register here as they are added.
-    registry
+    skil_robot_franka::register(&registry)?;
+    skil_robot_sawyer_sim::register(&registry)?;
+    skil_robot_allegro_sim::register(&registry)?;
+    skil_proposers::register(&registry)?;
+    skil_masks::register(&registry)?;
+    Ok(registry)
 }

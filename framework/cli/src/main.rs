@@ -24,6 +24,9 @@ enum Command {
     Validate(commands::validate::Args),
     /// List every plugin: kind, name, origin (built in or library path), description, parameters.
     Plugins(commands::plugins::Args),
+    /// Inspect a robot: its joints, limits, frames and dimensions; `--fk` link poses; `--ik` a
+    /// joint solution for a TCP pose (or why there is none).
+    Robot(commands::robot::Args),
 }
 
 fn main() -> ExitCode {
@@ -35,11 +38,13 @@ fn main() -> ExitCode {
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();
-    let registry = builtin::registry();
-    let result = match cli.command {
-        Command::Validate(args) => commands::validate::run(&args, &registry),
-        Command::Plugins(args) => commands::plugins::run(&args, &registry),
-    };
+    let result = builtin::registry()
+        .map_err(anyhow::Error::from)
+        .and_then(|registry| match cli.command {
+            Command::Validate(args) => commands::validate::run(&args, &registry),
+            Command::Plugins(args) => commands::plugins::run(&args, &registry),
+            Command::Robot(args) => commands::robot::run(&args, &registry),
+        });
     match result {
         Ok(code) => code,
         Err(e) => {

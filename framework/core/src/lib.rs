@@ -7,8 +7,10 @@
 //! This crate deliberately depends on neither burn nor rapier: a plugin author compiles only what
 //! their plugin uses.
 
+pub mod keypoints;
+pub mod kinematics;
 pub mod plugin;
 pub mod runtime;
+pub mod safety;
 pub mod spec;
 pub mod types;
-pub mod safety;

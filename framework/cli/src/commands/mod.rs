@@ -1,4 +1,5 @@
 //! One module per subcommand.
 
 pub mod plugins;
+pub mod robot;
 pub mod validate;

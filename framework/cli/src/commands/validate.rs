@@ -40,7 +40,11 @@ pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
         println!(
             "{invalid} of {} spec{} invalid",
             args.specs.len(),
-            if args.specs.len() == 1 { " is" } else { "s are" }
+            if args.specs.len() == 1 {
+                " is"
+            } else {
+                "s are"
+            }
         );
         Ok(ExitCode::FAILURE)
     } else {

@@ -114,6 +114,12 @@ pub trait Robot: Send {
     fn command(&mut self, command: &Command) -> PluginResult<()>;
     /// Returns to the home configuration for a new episode.
     fn reset(&mut self) -> PluginResult<()>;
+    /// The kinematic and collision model the safety guard checks commands against, when the
+    /// plugin has one (every in-tree robot does; a dynamic plugin behind the C ABI may not, and
+    /// then gets only [`crate::safety::BasicGuard`]).
+    fn model(&self) -> Option<&crate::kinematics::RobotModel> {
+        None
+    }
 }
 
 /// How an episode is set up: which objects and which environment changes.

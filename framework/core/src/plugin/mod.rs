@@ -39,7 +39,7 @@ mod registry;
 
 pub use error::{PluginError, PluginResult};
 pub use kinds::{
-    BackboneId, EpisodeSetup, Environment, FeatureExtractor, KeypointProposer, Lifecycle,
+    BackboneId, Environment, EpisodeSetup, FeatureExtractor, KeypointProposer, Lifecycle,
     MaskSource, Policy, PolicyInfo, Robot, RobotInfo, Split, TaskStatus,
 };
 pub use params::{ParamDoc, ParamReader};

@@ -86,10 +86,7 @@ impl<'a> ParamReader<'a> {
             Some(Value::Integer(i)) => {
                 Err(self.error(key, format!("expected an integer ≥ 0, found {i}")))
             }
-            Some(v) => Err(self.error(
-                key,
-                format!("expected an integer, found {}", v.type_str()),
-            )),
+            Some(v) => Err(self.error(key, format!("expected an integer, found {}", v.type_str()))),
         }
     }
 

@@ -221,7 +221,10 @@ impl Registry {
         if entries.contains_key(&slot) {
             return Err(PluginError::failed(
                 &slot.1,
-                format!("a {} plugin named `{}` is already registered", slot.0, slot.1),
+                format!(
+                    "a {} plugin named `{}` is already registered",
+                    slot.0, slot.1
+                ),
             ));
         }
         entries.insert(slot, Entry { info, factory });
@@ -253,7 +256,9 @@ impl Registry {
         let already: Vec<PluginInfo> = self
             .plugins()
             .into_iter()
-            .filter(|i| matches!(&i.origin, PluginOrigin::Library(p) if p.display().to_string() == key))
+            .filter(
+                |i| matches!(&i.origin, PluginOrigin::Library(p) if p.display().to_string() == key),
+            )
             .collect();
         if !already.is_empty() {
             return Ok(already);
@@ -280,7 +285,11 @@ impl Registry {
                     path: path.to_path_buf(),
                     message: format!(
                         "exports no {kind} plugin (it exports: {})",
-                        if kinds.is_empty() { "nothing".to_string() } else { kinds.join(", ") }
+                        if kinds.is_empty() {
+                            "nothing".to_string()
+                        } else {
+                            kinds.join(", ")
+                        }
                     ),
                 });
             }
@@ -299,7 +308,11 @@ impl Registry {
         }
     }
 
-    fn names_locked(&self, entries: &BTreeMap<(PluginKind, String), Entry>, kind: PluginKind) -> String {
+    fn names_locked(
+        &self,
+        entries: &BTreeMap<(PluginKind, String), Entry>,
+        kind: PluginKind,
+    ) -> String {
         let names: Vec<&str> = entries
             .iter()
             .filter(|((k, _), _)| *k == kind)
@@ -346,15 +359,23 @@ mod tests {
 
     struct First;
     impl KeypointProposer for First {
-        fn propose(&mut self, _: &FeatureMap, mask: &Mask, n: usize, _: u64) -> PluginResult<Vec<Pixel>> {
+        fn propose(
+            &mut self,
+            _: &FeatureMap,
+            mask: &Mask,
+            n: usize,
+            _: u64,
+        ) -> PluginResult<Vec<Pixel>> {
             Ok(mask.pixels().take(n).collect())
         }
     }
 
     fn registry() -> Registry {
         let r = Registry::new();
-        r.register::<kind::Proposer>("first", "the first masked pixels", vec![], |_| Ok(Box::new(First)))
-            .unwrap();
+        r.register::<kind::Proposer>("first", "the first masked pixels", vec![], |_| {
+            Ok(Box::new(First))
+        })
+        .unwrap();
         r
     }
 
@@ -370,7 +391,10 @@ mod tests {
     #[test]
     fn unknown_name_lists_known_ones() {
         let r = registry();
-        let err = r.create::<kind::Proposer>("kmeams", &Table::new()).err().unwrap();
+        let err = r
+            .create::<kind::Proposer>("kmeams", &Table::new())
+            .err()
+            .unwrap();
         assert_eq!(
             err.to_string(),
             "no keypoint proposer plugin named `kmeams` (registered: first)"

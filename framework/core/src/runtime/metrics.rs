@@ -64,15 +64,24 @@ pub struct Metrics {
 impl Metrics {
     /// Latency of one system set.
     pub fn set(&self, set: SkilSet) -> LatencySummary {
-        self.sets.get(&set).map(LatencyStats::summary).unwrap_or_default()
+        self.sets
+            .get(&set)
+            .map(LatencyStats::summary)
+            .unwrap_or_default()
     }
     /// Records a latency sample of a named stage inside a set (e.g. `backbone`, `matching`).
     pub fn record_stage(&mut self, stage: &str, seconds: f64) {
-        self.stages.entry(stage.to_string()).or_default().record(seconds);
+        self.stages
+            .entry(stage.to_string())
+            .or_default()
+            .record(seconds);
     }
     /// Latency of a named stage.
     pub fn stage(&self, stage: &str) -> LatencySummary {
-        self.stages.get(stage).map(LatencyStats::summary).unwrap_or_default()
+        self.stages
+            .get(stage)
+            .map(LatencyStats::summary)
+            .unwrap_or_default()
     }
     /// Names of the stages with samples.
     pub fn stages(&self) -> impl Iterator<Item = &str> {
@@ -80,7 +89,11 @@ impl Metrics {
     }
     /// Adds one to a counter.
     pub fn count(&mut self, counter: &str) {
-        *self.counters.entry(counter.to_string()).or_default() += 1;
+        self.add(counter, 1);
+    }
+    /// Adds `n` to a counter.
+    pub fn add(&mut self, counter: &str, n: u64) {
+        *self.counters.entry(counter.to_string()).or_default() += n;
     }
     /// The value of a counter (0 if never counted).
     pub fn counter(&self, counter: &str) -> u64 {

@@ -24,9 +24,9 @@ pub use sets::{SkilSet, configure_sets};
 pub use state::*;
 
 use crate::plugin::{
-    EpisodeSetup, Environment, Lifecycle, Policy, PluginError, Registry, Robot, kind,
+    Environment, EpisodeSetup, Lifecycle, PluginError, Policy, Registry, Robot, kind,
 };
-use crate::safety::{BasicGuard, CommandGuard};
+use crate::safety::{BasicGuard, CommandGuard, SafetyConfig, SafetyGuard};
 use crate::spec::{SpecError, TaskSpec};
 use crate::types::{ObsWindow, RobotState};
 
@@ -126,7 +126,11 @@ pub fn init_world(world: &mut World, config: &RuntimeConfig) -> (Entity, Entity)
         ))
         .id();
     let camera = world
-        .spawn((CameraEntity, LatestFrame::default(), LatestDescriptors::default()))
+        .spawn((
+            CameraEntity,
+            LatestFrame::default(),
+            LatestDescriptors::default(),
+        ))
         .id();
     (robot, camera)
 }
@@ -208,6 +212,12 @@ impl Runtime {
         let robot = registry
             .create::<kind::RobotKind>(&spec.plugin_name(&spec.robot.plugin), &spec.robot.params)
             .map_err(|e| spec.error_at("robot.plugin", e.to_string()))?;
+        // The full guard needs the robot's kinematic model; robots without one keep BasicGuard.
+        if let Some(model) = robot.model() {
+            let guard = SafetyGuard::new(model.clone(), SafetyConfig::from_spec(spec))
+                .map_err(|e| spec.error_at("safety", e))?;
+            rt = rt.with_guard(Box::new(guard));
+        }
         rt = rt.with_robot(robot);
         if let Some(env) = &spec.task.environment {
             let env = registry
@@ -307,6 +317,9 @@ impl Runtime {
         }
         if let Some(mut policy) = self.world.get_resource_mut::<PolicyPlugin>() {
             policy.get().reset();
+        }
+        if let Some(mut perception) = self.world.get_resource_mut::<PerceptionStage>() {
+            perception.get().reset();
         }
         begin_episode(&mut self.world, setup);
         self.next_deadline = None;

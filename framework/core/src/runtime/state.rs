@@ -6,7 +6,7 @@ use std::sync::Mutex;
 use bevy_ecs::component::Component;
 use bevy_ecs::resource::Resource;
 
-use crate::plugin::{EpisodeSetup, Environment, Policy, PluginResult, Robot};
+use crate::plugin::{Environment, EpisodeSetup, PluginResult, Policy, Robot};
 use crate::safety::CommandGuard;
 use crate::types::{Action, CameraFrame, Command, DescriptorFrame, ObsWindow, RobotState};
 
@@ -43,6 +43,10 @@ pub struct LatestDescriptors(pub Option<DescriptorFrame>);
 pub trait Perception: Send {
     /// Descriptors of `frame`.
     fn perceive(&mut self, frame: &CameraFrame) -> PluginResult<DescriptorFrame>;
+    /// Forgets per-episode state (e.g. previous keypoint positions); called at episode start.
+    fn reset(&mut self) {}
+    /// Moves event counts gathered since the last call (e.g. depth holes) into `metrics`.
+    fn record_metrics(&mut self, _metrics: &mut super::Metrics) {}
 }
 
 macro_rules! plugin_resource {

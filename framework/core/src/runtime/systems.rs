@@ -77,10 +77,12 @@ pub(super) fn perceive(
         return;
     };
     let t0 = Instant::now();
-    match perception.get().perceive(frame) {
+    let perception = perception.get();
+    match perception.perceive(frame) {
         Ok(d) => out.0 = Some(d),
         Err(e) => fault(&mut faults, SkilSet::Perceive, format!("perception: {e}")),
     }
+    perception.record_metrics(&mut metrics);
     metrics.record_stage("perception", t0.elapsed().as_secs_f64());
 }
 
@@ -136,7 +138,11 @@ pub(super) fn decide(
     };
     match command {
         Ok(c) => proposed.0 = Some(c),
-        Err(e) => fault(&mut faults, SkilSet::Decide, format!("action to command: {e}")),
+        Err(e) => fault(
+            &mut faults,
+            SkilSet::Decide,
+            format!("action to command: {e}"),
+        ),
     }
 }
 

@@ -123,7 +123,10 @@ fn setup() -> EpisodeSetup {
     }
 }
 
-fn runtime(fail_at: Option<usize>) -> (Runtime, Arc<Mutex<Vec<Vec<f64>>>>, Arc<Mutex<usize>>) {
+/// Joint positions the test robot was commanded to, in order.
+type CommandLog = Arc<Mutex<Vec<Vec<f64>>>>;
+
+fn runtime(fail_at: Option<usize>) -> (Runtime, CommandLog, Arc<Mutex<usize>>) {
     let log = Arc::new(Mutex::new(Vec::new()));
     let calls = Arc::new(Mutex::new(0));
     let rt = Runtime::new(RuntimeConfig {
@@ -155,7 +158,10 @@ fn ticks_run_policy_per_chunk_and_apply_commands_in_order() {
     assert_eq!(*calls.lock().unwrap(), 2);
     let log = log.lock().unwrap();
     assert_eq!(log.len(), 4);
-    assert!((log[3][0] - 0.4).abs() < 1e-6 && (log[3][1] + 0.4).abs() < 1e-6, "{log:?}");
+    assert!(
+        (log[3][0] - 0.4).abs() < 1e-6 && (log[3][1] + 0.4).abs() < 1e-6,
+        "{log:?}"
+    );
     assert_eq!(rt.world().resource::<Clock>().tick, 4);
     assert!((rt.world().resource::<Clock>().time - 0.2).abs() < 1e-12);
 }
@@ -182,13 +188,22 @@ fn episode_ends_on_success_and_on_timeout() {
     }));
     // Camera render fails in this env: the episode ends as a fault in the first tick.
     let s = rt.run_episode(setup()).unwrap();
-    assert!(matches!(&s.end, EpisodeEnd::Fault(m) if m.contains("camera render")), "{s:?}");
+    assert!(
+        matches!(&s.end, EpisodeEnd::Fault(m) if m.contains("camera render")),
+        "{s:?}"
+    );
     assert_eq!(s.steps, 1);
     assert_eq!(rt.metrics().counter("plugin_error"), 1);
 
     let (mut rt, _, _) = runtime(None);
     let s = rt.run_episode(setup()).unwrap();
-    assert_eq!(s, EpisodeSummary { end: EpisodeEnd::Timeout, steps: 50 });
+    assert_eq!(
+        s,
+        EpisodeSummary {
+            end: EpisodeEnd::Timeout,
+            steps: 50
+        }
+    );
 }
 
 #[test]

@@ -1,7 +1,22 @@
 //! The safety guard: every command passes through a [`CommandGuard`] before the HAL sees it.
 //!
-//! [`BasicGuard`] checks what needs no robot model (finite numbers, lengths). The URDF- and
-//! parry3d-based guard that checks workspace, limits, speeds and collisions lives beside it.
+//! [`BasicGuard`] checks what needs no robot model (finite numbers, lengths). [`SafetyGuard`]
+//! checks against the robot's URDF model and the scene: workspace box, joint limits, per-tick
+//! joint and TCP speed, IK success, and parry3d collision checks of every link along the swept
+//! path against the table, the obstacles and the other links. Its [`SafetyConfig`] is plain
+//! values, filled from the spec's `[safety]` section.
+
+mod collision;
+mod config;
+mod from_spec;
+mod guard;
+
+#[cfg(test)]
+mod guard_tests;
+
+pub use collision::{CollisionWorld, PairKey, Violation};
+pub use config::{Obstacle, SafetyConfig, WorkspaceBox};
+pub use guard::{GuardStats, MAX_SWEEP_STEPS, SafetyGuard};
 
 use crate::types::{Command, RobotState};
 
@@ -72,6 +87,9 @@ mod tests {
         let Verdict::Reject { reason } = g.check(&state, &short) else {
             panic!("short command accepted")
         };
-        assert_eq!(reason, "command has 2 joint targets, the robot has 3 joints");
+        assert_eq!(
+            reason,
+            "command has 2 joint targets, the robot has 3 joints"
+        );
     }
 }

@@ -16,7 +16,7 @@ pub struct ActionChunk {
 impl ActionChunk {
     /// Wraps a row-major `steps × dim` buffer.
     pub fn from_raw(dim: usize, data: Vec<f32>) -> Result<Self, ShapeError> {
-        if dim == 0 || data.is_empty() || data.len() % dim != 0 {
+        if dim == 0 || data.is_empty() || !data.len().is_multiple_of(dim) {
             return Err(ShapeError::new(
                 "ActionChunk",
                 format!("a non-empty multiple of the action dimension {dim}"),

@@ -1,0 +1,140 @@
+//! Runs the `skil` binary as a user would.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn skil(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_skil"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .expect("skil runs")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// Every `*.toml` under `dir`, sorted.
+fn specs_in(dir: &Path) -> Vec<String> {
+    let mut out = Vec::new();
+    for group in std::fs::read_dir(dir).expect("folder exists") {
+        let group = group.expect("entry").path();
+        if group.is_dir() {
+            for f in std::fs::read_dir(&group).expect("folder") {
+                let f = f.expect("entry").path();
+                if f.extension().is_some_and(|e| e == "toml") {
+                    out.push(f.strip_prefix(root()).unwrap_or(&f).display().to_string());
+                }
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn validate_accepts_every_task_spec() {
+    let specs = specs_in(&root().join("tasks"));
+    assert!(specs.len() >= 6, "{specs:?}");
+    let args: Vec<&str> = std::iter::once("validate")
+        .chain(specs.iter().map(String::as_str))
+        .collect();
+    let out = skil(&args);
+    assert!(out.status.success(), "{}", stdout(&out));
+    assert_eq!(
+        stdout(&out)
+            .lines()
+            .filter(|l| l.starts_with("ok "))
+            .count(),
+        specs.len()
+    );
+}
+
+#[test]
+fn validate_rejects_each_bad_spec_with_its_location() {
+    let dir = "framework/core/tests/bad_specs";
+    for (file, expect) in [
+        (
+            "wrong_type.toml",
+            "wrong_type.toml:14:1: `policy.train.batch_size`: invalid type",
+        ),
+        (
+            "unknown_key.toml",
+            "unknown_key.toml:3:1: `task.max_step`: unknown field",
+        ),
+        (
+            "action_horizon.toml",
+            "`policy.action_horizon`: action horizon 17 exceeds",
+        ),
+        ("not_toml.toml", "not a TOML file"),
+    ] {
+        let path = format!("{dir}/{file}");
+        let out = skil(&["validate", &path]);
+        assert_eq!(out.status.code(), Some(1), "{file}: {}", stdout(&out));
+        assert!(stdout(&out).contains(expect), "{file}: {}", stdout(&out));
+    }
+}
+
+#[test]
+fn validate_reports_all_files_and_fails_if_any_is_bad() {
+    let out = skil(&[
+        "validate",
+        "tasks/real/pick_mouse.toml",
+        "framework/core/tests/bad_specs/zero_keypoints.toml",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let text = stdout(&out);
+    assert!(
+        text.contains("ok      tasks/real/pick_mouse.toml"),
+        "{text}"
+    );
+    assert!(text.contains("`keypoints.count`: must be ≥ 1"), "{text}");
+    assert!(text.contains("1 of 2 specs are invalid"), "{text}");
+}
+
+#[test]
+fn plugins_lists_every_kind_with_origin() {
+    let out = skil(&["plugins"]);
+    assert!(out.status.success());
+    let text = stdout(&out);
+    for kind in [
+        "feature extractor:",
+        "keypoint proposer:",
+        "mask source:",
+        "policy:",
+        "robot:",
+        "environment:",
+    ] {
+        assert!(text.contains(kind), "{kind} missing from:\n{text}");
+    }
+    assert!(text.contains("[built in]"), "{text}");
+}
+
+#[test]
+fn plugins_load_of_a_missing_library_is_an_error() {
+    let out = skil(&["plugins", "--load", "no/such/libplugin.so"]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("no/such/libplugin.so"), "{err}");
+}
+
+#[test]
+fn version_and_help() {
+    let out = skil(&["--version"]);
+    assert_eq!(
+        stdout(&out).trim(),
+        format!("skil {}", env!("CARGO_PKG_VERSION"))
+    );
+    for cmd in ["validate", "plugins"] {
+        let out = skil(&[cmd, "--help"]);
+        assert!(
+            out.status.success() && stdout(&out).contains("Usage: skil"),
+            "{cmd}"
+        );
+    }
+}

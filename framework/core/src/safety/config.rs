@@ -1,0 +1,207 @@
+//! [`SafetyConfig`]: what the guard enforces, as plain values (filled from the spec's `[safety]`
+//! section and the task's control rate).
+
+use nalgebra::Isometry3;
+
+use crate::kinematics::{Primitive, pose_from_xyz_rpy};
+
+/// An axis-aligned box in the robot base frame, metres.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WorkspaceBox {
+    /// Minimum corner.
+    pub min: [f64; 3],
+    /// Maximum corner.
+    pub max: [f64; 3],
+}
+
+impl WorkspaceBox {
+    /// Whether point `p` lies inside or on the box.
+    pub fn contains(&self, p: &nalgebra::Vector3<f64>) -> bool {
+        (0..3).all(|i| p[i] >= self.min[i] && p[i] <= self.max[i])
+    }
+}
+
+/// A static obstacle in the robot base frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Obstacle {
+    /// A box of full edge lengths `size` centred at `position`, rotated by `rpy`.
+    Box {
+        /// Edge lengths, metres.
+        size: [f64; 3],
+        /// Centre, metres.
+        position: [f64; 3],
+        /// Roll, pitch, yaw (URDF convention), radians.
+        rpy: [f64; 3],
+    },
+    /// A sphere.
+    Sphere {
+        /// Radius, metres.
+        radius: f64,
+        /// Centre, metres.
+        position: [f64; 3],
+    },
+    /// A cylinder along its local z.
+    Cylinder {
+        /// Radius, metres.
+        radius: f64,
+        /// Full length, metres.
+        length: f64,
+        /// Centre, metres.
+        position: [f64; 3],
+        /// Roll, pitch, yaw, radians.
+        rpy: [f64; 3],
+    },
+}
+
+impl Obstacle {
+    /// The solid and its pose in the base frame.
+    pub fn solid(&self) -> (Primitive, Isometry3<f64>) {
+        match *self {
+            Obstacle::Box {
+                size,
+                position,
+                rpy,
+            } => (Primitive::Box { size }, pose_from_xyz_rpy(position, rpy)),
+            Obstacle::Sphere { radius, position } => (
+                Primitive::Sphere { radius },
+                pose_from_xyz_rpy(position, [0.0; 3]),
+            ),
+            Obstacle::Cylinder {
+                radius,
+                length,
+                position,
+                rpy,
+            } => (
+                Primitive::Cylinder { radius, length },
+                pose_from_xyz_rpy(position, rpy),
+            ),
+        }
+    }
+
+    /// `box`, `sphere` or `cylinder`, for messages.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Obstacle::Box { .. } => "box",
+            Obstacle::Sphere { .. } => "sphere",
+            Obstacle::Cylinder { .. } => "cylinder",
+        }
+    }
+}
+
+/// Everything [`super::SafetyGuard`] enforces. Speeds are per second; the guard turns them into
+/// per-tick limits with `tick_period`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SafetyConfig {
+    /// Box the TCP must stay in (checked at every sample of the path); `None`: no box.
+    pub workspace: Option<WorkspaceBox>,
+    /// Clearance kept from the table, the obstacles and between links, metres.
+    pub margin: f64,
+    /// TCP speed limit, m/s (path length of the TCP over one tick); `None`: none.
+    pub max_ee_speed: Option<f64>,
+    /// Joint speed limit for arm and hand joints, rad/s (m/s for prismatic ones); the URDF's
+    /// per-joint velocity limits apply as well. `None`: only the URDF's.
+    pub max_joint_speed: Option<f64>,
+    /// Static obstacles in the base frame.
+    pub obstacles: Vec<Obstacle>,
+    /// Height of the table top in the base frame (the half-space below is an obstacle); `None`:
+    /// no table.
+    pub table_height: Option<f64>,
+    /// Seconds per control tick (1 / the task's control rate).
+    pub tick_period: f64,
+    /// How far (rad or m) a joint target may lie beyond its limit and still be clamped to it
+    /// rather than rejected.
+    pub joint_limit_tolerance: f64,
+    /// Largest distance between a command's `ee_target` and the FK of its joint targets before the
+    /// command counts as a failed IK, metres.
+    pub ik_position_tolerance: f64,
+    /// The same for orientation, radians.
+    pub ik_angle_tolerance: f64,
+    /// Link pairs (URDF link names) never checked against each other, e.g. a hand's thumb and
+    /// palm when grasps press them together; pairs that touch in the zero pose and adjacent links
+    /// are excluded without being listed.
+    pub allowed_contacts: Vec<[String; 2]>,
+}
+
+impl Default for SafetyConfig {
+    /// 1 cm margin, table at z = 0, 10 Hz, no box, no speed limits beyond the URDF's.
+    fn default() -> Self {
+        Self {
+            workspace: None,
+            margin: 0.01,
+            max_ee_speed: None,
+            max_joint_speed: None,
+            obstacles: Vec::new(),
+            table_height: Some(0.0),
+            tick_period: 0.1,
+            joint_limit_tolerance: 0.02,
+            ik_position_tolerance: 5e-3,
+            ik_angle_tolerance: 5e-2,
+            allowed_contacts: Vec::new(),
+        }
+    }
+}
+
+impl SafetyConfig {
+    /// Checks that every number is usable; the error names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        let nonneg = |name: &str, x: f64| {
+            if x.is_finite() && x >= 0.0 {
+                Ok(())
+            } else {
+                Err(format!(
+                    "safety `{name}` must be a finite number ≥ 0, got {x}"
+                ))
+            }
+        };
+        nonneg("margin", self.margin)?;
+        nonneg("joint_limit_tolerance", self.joint_limit_tolerance)?;
+        nonneg("ik_position_tolerance", self.ik_position_tolerance)?;
+        nonneg("ik_angle_tolerance", self.ik_angle_tolerance)?;
+        if !(self.tick_period.is_finite() && self.tick_period > 0.0) {
+            return Err(format!(
+                "safety `tick_period` must be > 0 s, got {}",
+                self.tick_period
+            ));
+        }
+        for (name, v) in [
+            ("max_ee_speed", self.max_ee_speed),
+            ("max_joint_speed", self.max_joint_speed),
+        ] {
+            if let Some(x) = v
+                && !(x.is_finite() && x > 0.0)
+            {
+                return Err(format!("safety `{name}` must be > 0, got {x}"));
+            }
+        }
+        if let Some(t) = self.table_height
+            && !t.is_finite()
+        {
+            return Err(format!("safety `table_height` must be finite, got {t}"));
+        }
+        if let Some(w) = &self.workspace {
+            for i in 0..3 {
+                if !(w.min[i].is_finite() && w.max[i].is_finite() && w.min[i] < w.max[i]) {
+                    return Err(format!(
+                        "safety `workspace` needs finite min < max on every axis, got {:?} – {:?}",
+                        w.min, w.max
+                    ));
+                }
+            }
+        }
+        for (i, o) in self.obstacles.iter().enumerate() {
+            let (solid, pose) = o.solid();
+            solid
+                .validate()
+                .map_err(|m| format!("safety `obstacles[{i}]` ({}): {m}", o.kind()))?;
+            let finite = pose.translation.vector.iter().all(|x| x.is_finite())
+                && pose.rotation.coords.iter().all(|x| x.is_finite());
+            if !finite {
+                return Err(format!(
+                    "safety `obstacles[{i}]` ({}): position and rpy must be finite",
+                    o.kind()
+                ));
+            }
+        }
+        Ok(())
+    }
+}

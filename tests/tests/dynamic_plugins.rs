@@ -12,6 +12,7 @@ use skil_core::plugin::{
     FeatureExtractor, KeypointProposer, PluginError, PluginKind, PluginOrigin, Policy, Registry,
     kind,
 };
+use skil_core::spec::TaskSpec;
 use skil_core::types::{FeatureMap, Mask, ObsFrame, ObsWindow, Pixel, RgbImage};
 use toml::Table;
 
@@ -73,23 +74,34 @@ struct SpecPlugins {
     keypoints: (String, Table, usize),
 }
 
+/// Writes a task spec that names the example library by path, loads and validates it through
+/// `TaskSpec` (which loads the library and checks its ABI), and returns its plugin sections.
 fn spec(features_params: &str, keypoints_params: &str) -> SpecPlugins {
     let lib = library(EXAMPLE);
     let text = format!(
-        "[features]\nplugin = {lib:?}\nparams = {{ {features_params} }}\n\n\
+        "[task]\nname = \"dynamic\"\n\n[robot]\nplugin = \"test-arm\"\n\n\
+         [features]\nplugin = {lib:?}\nparams = {{ {features_params} }}\n\n\
          [keypoints]\nproposer = {lib:?}\ncount = 6\nparams = {{ {keypoints_params} }}\n"
     );
-    let doc: Table = text.parse().expect("test spec is TOML");
-    let section = |name: &str| doc[name].as_table().expect("a table").clone();
-    let (f, k) = (section("features"), section("keypoints"));
-    let params = |t: &Table| t["params"].as_table().expect("params table").clone();
+    let dir = tempfile::tempdir().expect("temp dir");
+    let path = dir.path().join("dynamic.toml");
+    std::fs::write(&path, text).expect("write spec");
+    let registry = Registry::new();
+    registry
+        .register::<kind::RobotKind>(
+            "test-arm",
+            "a name for the spec's robot section",
+            vec![],
+            |_| Err(PluginError::failed("test-arm", "never built in this test")),
+        )
+        .expect("register");
+    let spec =
+        TaskSpec::validate(&path, &registry).unwrap_or_else(|e| panic!("spec invalid:\n{e}"));
+    let f = spec.features.as_ref().expect("[features]");
+    let k = spec.keypoints.as_ref().expect("[keypoints]");
     SpecPlugins {
-        features: (f["plugin"].as_str().expect("path").into(), params(&f)),
-        keypoints: (
-            k["proposer"].as_str().expect("path").into(),
-            params(&k),
-            k["count"].as_integer().expect("count") as usize,
-        ),
+        features: (spec.plugin_name(&f.plugin), f.params.clone()),
+        keypoints: (spec.plugin_name(&k.proposer), k.params.clone(), k.count),
     }
 }
 

@@ -6,9 +6,7 @@ use std::path::Path;
 
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
-use super::{
-    CameraSection, ColourSpec, Predicate, SceneSection, SpecError, TaskSpec,
-};
+use super::{CameraSection, ColourSpec, Predicate, SceneSection, SpecError, TaskSpec};
 use crate::plugin::{PluginKind, Registry, is_library_path};
 use crate::types::{CameraExtrinsics, CameraIntrinsics};
 
@@ -41,7 +39,10 @@ impl Errors<'_> {
         self.require(
             r.iter().all(|x| x.is_finite()) && r[0] <= r[1],
             key,
-            format!("expected [min, max] with min ≤ max, found [{}, {}]", r[0], r[1]),
+            format!(
+                "expected [min, max] with min ≤ max, found [{}, {}]",
+                r[0], r[1]
+            ),
         );
     }
 
@@ -66,7 +67,11 @@ pub(super) fn structure(spec: &TaskSpec) -> Vec<SpecError> {
     e.require(!t.name.trim().is_empty(), "task.name", "must not be empty");
     e.require(t.max_steps >= 1, "task.max_steps", "must be ≥ 1, found 0");
     e.positive(t.control_hz, "task.control_hz", "control rate (Hz)");
-    e.require(!spec.robot.plugin.is_empty(), "robot.plugin", "must name a robot plugin");
+    e.require(
+        !spec.robot.plugin.is_empty(),
+        "robot.plugin",
+        "must name a robot plugin",
+    );
 
     if let Some(cam) = &spec.camera {
         camera(&mut e, cam);
@@ -91,7 +96,11 @@ pub(super) fn structure(spec: &TaskSpec) -> Vec<SpecError> {
                 key,
                 format!(
                     "no object named `{object}` in [scene] (objects: {})",
-                    if known.is_empty() { "none".into() } else { known.join(", ") }
+                    if known.is_empty() {
+                        "none".into()
+                    } else {
+                        known.join(", ")
+                    }
                 ),
             );
         }
@@ -103,12 +112,18 @@ pub(super) fn structure(spec: &TaskSpec) -> Vec<SpecError> {
             e.require(
                 acts <= 1,
                 &key,
-                format!("phase `{}` has both move_to and move_by; use one per phase", ph.name),
+                format!(
+                    "phase `{}` has both move_to and move_by; use one per phase",
+                    ph.name
+                ),
             );
             e.require(
                 acts + ph.gripper.is_some() as u8 + ph.wait.is_some() as u8 >= 1,
                 &key,
-                format!("phase `{}` does nothing: give it move_to, move_by, gripper or wait", ph.name),
+                format!(
+                    "phase `{}` does nothing: give it move_to, move_by, gripper or wait",
+                    ph.name
+                ),
             );
             if let Some(m) = &ph.move_to {
                 object_known(&mut e, &m.frame, &format!("{key}.move_to.frame"));
@@ -120,7 +135,11 @@ pub(super) fn structure(spec: &TaskSpec) -> Vec<SpecError> {
                 e.positive(tol, &format!("{key}.tolerance"), "tolerance (m)");
             }
             if let Some(w) = &ph.wait {
-                e.require(w.timeout_steps >= 1, &format!("{key}.wait.timeout_steps"), "must be ≥ 1");
+                e.require(
+                    w.timeout_steps >= 1,
+                    &format!("{key}.wait.timeout_steps"),
+                    "must be ≥ 1",
+                );
                 if let Some(obj) = &w.object {
                     object_known(&mut e, obj, &format!("{key}.wait.object"));
                 }
@@ -156,7 +175,14 @@ pub(super) fn structure(spec: &TaskSpec) -> Vec<SpecError> {
             "must be ≥ 1 (the paper uses 10–30 keypoints)",
         );
         if let Some(mask) = &kp.mask {
-            for (i, obj) in mask.params.get("objects").and_then(|v| v.as_array()).into_iter().flatten().enumerate() {
+            for (i, obj) in mask
+                .params
+                .get("objects")
+                .and_then(|v| v.as_array())
+                .into_iter()
+                .flatten()
+                .enumerate()
+            {
                 if let Some(name) = obj.as_str() {
                     object_known(&mut e, name, &format!("keypoints.mask.objects[{i}]"));
                 }
@@ -166,9 +192,8 @@ pub(super) fn structure(spec: &TaskSpec) -> Vec<SpecError> {
             }
         }
         if let Some(r) = &kp.reference {
-            let sources = r.image.is_some() as u8
-                + r.episode.is_some() as u8
-                + r.render_seed.is_some() as u8;
+            let sources =
+                r.image.is_some() as u8 + r.episode.is_some() as u8 + r.render_seed.is_some() as u8;
             e.require(
                 sources == 1,
                 "keypoints.reference",
@@ -186,8 +211,16 @@ pub(super) fn structure(spec: &TaskSpec) -> Vec<SpecError> {
     }
     if let Some(p) = &spec.policy {
         e.require(p.obs_horizon >= 1, "policy.obs_horizon", "must be ≥ 1");
-        e.require(p.action_horizon >= 1, "policy.action_horizon", "must be ≥ 1");
-        e.require(p.prediction_horizon >= 1, "policy.prediction_horizon", "must be ≥ 1");
+        e.require(
+            p.action_horizon >= 1,
+            "policy.action_horizon",
+            "must be ≥ 1",
+        );
+        e.require(
+            p.prediction_horizon >= 1,
+            "policy.prediction_horizon",
+            "must be ≥ 1",
+        );
         e.require(
             p.action_horizon <= p.prediction_horizon,
             "policy.action_horizon",
@@ -220,7 +253,11 @@ pub(super) fn structure(spec: &TaskSpec) -> Vec<SpecError> {
             e.require(tr.demos >= 1, "policy.train.demos", "must be ≥ 1");
             e.require(tr.epochs >= 1, "policy.train.epochs", "must be ≥ 1");
             e.require(tr.batch_size >= 1, "policy.train.batch_size", "must be ≥ 1");
-            e.require(tr.checkpoint_every >= 1, "policy.train.checkpoint_every", "must be ≥ 1");
+            e.require(
+                tr.checkpoint_every >= 1,
+                "policy.train.checkpoint_every",
+                "must be ≥ 1",
+            );
             e.positive(tr.lr, "policy.train.lr", "learning rate");
             e.require(
                 tr.weight_decay.is_finite() && tr.weight_decay >= 0.0,
@@ -234,16 +271,25 @@ pub(super) fn structure(spec: &TaskSpec) -> Vec<SpecError> {
             );
         }
         if let Some(ev) = &p.eval {
-            e.require(ev.episodes_per_instance >= 1, "policy.eval.episodes_per_instance", "must be ≥ 1");
+            e.require(
+                ev.episodes_per_instance >= 1,
+                "policy.eval.episodes_per_instance",
+                "must be ≥ 1",
+            );
             e.require(ev.ensemble >= 1, "policy.eval.ensemble", "must be ≥ 1");
         }
     }
     if let Some(s) = &spec.safety {
         if let Some(ws) = &s.workspace {
             e.require(
-                (0..3).all(|k| ws.min[k].is_finite() && ws.max[k].is_finite() && ws.min[k] < ws.max[k]),
+                (0..3).all(|k| {
+                    ws.min[k].is_finite() && ws.max[k].is_finite() && ws.min[k] < ws.max[k]
+                }),
                 "safety.workspace",
-                format!("min must be < max on every axis, found min {:?} max {:?}", ws.min, ws.max),
+                format!(
+                    "min must be < max on every axis, found min {:?} max {:?}",
+                    ws.min, ws.max
+                ),
             );
         }
         e.require(
@@ -265,7 +311,9 @@ pub(super) fn structure(spec: &TaskSpec) -> Vec<SpecError> {
                     &key,
                     "box sizes must be > 0",
                 ),
-                super::ObstacleSpec::Sphere { radius, .. } => e.positive(*radius, &key, "sphere radius"),
+                super::ObstacleSpec::Sphere { radius, .. } => {
+                    e.positive(*radius, &key, "sphere radius")
+                }
                 super::ObstacleSpec::Cylinder { radius, length, .. } => {
                     e.positive(*radius, &key, "cylinder radius");
                     e.positive(*length, &key, "cylinder length");
@@ -277,8 +325,16 @@ pub(super) fn structure(spec: &TaskSpec) -> Vec<SpecError> {
 }
 
 fn camera(e: &mut Errors, cam: &CameraSection) {
-    e.require(cam.width > 0, "camera.width", "image width must be > 0 pixels");
-    e.require(cam.height > 0, "camera.height", "image height must be > 0 pixels");
+    e.require(
+        cam.width > 0,
+        "camera.width",
+        "image width must be > 0 pixels",
+    );
+    e.require(
+        cam.height > 0,
+        "camera.height",
+        "image height must be > 0 pixels",
+    );
     match (&cam.fov_y_deg, &cam.intrinsics) {
         (Some(f), None) => e.require(
             f.is_finite() && *f > 0.0 && *f < 180.0,
@@ -305,7 +361,11 @@ fn camera(e: &mut Errors, cam: &CameraSection) {
         _ => e.add("camera", "give either `position` and `look_at`, or `pose`"),
     }
     if let Some(n) = &cam.depth_noise {
-        e.require(n.std.is_finite() && n.std >= 0.0, "camera.depth_noise.std", "must be ≥ 0 m");
+        e.require(
+            n.std.is_finite() && n.std >= 0.0,
+            "camera.depth_noise.std",
+            "must be ≥ 0 m",
+        );
         e.require(
             (0.0..=1.0).contains(&n.dropout),
             "camera.depth_noise.dropout",
@@ -317,7 +377,11 @@ fn camera(e: &mut Errors, cam: &CameraSection) {
 fn scene(e: &mut Errors, scene: &SceneSection) {
     e.colour(&scene.background, "scene.background");
     if let Some(t) = &scene.table {
-        e.require(t.size.iter().all(|x| x.is_finite() && *x > 0.0), "scene.table.size", "table sizes must be > 0 m");
+        e.require(
+            t.size.iter().all(|x| x.is_finite() && *x > 0.0),
+            "scene.table.size",
+            "table sizes must be > 0 m",
+        );
         e.colour(&t.colour, "scene.table.colour");
     }
     if let Some(p) = &scene.physics {
@@ -400,8 +464,11 @@ fn file_exists(e: &mut Errors, spec: &TaskSpec, p: &Path, key: &str) {
 
 /// Checks every plugin name against the registry; library paths are loaded and their ABI checked.
 pub(super) fn plugins(spec: &TaskSpec, registry: &Registry) -> Vec<SpecError> {
-    let mut named: Vec<(PluginKind, &str, &str)> =
-        vec![(PluginKind::Robot, spec.robot.plugin.as_str(), "robot.plugin")];
+    let mut named: Vec<(PluginKind, &str, &str)> = vec![(
+        PluginKind::Robot,
+        spec.robot.plugin.as_str(),
+        "robot.plugin",
+    )];
     if let Some(env) = &spec.task.environment {
         named.push((PluginKind::Environment, env, "task.environment"));
     }
@@ -409,7 +476,11 @@ pub(super) fn plugins(spec: &TaskSpec, registry: &Registry) -> Vec<SpecError> {
         named.push((PluginKind::FeatureExtractor, &f.plugin, "features.plugin"));
     }
     if let Some(k) = &spec.keypoints {
-        named.push((PluginKind::KeypointProposer, &k.proposer, "keypoints.proposer"));
+        named.push((
+            PluginKind::KeypointProposer,
+            &k.proposer,
+            "keypoints.proposer",
+        ));
         if let Some(m) = &k.mask {
             named.push((PluginKind::MaskSource, &m.source, "keypoints.mask.source"));
         }
@@ -446,11 +517,9 @@ pub(super) fn camera_model(cam: &CameraSection) -> Option<(CameraIntrinsics, Cam
         (None, None) => return None,
     };
     let extr = match (&cam.position, &cam.look_at, &cam.pose) {
-        (Some(eye), Some(at), _) => CameraExtrinsics::look_at(
-            Point3::from(*eye),
-            Point3::from(*at),
-            Vector3::from(cam.up),
-        )?,
+        (Some(eye), Some(at), _) => {
+            CameraExtrinsics::look_at(Point3::from(*eye), Point3::from(*at), Vector3::from(cam.up))?
+        }
         (_, _, Some(p)) => {
             let [w, x, y, z] = p.quaternion;
             CameraExtrinsics {

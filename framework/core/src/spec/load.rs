@@ -25,7 +25,10 @@ pub(crate) fn read_chain(path: &Path) -> Result<Merged, SpecError> {
 
 /// Like [`read_chain`], with the first file's text already in hand (`first`), e.g. for specs
 /// that do not come from disk.
-pub(crate) fn read_chain_from(path: PathBuf, mut first: Option<SourceFile>) -> Result<Merged, SpecError> {
+pub(crate) fn read_chain_from(
+    path: PathBuf,
+    mut first: Option<SourceFile>,
+) -> Result<Merged, SpecError> {
     let mut files: Vec<SourceFile> = Vec::new();
     let mut canon_chain: Vec<PathBuf> = Vec::new();
     let mut tables: Vec<Table> = Vec::new();
@@ -108,12 +111,7 @@ pub(crate) fn merge(base: &mut Table, over: Table) {
     }
 }
 
-fn located_in(
-    file: Option<&SourceFile>,
-    path: &Path,
-    key: &str,
-    message: String,
-) -> SpecError {
+fn located_in(file: Option<&SourceFile>, path: &Path, key: &str, message: String) -> SpecError {
     let segs = super::source::parse_path(key);
     let pos = file.and_then(|f| f.locate(&segs));
     SpecError {
@@ -249,4 +247,3 @@ fn sets_path(table: &toml::de::DeTable, path: &[KeySegment]) -> bool {
         }
     }
 }
-

@@ -154,7 +154,11 @@ impl TaskSpec {
             return p.to_path_buf();
         }
         let beside = self.path().parent().unwrap_or(Path::new(".")).join(p);
-        if beside.exists() { beside } else { p.to_path_buf() }
+        if beside.exists() {
+            beside
+        } else {
+            p.to_path_buf()
+        }
     }
 
     /// A plugin name as the registry should see it: library paths resolved with

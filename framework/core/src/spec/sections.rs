@@ -131,8 +131,12 @@ impl<'de> Deserialize<'de> for ColourSpec {
                     _ => Err(E::invalid_value(serde::de::Unexpected::Str(s), &self)),
                 }
             }
-            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, seq: A) -> Result<ColourSpec, A::Error> {
-                let rgb = <[f64; 3]>::deserialize(serde::de::value::SeqAccessDeserializer::new(seq))?;
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                seq: A,
+            ) -> Result<ColourSpec, A::Error> {
+                let rgb =
+                    <[f64; 3]>::deserialize(serde::de::value::SeqAccessDeserializer::new(seq))?;
                 Ok(ColourSpec::Rgb(rgb))
             }
         }

@@ -186,17 +186,32 @@ mod tests {
             text: "[task]\nname = \"x\"\n\n[[scene.objects]]\nname = \"a\"\n[[scene.objects]]\nname = \"b\"\ncategory = 3\n".into(),
         };
         assert_eq!(f.locate(&parse_path("task.name")), Some((2, 1)));
-        assert_eq!(f.locate(&parse_path("scene.objects[1].category")), Some((8, 1)));
+        assert_eq!(
+            f.locate(&parse_path("scene.objects[1].category")),
+            Some((8, 1))
+        );
         // A key the file lacks falls back to its deepest existing prefix.
         assert_eq!(f.locate(&parse_path("task.missing")), Some((1, 2)));
     }
 
     #[test]
     fn malformed_paths_do_not_panic() {
-        for p in ["a[1]]", "a]", "a[", "[", "]", "a[x].b", "..", "a[99999999999999999999]"] {
+        for p in [
+            "a[1]]",
+            "a]",
+            "a[",
+            "[",
+            "]",
+            "a[x].b",
+            "..",
+            "a[99999999999999999999]",
+        ] {
             let _ = parse_path(p);
         }
-        assert_eq!(parse_path("a[1]]"), vec![KeySegment::Key("a".into()), KeySegment::Index(1)]);
+        assert_eq!(
+            parse_path("a[1]]"),
+            vec![KeySegment::Key("a".into()), KeySegment::Index(1)]
+        );
     }
 
     #[test]

@@ -28,7 +28,9 @@ fn wrong_type_names_key_line_and_expectation() {
 
 #[test]
 fn unknown_key_points_at_the_key() {
-    let text = format!("{MINIMAL}[camera]\nwidth = 64\nheight = 64\nfov_y_deg = 50.0\nposition = [1.0, 0.0, 1.0]\nlook_at = [0.0, 0.0, 0.0]\nfocus = 3\n");
+    let text = format!(
+        "{MINIMAL}[camera]\nwidth = 64\nheight = 64\nfov_y_deg = 50.0\nposition = [1.0, 0.0, 1.0]\nlook_at = [0.0, 0.0, 0.0]\nfocus = 3\n"
+    );
     let e = &parse(&text).unwrap_err().0[0];
     assert_eq!(e.key.as_deref(), Some("camera.focus"));
     assert_eq!(e.line, Some(11));
@@ -44,7 +46,10 @@ fn semantic_errors_are_all_reported() {
     let keys: Vec<_> = errs.iter().filter_map(|e| e.key.as_deref()).collect();
     assert_eq!(keys, ["keypoints.count", "policy.action_horizon"]);
     assert_eq!(errs[1].line, Some(12));
-    assert_eq!(errs[1].message, "action horizon 8 exceeds the prediction horizon 4");
+    assert_eq!(
+        errs[1].message,
+        "action horizon 8 exceeds the prediction horizon 4"
+    );
 }
 
 #[test]
@@ -57,7 +62,11 @@ fn extends_merges_tables_and_child_wins() {
     .unwrap();
     std::fs::create_dir(dir.path().join("sub")).unwrap();
     let child = dir.path().join("sub/child.toml");
-    std::fs::write(&child, "extends = \"../base.toml\"\n[task]\nname = \"child\"\n[robot.params]\nhome = [0.0]\n").unwrap();
+    std::fs::write(
+        &child,
+        "extends = \"../base.toml\"\n[task]\nname = \"child\"\n[robot.params]\nhome = [0.0]\n",
+    )
+    .unwrap();
     let s = TaskSpec::load(&child).unwrap();
     assert_eq!(s.task.name, "child");
     assert_eq!(s.task.max_steps, 50);
@@ -68,9 +77,17 @@ fn extends_merges_tables_and_child_wins() {
 #[test]
 fn errors_in_a_base_point_into_the_base() {
     let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("base.toml"), "[task]\nname = \"b\"\ncontrol_hz = -1.0\n").unwrap();
+    std::fs::write(
+        dir.path().join("base.toml"),
+        "[task]\nname = \"b\"\ncontrol_hz = -1.0\n",
+    )
+    .unwrap();
     let child = dir.path().join("child.toml");
-    std::fs::write(&child, "extends = \"base.toml\"\n[robot]\nplugin = \"franka\"\n").unwrap();
+    std::fs::write(
+        &child,
+        "extends = \"base.toml\"\n[robot]\nplugin = \"franka\"\n",
+    )
+    .unwrap();
     let e = &TaskSpec::load(&child).unwrap_err().0[0];
     assert!(e.file.ends_with("base.toml"), "{}", e);
     assert_eq!(e.line, Some(3));
@@ -88,10 +105,15 @@ fn extends_cycle_is_detected() {
 
 #[test]
 fn camera_model_from_fov_and_look_at() {
-    let text = format!("{MINIMAL}[camera]\nwidth = 64\nheight = 48\nfov_y_deg = 90.0\nposition = [1.0, 0.0, 1.0]\nlook_at = [0.0, 0.0, 0.0]\n");
+    let text = format!(
+        "{MINIMAL}[camera]\nwidth = 64\nheight = 48\nfov_y_deg = 90.0\nposition = [1.0, 0.0, 1.0]\nlook_at = [0.0, 0.0, 0.0]\n"
+    );
     let (k, e) = parse(&text).unwrap().camera_model().unwrap();
     assert!((k.fy - 24.0).abs() < 1e-9);
-    assert!((e.camera_to_base.translation.vector - nalgebra::Vector3::new(1.0, 0.0, 1.0)).norm() < 1e-12);
+    assert!(
+        (e.camera_to_base.translation.vector - nalgebra::Vector3::new(1.0, 0.0, 1.0)).norm()
+            < 1e-12
+    );
 }
 
 #[test]
@@ -101,5 +123,9 @@ fn unknown_plugins_are_reported_with_their_key() {
     let e = &s.check_plugins(&registry).unwrap_err().0[0];
     assert_eq!(e.key.as_deref(), Some("robot.plugin"));
     assert_eq!(e.line, Some(4));
-    assert!(e.message.contains("no robot plugin named `franka`"), "{}", e.message);
+    assert!(
+        e.message.contains("no robot plugin named `franka`"),
+        "{}",
+        e.message
+    );
 }

@@ -7,6 +7,7 @@
 //! This crate deliberately depends on neither burn nor rapier: a plugin author compiles only what
 //! their plugin uses.
 
+pub mod dataset;
 pub mod keypoints;
 pub mod kinematics;
 pub mod plugin;

@@ -1,0 +1,108 @@
+//! rapier3d in bevy_ecs: rapier's sets live in the [`Physics`] resource, every rigid body of the
+//! scene is an entity whose [`SimBody`] component holds its rapier handle (with [`SceneObject`]
+//! on the object's entity and [`ObjectJoint`] on each joint's), and [`step_physics`] advances
+//! the world in the runtime's `Step` set with the spec's physics step.
+
+mod components;
+pub mod friction;
+mod joints;
+mod spawn;
+
+pub use components::{ObjectJoint, SceneObject, SimBody};
+pub use joints::JointState;
+pub use spawn::{groups, spawn_object, spawn_table};
+
+use bevy_ecs::prelude::*;
+use rapier3d::prelude::{PhysicsWorld, Vector};
+
+/// rapier's state: bodies, colliders, joints, broad and narrow phase, solver.
+#[derive(Resource)]
+pub struct Physics(pub PhysicsWorld);
+
+impl Default for Physics {
+    fn default() -> Self {
+        let mut world = PhysicsWorld::new();
+        // The framework's base frame is z-up.
+        world.gravity = Vector::new(0.0, 0.0, -9.81);
+        Self(world)
+    }
+}
+
+/// The spec's physics step: `dt` seconds per step, `substeps` steps per control tick.
+#[derive(Resource, Debug, Clone, Copy, PartialEq)]
+pub struct PhysicsSettings {
+    /// Physics step, seconds.
+    pub dt: f64,
+    /// Steps per control tick.
+    pub substeps: u32,
+}
+
+impl PhysicsSettings {
+    /// The number of steps that advance `duration` seconds: `duration / dt` rounded, at least
+    /// one for any positive duration (a control period that is not a multiple of `dt` is
+    /// covered by slightly shorter or longer steps, never by skipping time).
+    pub fn steps_for(&self, duration: f64) -> u32 {
+        if duration <= 0.0 || self.dt <= 0.0 {
+            return 0;
+        }
+        ((duration / self.dt).round() as u32).max(1)
+    }
+}
+
+/// How much simulated time the next run of [`step_physics`] advances, seconds. The environment
+/// sets it before running the `Step` set; it is cleared after the step.
+#[derive(Resource, Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepRequest(pub f64);
+
+/// Advances the physics by the [`StepRequest`] with [`PhysicsSettings::steps_for`] steps, moving
+/// the robot ([`crate::robot::SimRobot`]) and the joint friction motors before each one. An
+/// exclusive system: it owns the world while it steps.
+pub fn step_physics(world: &mut World) {
+    let Some(duration) = world.get_resource::<StepRequest>().map(|r| r.0) else {
+        return;
+    };
+    let settings = world
+        .get_resource::<PhysicsSettings>()
+        .copied()
+        .unwrap_or(PhysicsSettings {
+            dt: 0.002,
+            substeps: 1,
+        });
+    let n = settings.steps_for(duration);
+    if n == 0 {
+        return;
+    }
+    let h = (duration / f64::from(n)) as f32;
+    let mut friction = world.remove_resource::<friction::FrictionJoints>();
+    let mut robot = world.remove_resource::<crate::robot::SimRobot>();
+    let mut physics = world.resource_mut::<Physics>();
+    let params = &mut physics.0.integration_parameters;
+    params.dt = h;
+    // rapier's contact stiffness defaults are tuned for 60 Hz steps (natural frequency 30 Hz,
+    // ω·dt ≈ 3). Keep that ratio at our step: at 2 ms a light object squeezed by a 20 N finger
+    // sinks 0.3 mm into it instead of 2 cm.
+    params.contact_softness.natural_frequency = 0.25 / h;
+    params.static_contact_softness.natural_frequency = 0.5 / h;
+    for k in 1..=n {
+        if let Some(f) = friction.as_mut() {
+            f.apply(&mut physics);
+        }
+        if let Some(r) = robot.as_mut() {
+            r.before_substep(&mut physics, k, n);
+        }
+        physics.0.step();
+    }
+    if let Some(r) = robot.as_mut() {
+        r.after_tick(&physics, duration);
+    }
+    if let Some(f) = friction {
+        world.insert_resource(f);
+    }
+    if let Some(r) = robot {
+        world.insert_resource(r);
+    }
+    world.insert_resource(StepRequest(0.0));
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,60 @@
+//! ViT-S/14 forward at 224×224 on the CPU backend (`flex`).
+//!
+//! `cargo bench -p skil-backbone-dinov2 --bench vit`; `SKIL_BENCH_THREADS` (default 2) sets the
+//! thread count, to compare with `scripts/bench_onnxruntime.py --threads N`. The weights are
+//! random (timing does not depend on them), so the bench needs no cache.
+
+use burn::tensor::Device;
+use criterion::{Criterion, criterion_group, criterion_main};
+use skil_backbone_dinov2::{DinoV2Config, DinoV2Extractor};
+use skil_core::plugin::FeatureExtractor;
+use skil_core::types::RgbImage;
+
+fn threads() -> usize {
+    std::env::var("SKIL_BENCH_THREADS")
+        .ok()
+        .and_then(|t| t.parse().ok())
+        .unwrap_or(2)
+}
+
+fn vit_s14(c: &mut Criterion) {
+    let device = Device::flex();
+    let config = DinoV2Config::vits14();
+    let model = config.init(&device);
+    let threads = threads();
+    let mut ex = DinoV2Extractor::from_model(
+        model,
+        config,
+        "vits14",
+        "random".into(),
+        (224, 224),
+        device.clone(),
+        threads,
+    )
+    .expect("extractor");
+    let pixels: Vec<f32> = (0..3 * 224 * 224)
+        .map(|i| ((i % 97) as f32 / 48.0) - 1.0)
+        .collect();
+    let mut group = c.benchmark_group(format!("vit_s14_224/threads={threads}"));
+    group.sample_size(20);
+    group.bench_function("forward", |b| {
+        b.iter(|| {
+            ex.patch_tokens(pixels.clone(), (224, 224))
+                .expect("forward")
+        })
+    });
+    // The plugin path: a 640×480 frame, resized and normalised, to a FeatureMap.
+    let frame = RgbImage::from_raw(
+        640,
+        480,
+        (0..640 * 480 * 3).map(|i| (i % 251) as u8).collect(),
+    )
+    .expect("frame");
+    group.bench_function("extract_640x480", |b| {
+        b.iter(|| ex.extract(&frame).expect("extract"))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, vit_s14);
+criterion_main!(benches);

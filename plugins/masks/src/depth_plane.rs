@@ -412,6 +412,7 @@ mod tests {
             rgb: RgbImage::filled(w, h, 0),
             depth: DepthImage::from_raw(w, h, depth).unwrap(),
             segmentation: None,
+            labels: None,
             intrinsics,
             extrinsics,
             stamp: 0.0,

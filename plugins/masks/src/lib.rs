@@ -51,6 +51,7 @@ pub(crate) mod test_util {
             rgb: RgbImage::filled(w, h, 0),
             depth,
             segmentation: seg,
+            labels: None,
             intrinsics: CameraIntrinsics::from_fov_y(w, h, 60.0),
             extrinsics: CameraExtrinsics {
                 camera_to_base: nalgebra::Isometry3::identity(),

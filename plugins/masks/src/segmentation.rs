@@ -12,63 +12,142 @@ use crate::PREFIX;
 
 const NAME: &str = "sim-segmentation";
 
-/// Selects the pixels whose segment id is one of `ids`.
-///
-/// Ids are the simulator's numbers (body and part). Choosing objects by name (`objects =
-/// ["cup"]`, as the task spec sketches) needs the simulator's name → id table, which the
-/// simulator crate will pass in when it builds this source; until then a spec gives `ids`.
+/// What a [`SimSegmentation`] selects.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Selection {
+    /// Segment ids (the simulator's numbers).
+    Ids(BTreeSet<u16>),
+    /// Object or `object.part` names, resolved per frame through [`CameraFrame::labels`]
+    /// (ids can differ between scenes, names do not).
+    Names(Vec<String>),
+}
+
+/// Selects the pixels of chosen simulator segments: by name (`objects = ["cup"]`, or
+/// `"cup.handle"` for one part) or by id (`ids = [3, 4]`).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct SimSegmentation {
-    ids: BTreeSet<u16>,
+    selection: Selection,
 }
 
 impl SimSegmentation {
     /// Selects the given segment ids.
     pub fn new(ids: impl IntoIterator<Item = u16>) -> Self {
         Self {
-            ids: ids.into_iter().collect(),
+            selection: Selection::Ids(ids.into_iter().collect()),
         }
     }
 
-    /// The selected ids.
-    pub fn ids(&self) -> &BTreeSet<u16> {
-        &self.ids
+    /// Selects the segments of the given object (or `object.part`) names.
+    pub fn by_name(names: impl IntoIterator<Item = impl Into<String>>) -> Self {
+        Self {
+            selection: Selection::Names(names.into_iter().map(Into::into).collect()),
+        }
     }
+
+    /// What is selected.
+    pub fn selection(&self) -> &Selection {
+        &self.selection
+    }
+
+    /// The ids selected in `frame`.
+    fn ids_in(&self, frame: &CameraFrame) -> PluginResult<BTreeSet<u16>> {
+        match &self.selection {
+            Selection::Ids(ids) => Ok(ids.clone()),
+            Selection::Names(names) => {
+                let Some(labels) = &frame.labels else {
+                    return Err(PluginError::failed(
+                        NAME,
+                        "the camera frame has no segment labels, so object names cannot be \
+                         resolved; give `ids` instead, or use a source that labels its frames",
+                    ));
+                };
+                let mut ids = BTreeSet::new();
+                for (i, name) in names.iter().enumerate() {
+                    let found = labels.ids_of(name).map_err(|e| PluginError::Param {
+                        key: format!("{PREFIX}.objects[{i}]"),
+                        message: e,
+                    })?;
+                    ids.extend(found);
+                }
+                Ok(ids)
+            }
+        }
+    }
+}
+
+fn string_list(p: &ParamReader<'_>, key: &str, items: &[Value]) -> PluginResult<Vec<String>> {
+    if items.is_empty() {
+        return Err(p.invalid(key, "expected a non-empty array of object names"));
+    }
+    items
+        .iter()
+        .enumerate()
+        .map(|(i, v)| match v {
+            Value::String(s) if !s.is_empty() => Ok(s.clone()),
+            other => Err(p.invalid(
+                &format!("{key}[{i}]"),
+                format!("expected an object name such as \"cup\" or \"cup.handle\", found {other}"),
+            )),
+        })
+        .collect()
 }
 
 pub(crate) fn register(registry: &Registry) -> PluginResult<()> {
     registry.register::<kind::Mask>(
         NAME,
-        "pixels whose simulator segmentation id is in a list",
-        vec![ParamDoc::new(
-            "ids",
-            "array of integers in 0..=65535",
-            "required",
-            "segment ids to select (0 is the background)",
-        )],
+        "pixels of named simulator objects/parts (or of segment ids)",
+        vec![
+            ParamDoc::new(
+                "objects",
+                "array of strings",
+                "required unless `ids`",
+                "objects (`cup`) or parts (`cup.handle`) to select",
+            ),
+            ParamDoc::new(
+                "ids",
+                "array of integers in 0..=65535",
+                "required unless `objects`",
+                "segment ids to select (0 is the background)",
+            ),
+        ],
         |params| {
             let mut p = ParamReader::new(params, PREFIX);
-            if p.value("objects").is_some() {
-                return Err(p.invalid(
-                    "objects",
-                    "object names need the simulator's name → id table, which this build does \
-                     not pass in yet; give the segment ids instead, e.g. `ids = [3, 4]`",
-                ));
-            }
-            let ids = match p.value("ids") {
-                None => return Err(p.invalid("ids", "missing: give the segment ids to select")),
-                Some(Value::Array(items)) if !items.is_empty() => items
-                    .iter()
-                    .enumerate()
-                    .map(|(i, v)| match v {
-                        Value::Integer(n) if (0..=u16::MAX as i64).contains(n) => Ok(*n as u16),
-                        other => Err(p.invalid(
-                            &format!("ids[{i}]"),
-                            format!("expected an integer in 0..=65535, found {other}"),
-                        )),
-                    })
-                    .collect::<PluginResult<Vec<u16>>>()?,
-                Some(other) => {
+            let objects = p.value("objects").cloned();
+            let ids = p.value("ids").cloned();
+            let source = match (objects, ids) {
+                (Some(_), Some(_)) => {
+                    return Err(p.invalid("ids", "give either `objects` or `ids`, not both"));
+                }
+                (None, None) => {
+                    return Err(p.invalid(
+                        "objects",
+                        "missing: give the objects to select, e.g. `objects = [\"cup\"]` \
+                         (or segment `ids`)",
+                    ));
+                }
+                (Some(Value::Array(items)), None) => {
+                    SimSegmentation::by_name(string_list(&p, "objects", &items)?)
+                }
+                (Some(other), None) => {
+                    return Err(p.invalid(
+                        "objects",
+                        format!("expected a non-empty array of object names, found {other}"),
+                    ));
+                }
+                (None, Some(Value::Array(items))) if !items.is_empty() => SimSegmentation::new(
+                    items
+                        .iter()
+                        .enumerate()
+                        .map(|(i, v)| match v {
+                            Value::Integer(n) if (0..=u16::MAX as i64).contains(n) => Ok(*n as u16),
+                            other => Err(p.invalid(
+                                &format!("ids[{i}]"),
+                                format!("expected an integer in 0..=65535, found {other}"),
+                            )),
+                        })
+                        .collect::<PluginResult<Vec<u16>>>()?,
+                ),
+                (None, Some(other)) => {
                     return Err(p.invalid(
                         "ids",
                         format!("expected a non-empty array of integers, found {other}"),
@@ -76,7 +155,7 @@ pub(crate) fn register(registry: &Registry) -> PluginResult<()> {
                 }
             };
             p.finish()?;
-            Ok(Box::new(SimSegmentation::new(ids)))
+            Ok(Box::new(source))
         },
     )
 }
@@ -90,20 +169,20 @@ impl MaskSource for SimSegmentation {
                 "the camera frame has no segmentation image (only simulator cameras provide one)",
             ));
         };
-        let data: Vec<bool> = seg
-            .as_slice()
-            .iter()
-            .map(|id| self.ids.contains(id))
-            .collect();
+        let ids = self.ids_in(frame)?;
+        let data: Vec<bool> = seg.as_slice().iter().map(|id| ids.contains(id)).collect();
         if !data.iter().any(|&b| b) {
             let present: BTreeSet<u16> = seg.as_slice().iter().copied().collect();
             let list =
                 |s: &BTreeSet<u16>| s.iter().map(u16::to_string).collect::<Vec<_>>().join(", ");
+            let what = match &self.selection {
+                Selection::Names(n) => format!("{} (ids [{}])", n.join(", "), list(&ids)),
+                Selection::Ids(_) => format!("the ids [{}]", list(&ids)),
+            };
             return Err(PluginError::failed(
                 NAME,
                 format!(
-                    "no pixel has one of the ids [{}]; ids in this frame: [{}]",
-                    list(&self.ids),
+                    "no pixel shows {what}: the mask is empty; ids in this frame: [{}]",
                     list(&present)
                 ),
             ));
@@ -166,13 +245,53 @@ mod tests {
     }
 
     #[test]
+    fn selects_objects_and_parts_by_name() {
+        use skil_core::types::{SegmentLabel, SegmentLabels};
+        let seg = SegmentationImage::from_raw(3, 2, vec![0, 1, 2, 2, 3, 1]).unwrap();
+        let mut f = frame(3, 2, DepthImage::filled(3, 2, 1.0), Some(seg));
+        let label = |o: &str, p: &str| SegmentLabel {
+            object: o.into(),
+            part: p.into(),
+        };
+        f.labels = Some(std::sync::Arc::new(SegmentLabels::new(vec![
+            label("table", "top"),
+            label("cup", "body"),
+            label("cup", "handle"),
+        ])));
+        let m = source("objects = [\"cup\"]").unwrap().mask(&f).unwrap();
+        assert_eq!(m.pixels().count(), 3);
+        let m = source("objects = [\"cup.handle\"]")
+            .unwrap()
+            .mask(&f)
+            .unwrap();
+        assert_eq!(m.pixels().collect::<Vec<_>>(), vec![Pixel::new(1, 1)]);
+        let e = source("objects = [\"mug\"]")
+            .unwrap()
+            .mask(&f)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("objects[0]") && e.contains("known: table, cup"),
+            "{e}"
+        );
+        f.labels = None;
+        let e = source("objects = [\"cup\"]")
+            .unwrap()
+            .mask(&f)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("no segment labels"), "{e}");
+    }
+
+    #[test]
     fn bad_params_name_the_key() {
         for (toml, want) in [
-            ("", "keypoints.mask.ids`: missing"),
+            ("", "keypoints.mask.objects`: missing"),
             ("ids = []", "non-empty"),
             ("ids = [70000]", "keypoints.mask.ids[0]"),
             ("ids = [1, \"cup\"]", "keypoints.mask.ids[1]"),
-            ("objects = [\"cup\"]", "keypoints.mask.objects"),
+            ("objects = [\"cup\"]\nids = [1]", "not both"),
+            ("objects = [1]", "keypoints.mask.objects[0]"),
             ("ids = [1]\nid = 2", "keypoints.mask.id`"),
         ] {
             let e = source(toml).err().unwrap().to_string();

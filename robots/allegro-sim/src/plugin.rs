@@ -9,7 +9,7 @@ use skil_core::kinematics::{JointLimits, RobotModel};
 use skil_core::plugin::{
     Lifecycle, ParamDoc, ParamReader, PluginError, PluginResult, Registry, Robot, RobotInfo, kind,
 };
-use skil_core::types::{Command, RobotState};
+use skil_core::types::{Command, RobotState, TcpTarget};
 
 use super::{HOME, NAME};
 
@@ -258,6 +258,28 @@ impl Robot for Allegro {
 
     fn model(&self) -> Option<&RobotModel> {
         Some(self.hal.model())
+    }
+    fn set_joint_backend(&mut self, backend: Box<dyn JointBackend>) -> PluginResult<()> {
+        self.hal.set_backend(backend)
+    }
+    fn home_configuration(&self) -> Option<Vec<f64>> {
+        Some(self.hal.home().to_vec())
+    }
+
+    /// The palm twist that reaches the target in one control period, as a fraction of the
+    /// largest palm speeds (clipped to [-1, 1]), and every hand joint at `2·grip − 1` (open at
+    /// the lower limits, curled at the upper ones).
+    fn action_towards(&self, state: &RobotState, target: &TcpTarget) -> PluginResult<Vec<f32>> {
+        let dt = self.config.control_period;
+        let v = (target.pose.translation.vector - state.ee_pose.translation.vector)
+            / (dt * self.config.max_palm_speed);
+        let w = (target.pose.rotation * state.ee_pose.rotation.inverse()).scaled_axis()
+            / (dt * self.config.max_palm_angular_speed);
+        let c = |x: f64| x.clamp(-1.0, 1.0) as f32;
+        let hand = c(2.0 * target.grip.clamp(0.0, 1.0) - 1.0);
+        let mut a = vec![c(v.x), c(v.y), c(v.z), c(w.x), c(w.y), c(w.z)];
+        a.extend(std::iter::repeat_n(hand, self.hand_limits.len()));
+        Ok(a)
     }
 }
 

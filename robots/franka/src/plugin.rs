@@ -9,7 +9,7 @@ use skil_core::kinematics::{IkOptions, RobotModel};
 use skil_core::plugin::{
     Lifecycle, ParamDoc, ParamReader, PluginError, PluginResult, Registry, Robot, RobotInfo, kind,
 };
-use skil_core::types::{Command, GripperCommand, RobotState};
+use skil_core::types::{Command, GripperCommand, RobotState, TcpTarget};
 
 use super::{HOME, MAX_WIDTH, NAME};
 
@@ -343,6 +343,45 @@ impl Robot for Franka {
 
     fn model(&self) -> Option<&RobotModel> {
         Some(self.hal.model())
+    }
+    fn set_joint_backend(&mut self, backend: Box<dyn JointBackend>) -> PluginResult<()> {
+        self.hal.set_backend(backend)
+    }
+    fn home_configuration(&self) -> Option<Vec<f64>> {
+        Some(self.hal.home().to_vec())
+    }
+
+    /// Absolute mode: the target pose and `width = (1 − grip) × 0.08 m`. Delta mode: the
+    /// translation and rotation towards the target, clipped to one action's reach, and
+    /// `grip` as an effort (`2·grip − 1`).
+    fn action_towards(&self, state: &RobotState, target: &TcpTarget) -> PluginResult<Vec<f32>> {
+        let grip = target.grip.clamp(0.0, 1.0);
+        let p = target.pose.translation.vector;
+        match self.config.mode {
+            ActionMode::Absolute => {
+                let q = target.pose.rotation.coords; // [i, j, k, w]
+                let width = (1.0 - grip) * MAX_WIDTH;
+                Ok([p.x, p.y, p.z, q[0], q[1], q[2], q[3], width]
+                    .iter()
+                    .map(|x| *x as f32)
+                    .collect())
+            }
+            ActionMode::Delta => {
+                let dp = (p - state.ee_pose.translation.vector) / self.config.delta_translation;
+                let dr = (target.pose.rotation * state.ee_pose.rotation.inverse()).scaled_axis()
+                    / self.config.delta_rotation;
+                let c = |x: f64| x.clamp(-1.0, 1.0) as f32;
+                Ok(vec![
+                    c(dp.x),
+                    c(dp.y),
+                    c(dp.z),
+                    c(dr.x),
+                    c(dr.y),
+                    c(dr.z),
+                    c(2.0 * grip - 1.0),
+                ])
+            }
+        }
     }
 }
 

@@ -9,7 +9,7 @@ use skil_core::kinematics::{IkOptions, RobotModel};
 use skil_core::plugin::{
     Lifecycle, ParamDoc, ParamReader, PluginError, PluginResult, Registry, Robot, RobotInfo, kind,
 };
-use skil_core::types::{Command, GripperCommand, RobotState};
+use skil_core::types::{Command, GripperCommand, RobotState, TcpTarget};
 
 use super::{ACTION_SCALE, HOME, MAX_WIDTH, NAME, WORKSPACE_MAX, WORKSPACE_MIN, hand_rotation};
 
@@ -266,6 +266,27 @@ impl Robot for Sawyer {
 
     fn model(&self) -> Option<&RobotModel> {
         Some(self.hal.model())
+    }
+    fn set_joint_backend(&mut self, backend: Box<dyn JointBackend>) -> PluginResult<()> {
+        self.hal.set_backend(backend)
+    }
+    fn home_configuration(&self) -> Option<Vec<f64>> {
+        Some(self.hal.home().to_vec())
+    }
+
+    /// `[dx, dy, dz]` towards the target position in units of `action_scale`, clipped to
+    /// [-1, 1] (MetaWorld's hand orientation is fixed, so the target's rotation is ignored), and
+    /// the grip as an effort `2·grip − 1`.
+    fn action_towards(&self, state: &RobotState, target: &TcpTarget) -> PluginResult<Vec<f32>> {
+        let d = (target.pose.translation.vector - state.ee_pose.translation.vector)
+            / self.config.action_scale;
+        let c = |x: f64| x.clamp(-1.0, 1.0) as f32;
+        Ok(vec![
+            c(d.x),
+            c(d.y),
+            c(d.z),
+            c(2.0 * target.grip.clamp(0.0, 1.0) - 1.0),
+        ])
     }
 }
 

@@ -4,7 +4,7 @@
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::types::{CameraExtrinsics, CameraIntrinsics};
+use crate::types::{CameraExtrinsics, CameraIntrinsics, SegmentLabels};
 
 /// The `format` value of every SKIL dataset.
 pub const FORMAT: &str = "skil-dataset";
@@ -98,6 +98,8 @@ pub struct EpisodeInfo {
     pub situation: Option<u8>,
     /// Whether the task succeeded, when known.
     pub success: Option<bool>,
+    /// Names of the segmentation ids, when the episode has a labelled segmentation channel.
+    pub labels: Option<SegmentLabels>,
 }
 
 impl EpisodeInfo {
@@ -126,6 +128,9 @@ pub struct EpisodeMeta {
     pub has_segmentation: bool,
     /// Position in the episode list.
     pub index: usize,
+    /// Names of the segmentation ids (object and part), when known.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub labels: Option<SegmentLabels>,
     /// Seed of the episode's randomisation.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub seed: Option<u64>,

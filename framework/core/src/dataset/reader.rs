@@ -8,6 +8,7 @@ use super::episode::{EpisodeData, Expected};
 use super::meta::{DatasetMeta, FORMAT, FORMAT_VERSION, episode_file_name};
 use super::writer::hex;
 use super::{DatasetError, META_FILE};
+use crate::types::CameraFrame;
 
 /// An opened dataset: its metadata, with episodes loaded on demand.
 #[derive(Debug, Clone)]
@@ -75,6 +76,41 @@ impl Dataset {
     /// Whether the dataset has no episodes.
     pub fn is_empty(&self) -> bool {
         self.meta.episodes.is_empty()
+    }
+
+    /// Frame `t` of episode `index` (loaded as `data`) as the camera saw it: images, the
+    /// dataset's camera model, the segment labels, and the time stamp from the spec's `control_hz`
+    /// (`dt` seconds per frame).
+    pub fn camera_frame(
+        &self,
+        index: usize,
+        data: &EpisodeData,
+        t: usize,
+        dt: f64,
+    ) -> Result<CameraFrame, DatasetError> {
+        if t >= data.frames() {
+            return Err(DatasetError::format(
+                self.dir.join(META_FILE),
+                format!("no frame {t} in episode {index} ({} frames)", data.frames()),
+            ));
+        }
+        let (rgb, depth, segmentation) = data.images_at(t);
+        let (intrinsics, extrinsics) = self.meta.camera.model();
+        let labels = self
+            .meta
+            .episodes
+            .get(index)
+            .and_then(|e| e.labels.clone())
+            .map(std::sync::Arc::new);
+        Ok(CameraFrame {
+            rgb,
+            depth,
+            segmentation,
+            labels,
+            intrinsics,
+            extrinsics,
+            stamp: t as f64 * dt,
+        })
     }
 
     /// Loads episode `index`, checking its hash and the shape of every tensor.

@@ -27,6 +27,7 @@ fn frame(t: usize) -> CameraFrame {
         rgb: RgbImage::from_raw(W, H, rgb).unwrap(),
         depth: DepthImage::from_raw(W, H, depth).unwrap(),
         segmentation: Some(SegmentationImage::from_raw(W, H, seg).unwrap()),
+        labels: None,
         intrinsics: k,
         extrinsics: CameraExtrinsics {
             camera_to_base: Isometry3::identity(),
@@ -56,6 +57,12 @@ fn write(dir: &std::path::Path) -> DatasetMeta {
             split: Some("train".into()),
             situation: Some(0),
             success: Some(true),
+            labels: Some(crate::types::SegmentLabels::new(vec![
+                crate::types::SegmentLabel {
+                    object: "cup".into(),
+                    part: "body".into(),
+                },
+            ])),
         },
     )
     .unwrap();
@@ -80,6 +87,12 @@ fn reloads_exactly() {
     let (rgb, depth, seg) = human.images_at(1);
     let f = frame(1);
     assert_eq!((rgb, depth, seg), (f.rgb, f.depth, f.segmentation));
+    let ep0 = data.load_episode(0).unwrap();
+    let cf = data.camera_frame(0, &ep0, 2, 0.1).unwrap();
+    assert_eq!(cf.rgb, frame(2).rgb);
+    assert_eq!(cf.labels.as_ref().unwrap().ids_of("cup").unwrap(), vec![1]);
+    assert!((cf.stamp - 0.2).abs() < 1e-12);
+    assert!(data.camera_frame(0, &ep0, 3, 0.1).is_err());
     let (k, e) = data.meta().camera.model();
     let (k0, e0) = header().camera.model();
     assert_eq!(k, k0);

@@ -97,6 +97,7 @@ impl DatasetWriter {
             has_actions: episode.action_dim().is_some(),
             has_segmentation: episode.has_segmentation(),
             index,
+            labels: info.labels,
             seed: info.seed,
             sha256,
             situation: info.situation,

@@ -23,21 +23,31 @@
 //! matched pixel from the median of a small window, else from the keypoint's previous position,
 //! and counting each event ([`DepthEvents`]). [`KeypointPerception`] chains a backbone, the
 //! matcher and the describer into the runtime's [`Perception`](crate::runtime::Perception) stage.
+//!
+//! [`Reference::save`] / [`Reference::load`] read and write `reference.safetensors` (see the
+//! `file` module's layout); [`DescriptorCache`] computes the descriptors of a whole dataset once
+//! and keeps them beside it, keyed by backbone, weights and reference.
 
 mod bilinear;
+pub mod cache;
 mod depth;
 mod error;
+mod file;
 mod matcher;
 pub mod naive;
 mod perception;
 mod reference;
 
 #[cfg(test)]
+mod store_tests;
+#[cfg(test)]
 mod tests;
 
 pub use bilinear::{AxisTap, axis_taps};
+pub use cache::{CacheError, CacheStatus, DescriptorCache, EpisodeDescriptors};
 pub use depth::{DepthConfig, DepthEvents, DepthSource, Described, Describer};
 pub use error::KeypointError;
+pub use file::{REFERENCE_FILE, ReferenceFileError};
 pub use matcher::{Matcher, Matches};
 pub use perception::{KeypointFrame, KeypointPerception};
 pub use reference::Reference;

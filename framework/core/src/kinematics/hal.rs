@@ -145,6 +145,13 @@ impl HalCore {
         })
     }
 
+    /// Replaces the backend, resetting it to the home configuration; the lifecycle is kept.
+    pub fn set_backend(&mut self, mut backend: Box<dyn JointBackend>) -> PluginResult<()> {
+        backend.reset(&self.home)?;
+        self.backend = backend;
+        Ok(())
+    }
+
     /// The model.
     pub fn model(&self) -> &RobotModel {
         &self.model

@@ -120,6 +120,38 @@ pub trait Robot: Send {
     fn model(&self) -> Option<&crate::kinematics::RobotModel> {
         None
     }
+    /// Replaces what executes the commands (a simulator's joints instead of the kinematic
+    /// stand-in), keeping the lifecycle; the new backend is reset to the home configuration.
+    /// Robots without a joint-level backend refuse.
+    fn set_joint_backend(
+        &mut self,
+        backend: Box<dyn crate::kinematics::hal::JointBackend>,
+    ) -> PluginResult<()> {
+        drop(backend);
+        Err(super::PluginError::failed(
+            &self.info().name,
+            "this robot plugin does not accept a joint backend (it cannot run in the simulator)",
+        ))
+    }
+    /// One action of this robot's action space that moves towards `target` within one control
+    /// tick, from `state`: the inverse of [`Robot::action_to_command`], used by scripted experts
+    /// and teleoperation so their commands take the same path (action → command → guard) as a
+    /// policy's. Robots without such a mapping refuse.
+    fn action_towards(
+        &self,
+        state: &RobotState,
+        target: &crate::types::TcpTarget,
+    ) -> PluginResult<Vec<f32>> {
+        let _ = (state, target);
+        Err(super::PluginError::failed(
+            &self.info().name,
+            "this robot plugin cannot turn a TCP target into an action (no scripted experts)",
+        ))
+    }
+    /// The full joint configuration (arm, gripper, hand) the robot starts episodes at.
+    fn home_configuration(&self) -> Option<Vec<f64>> {
+        None
+    }
 }
 
 /// How an episode is set up: which objects and which environment changes.
@@ -162,4 +194,11 @@ pub trait Environment: Send {
     fn step(&mut self, dt: f64) -> PluginResult<()>;
     /// Evaluates the task's success predicate.
     fn status(&mut self) -> PluginResult<TaskStatus>;
+    /// Puts `robot` into the environment (a simulator replaces its joint backend with its own
+    /// joints). Called once by [`crate::runtime::Runtime::from_spec`]; the default accepts any
+    /// robot and changes nothing.
+    fn connect_robot(&mut self, robot: &mut dyn Robot) -> PluginResult<()> {
+        let _ = robot;
+        Ok(())
+    }
 }

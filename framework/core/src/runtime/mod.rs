@@ -218,13 +218,23 @@ impl Runtime {
                 .map_err(|e| spec.error_at("safety", e))?;
             rt = rt.with_guard(Box::new(guard));
         }
-        rt = rt.with_robot(robot);
+        let mut robot = robot;
         if let Some(env) = &spec.task.environment {
-            let env = registry
-                .create::<kind::Env>(&spec.plugin_name(env), &toml::Table::new())
+            // The environment factory gets the spec's file: a simulator builds its scene, camera
+            // and success predicates from the whole spec, not from a params table.
+            let mut params = toml::Table::new();
+            params.insert(
+                "spec_path".into(),
+                toml::Value::String(spec.path().display().to_string()),
+            );
+            let mut env = registry
+                .create::<kind::Env>(&spec.plugin_name(env), &params)
+                .map_err(|e| spec.error_at("task.environment", e.to_string()))?;
+            env.connect_robot(robot.as_mut())
                 .map_err(|e| spec.error_at("task.environment", e.to_string()))?;
             rt = rt.with_environment(env);
         }
+        rt = rt.with_robot(robot);
         if let Some(p) = &spec.policy {
             let policy = registry
                 .create::<kind::PolicyKind>(&spec.plugin_name(&p.plugin), &p.params)

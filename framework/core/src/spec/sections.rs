@@ -293,6 +293,14 @@ pub struct MoveToSpec {
     /// Extra TCP rotation about the frame's z axis, degrees.
     #[serde(default)]
     pub yaw_deg: f64,
+    /// Read `offset` along the base frame's axes instead of the target frame's (for frames that
+    /// tilt, such as a lid's edge).
+    #[serde(default)]
+    pub offset_in_base: bool,
+    /// A held object (or `object.part`) to bring to the target instead of the TCP: the TCP
+    /// goes wherever puts that frame's origin at `frame` + `offset`.
+    #[serde(default)]
+    pub carried: Option<String>,
 }
 
 /// Gripper state to command.

@@ -2,7 +2,7 @@
 
 use nalgebra::{Isometry3, Point3, Vector3};
 
-use super::{DepthImage, Pixel, RgbImage, SegmentationImage, ShapeError};
+use super::{DepthImage, Pixel, RgbImage, SegmentLabels, SegmentationImage, ShapeError};
 
 /// Pinhole intrinsics in pixels for an image of `width × height`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -92,6 +92,8 @@ pub struct CameraFrame {
     pub depth: DepthImage,
     /// Per-pixel segment ids of the same size, when the source provides them (simulators do).
     pub segmentation: Option<SegmentationImage>,
+    /// What the segmentation ids are (object and part names), when the source knows.
+    pub labels: Option<std::sync::Arc<SegmentLabels>>,
     /// Intrinsics of the camera for this image size.
     pub intrinsics: CameraIntrinsics,
     /// Pose of the camera in the robot base frame.

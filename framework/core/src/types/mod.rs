@@ -13,6 +13,7 @@ mod camera;
 mod features;
 mod image;
 mod keypoint;
+mod labels;
 mod observation;
 mod robot;
 
@@ -21,8 +22,9 @@ pub use camera::{CameraExtrinsics, CameraFrame, CameraIntrinsics};
 pub use features::FeatureMap;
 pub use image::{DepthImage, Mask, Pixel, RgbImage, SegmentationImage};
 pub use keypoint::{DescriptorFrame, KeypointDescriptor};
+pub use labels::{SegmentLabel, SegmentLabels};
 pub use observation::{ObsFrame, ObsWindow};
-pub use robot::{Command, GripperCommand, RobotState};
+pub use robot::{Command, GripperCommand, RobotState, TcpTarget};
 
 /// A shape mismatch in a data type: what was expected and what was given.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

@@ -52,6 +52,17 @@ impl RobotState {
     }
 }
 
+/// Where a scripted expert (or a teleoperator) wants the tool to be: the robot plugin turns it
+/// into one action of its own action space ([`crate::plugin::Robot::action_towards`]), so the
+/// expert drives every robot through the same action semantics as a policy.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TcpTarget {
+    /// TCP pose in the base frame. Robots whose actions carry no orientation ignore its rotation.
+    pub pose: Isometry3<f64>,
+    /// How closed the gripper or hand should be: 0 fully open, 1 fully closed.
+    pub grip: f64,
+}
+
 /// A gripper command.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum GripperCommand {

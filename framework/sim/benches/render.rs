@@ -74,7 +74,45 @@ fn bench(c: &mut Criterion) {
     }
     let mut env = scene(128);
     g.bench_function("physics_tick_50_steps", |b| b.iter(|| env.step_world(0.1)));
+    // The expert moving the arm through the whole task: expert, IK, guard, HAL, physics and a
+    // render per tick, as `skil collect` runs it.
+    for size in [128u32, 224] {
+        let mut task = expert_task(size);
+        let setup = EpisodeSetup {
+            seed: 1,
+            split: Split::Train,
+            situation: 0,
+        };
+        let mut state = task.reset(&setup).expect("reset");
+        g.bench_function(format!("expert_tick_{size}"), |b| {
+            b.iter(|| {
+                let frame = task.render();
+                let (_, status) = task.expert_tick(&state).expect("tick");
+                state = if matches!(status, skil_sim::ExpertStatus::Running { .. }) {
+                    task.state().expect("state")
+                } else {
+                    task.reset(&setup).expect("reset")
+                };
+                frame
+            })
+        });
+    }
     g.finish();
+}
+
+/// The pick-mouse task with its Franka, camera resized to `size`².
+fn expert_task(size: u32) -> skil_sim::SimTask {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let spec = TaskSpec::load(&root.join("tasks/real/pick_mouse.toml")).expect("pick_mouse spec");
+    let registry = skil_core::plugin::Registry::new();
+    skil_robot_franka::register(&registry).expect("franka");
+    let mut task = skil_sim::SimTask::from_spec(&spec, &registry).expect("pick_mouse task");
+    let e = *task.env().camera().extrinsics();
+    task.env_mut().set_camera(RayCamera::new(
+        CameraIntrinsics::from_fov_y(size, size, 55.0),
+        e,
+    ));
+    task
 }
 
 criterion_group!(benches, bench);

@@ -5,7 +5,10 @@
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{ScheduleLabel, SingleThreadedExecutor};
 use skil_core::kinematics::RobotModel;
-use skil_core::plugin::{Environment, EpisodeSetup, PluginResult, Split, TaskStatus};
+use skil_core::plugin::{
+    Environment, EpisodeSetup, ParamDoc, ParamReader, PluginError, PluginResult, Registry, Robot,
+    Split, TaskStatus, kind,
+};
 use skil_core::runtime::SkilSet;
 use skil_core::spec::{Predicate, SpecError, SpecErrors, TaskSpec};
 use skil_core::types::CameraFrame;
@@ -17,6 +20,7 @@ use crate::physics::{StepRequest, step_physics};
 use crate::robot::{RobotAttachment, SimJointBackend, SimRobot, spawn_robot};
 use crate::scene::{BuiltScene, CurrentScene, SceneConfig};
 use crate::segment::{SegmentKind, SegmentTable};
+use crate::success::SuccessCheck;
 use crate::view::SceneView;
 
 /// The label of the simulator's own schedule.
@@ -40,6 +44,7 @@ pub struct SimEnvironment {
     setup: EpisodeSetup,
     frame: u64,
     robot: Option<RobotAttachment>,
+    success: SuccessCheck,
 }
 
 impl std::fmt::Debug for SimEnvironment {
@@ -75,6 +80,7 @@ impl SimEnvironment {
             },
             frame: 0,
             robot: None,
+            success: SuccessCheck::new(spec.success.as_ref()),
         };
         // A trial episode: the names the spec uses must exist in the scene it builds.
         let setup = env.setup.clone();
@@ -187,15 +193,18 @@ impl SimEnvironment {
             .unwrap_or_default();
         let built = &self.world.resource::<CurrentScene>().0;
         let palette = built.segments.palette(built.background);
+        let labels = std::sync::Arc::new(built.segments.labels());
         let seed = mix(mix(self.config.seed, self.setup.seed), self.frame);
         self.frame += 1;
-        self.camera.render(
+        let mut frame = self.camera.render(
             &RenderScene {
                 items: &items,
                 palette: &palette,
             },
             seed,
-        )
+        );
+        frame.labels = Some(labels);
+        frame
     }
 
     /// Advances the world by `dt` seconds (the physics steps of one control period).
@@ -235,13 +244,71 @@ impl Environment for SimEnvironment {
     }
 
     fn status(&mut self) -> PluginResult<TaskStatus> {
-        // Success predicates arrive with the experts; a task object on the floor is a failure
-        // whatever they say.
+        // A task object on the floor is a failure whatever the predicates say.
+        if self.object_fell().is_some() {
+            return Ok(TaskStatus {
+                success: false,
+                failed: true,
+            });
+        }
         Ok(TaskStatus {
-            success: false,
-            failed: self.object_fell().is_some(),
+            success: self.success.holds(&self.world)?,
+            failed: false,
         })
     }
+
+    fn connect_robot(&mut self, robot: &mut dyn Robot) -> PluginResult<()> {
+        let name = robot.info().name;
+        let model = robot.model().cloned().ok_or_else(|| {
+            PluginError::failed(&name, "the simulator needs the robot's kinematic model")
+        })?;
+        let home = robot.home_configuration().ok_or_else(|| {
+            PluginError::failed(&name, "the simulator needs the robot's home configuration")
+        })?;
+        let backend = self.attach_robot(model, &home)?;
+        robot.set_joint_backend(Box::new(backend))
+    }
+}
+
+impl SimEnvironment {
+    /// The task's success condition.
+    pub fn success(&self) -> &SuccessCheck {
+        &self.success
+    }
+}
+
+/// Name of the simulator in the plugin registry (`task.environment = "sim"`).
+pub const PLUGIN_NAME: &str = "sim";
+
+/// Registers the simulator as the environment plugin `sim`. Its factory reads the task spec at
+/// `spec_path` (which `Runtime::from_spec` passes in) and builds [`SimEnvironment::from_spec`].
+pub fn register(registry: &Registry) -> PluginResult<()> {
+    registry.register::<kind::Env>(
+        PLUGIN_NAME,
+        "the SKIL simulator: rapier3d physics, ray-cast RGB-D camera, procedural objects",
+        vec![ParamDoc::new(
+            "spec_path",
+            "string, path",
+            "set by the runtime",
+            "the task spec whose [scene], [camera] and [success] the simulator builds",
+        )],
+        |params| {
+            let mut p = ParamReader::new(params, "task.environment");
+            let path = p.str("spec_path", "")?.to_string();
+            p.finish()?;
+            if path.is_empty() {
+                return Err(PluginError::Param {
+                    key: "task.environment.spec_path".into(),
+                    message: "missing: the simulator is built from a task spec file".into(),
+                });
+            }
+            let spec = TaskSpec::load(std::path::Path::new(&path))
+                .map_err(|e| PluginError::failed(PLUGIN_NAME, e.to_string()))?;
+            let env = SimEnvironment::from_spec(&spec)
+                .map_err(|e| PluginError::failed(PLUGIN_NAME, e.to_string()))?;
+            Ok(Box::new(env))
+        },
+    )
 }
 
 /// A simulator error as a spec error at its key (or at `scene` when it has none).
@@ -266,6 +333,9 @@ fn check_references(spec: &TaskSpec, world: &World) -> Vec<SpecError> {
         for (i, ph) in expert.phase.iter().enumerate() {
             if let Some(m) = &ph.move_to {
                 frame(&m.frame, format!("expert.phase[{i}].move_to.frame"));
+                if let Some(c) = &m.carried {
+                    frame(c, format!("expert.phase[{i}].move_to.carried"));
+                }
             }
             if let Some(o) = ph.wait.as_ref().and_then(|w| w.object.as_ref()) {
                 frame(o, format!("expert.phase[{i}].wait.object"));

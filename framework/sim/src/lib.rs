@@ -4,21 +4,32 @@
 //! procedural object categories and the scene a task spec describes.
 
 pub mod camera;
+pub mod collect;
 pub mod colour;
+pub mod contact;
 pub mod env;
 pub mod error;
+pub mod expert;
 pub mod objects;
 pub mod physics;
 pub mod robot;
 pub mod scene;
 pub mod segment;
 pub mod shape;
+pub mod success;
+pub mod task;
 pub mod view;
 
 pub use camera::{DepthNoise, Lighting, RayCamera, RenderItem, RenderScene};
-pub use env::{SimEnvironment, add_sim_systems};
+pub use collect::{
+    CollectError, CollectOptions, CollectSummary, ExpertEpisode, collect, run_expert_episode,
+};
+pub use env::{PLUGIN_NAME, SimEnvironment, add_sim_systems, register};
 pub use error::{SimError, SimResult};
+pub use expert::{Expert, ExpertStatus, ExpertStep};
 pub use robot::{RobotAttachment, SimJointBackend, SimRobot};
 pub use scene::{BuiltScene, SceneConfig};
 pub use segment::{Segment, SegmentKind, SegmentTable};
+pub use success::SuccessCheck;
+pub use task::{GuardOutcome, SimTask, TickOutcome};
 pub use view::SceneView;

@@ -335,6 +335,12 @@ impl SimRobot {
         &self.model
     }
 
+    /// The bodies of the parallel gripper's fingers (empty for hands and grippers without
+    /// dynamic fingers).
+    pub fn finger_bodies(&self) -> Vec<RigidBodyHandle> {
+        self.fingers.iter().map(|f| f.body).collect()
+    }
+
     /// Applies a pending reset: every link at the reset configuration, at rest.
     pub fn apply_reset(&mut self, physics: &mut Physics) {
         let Some(q) = lock(&self.shared).reset_to.take() else {

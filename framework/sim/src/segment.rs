@@ -106,6 +106,19 @@ impl SegmentTable {
         self.segments.is_empty()
     }
 
+    /// The names of every id, for [`skil_core::types::CameraFrame::labels`].
+    pub fn labels(&self) -> skil_core::types::SegmentLabels {
+        skil_core::types::SegmentLabels::new(
+            self.segments
+                .iter()
+                .map(|s| skil_core::types::SegmentLabel {
+                    object: s.object.clone(),
+                    part: s.part.clone(),
+                })
+                .collect(),
+        )
+    }
+
     /// The ids `name` selects: `object` (every part of it) or `object.part`.
     pub fn ids_of(&self, name: &str) -> SimResult<Vec<u16>> {
         let (object, part) = match name.split_once('.') {

@@ -131,6 +131,7 @@ impl RayCamera {
             rgb,
             depth,
             segmentation: Some(seg),
+            labels: None,
             intrinsics: self.intrinsics,
             extrinsics: self.extrinsics,
             stamp: 0.0,

@@ -20,6 +20,8 @@ use crate::shape::PartShape;
 const WALL_SEGMENTS: usize = 24;
 /// Number of capsules of the handle arc.
 const HANDLE_SEGMENTS: usize = 8;
+/// Radial depth of the handle strap relative to its thickness (mug handles are flat straps).
+const HANDLE_DEPTH: f64 = 1.8;
 
 /// The cup category's ranges.
 #[derive(Debug, Clone)]
@@ -113,16 +115,16 @@ impl Category for Cup {
             let (p0, p1) = (point(k), point(k + 1));
             let d = p1 - p0;
             let mid = p0 + 0.5 * d;
-            // Capsules run along their z; turn z onto the segment direction.
+            // Segments run along their z; turn z onto the segment direction (a turn about y).
             let rot = UnitQuaternion::rotation_between(&Vector3::z(), &d)
                 .unwrap_or_else(UnitQuaternion::identity);
+            // Flat-sided segments (a strap, like most mug handles): finger pads meet a face, and
+            // a face contact resists the cup twisting about the handle. A round rod would touch
+            // the pads along one line, about which the cup would spin freely.
             bp.collider(
                 b,
                 handle_part,
-                PartShape::Capsule {
-                    radius: 0.5 * ht,
-                    half_height: 0.5 * d.norm(),
-                },
+                PartShape::cuboid([HANDLE_DEPTH * ht, ht, d.norm() + 0.5 * ht]),
                 Isometry3::from_parts(Translation3::from(mid.coords), rot),
             );
         }

@@ -1,0 +1,43 @@
+//! SKIL's learning blocks as [burn](https://burn.dev) 0.22 modules, backend-generic (the device
+//! is chosen at run time; tests and benches use the `flex` CPU backend).
+//!
+//! - [`KeypointEncoder`]: linear embedding of the keypoint descriptors χ_i ∈ R^{N+3}, sinusoidal
+//!   positional encoding over the keypoint index, post-LN transformer encoder layers, mean over
+//!   the kept tokens (the SKIL paper, "Policy Module"), with a token keep-mask for the policy's
+//!   20 % keypoint-token dropout.
+//! - [`ConditionalUnet1D`]: Diffusion Policy's 1D temporal U-Net with FiLM conditioning.
+//! - [`DdpmSchedule`] and [`DdimSampler`]: Hugging Face diffusers' `squaredcos_cap_v2` DDPM
+//!   schedule and DDIM sampling (η = 0), for `sample` and `epsilon` prediction.
+//! - [`Ema`]: Diffusion Policy's EMA of module weights.
+//! - [`MinMaxNormalizer`]: Diffusion Policy's "limits" normaliser, serialisable with serde.
+//! - [`OptimizerConfig`] and [`CosineWarmup`]: AdamW with a cosine learning-rate schedule with
+//!   linear warm-up (diffusers' `get_cosine_schedule_with_warmup`).
+//! - [`params`]: loading weights by parameter name (PyTorch layouts) and listing parameter names.
+//!
+//! Every block is checked against an independent NumPy implementation
+//! (`scripts/make_fixtures.py`, fixtures under `tests/fixtures/`).
+
+#![warn(missing_docs)]
+
+mod ema;
+mod encoder;
+mod error;
+mod normalizer;
+mod optim;
+pub mod params;
+mod schedule;
+mod unet;
+
+pub use ema::Ema;
+pub use encoder::{
+    EncoderLayer, EncoderLayerConfig, KeypointEncoder, KeypointEncoderConfig, SelfAttention,
+    keep_mask_from_float, sinusoidal_positions,
+};
+pub use error::NnError;
+pub use normalizer::MinMaxNormalizer;
+pub use optim::{CosineWarmup, OptimizerConfig};
+pub use schedule::{BetaSchedule, DdimSampler, DdpmSchedule, DdpmScheduleConfig, PredictionType};
+pub use unet::{
+    ConditionalResidualBlock1D, ConditionalUnet1D, ConditionalUnet1DConfig, Conv1dBlock,
+    DiffusionStepEncoder, DownLevel, UpLevel, mish, timestep_embedding,
+};

@@ -1,0 +1,96 @@
+//! The blocks train: a few AdamW steps of encoder → U-Net on a fixed batch with the DDPM
+//! noising and the sample-prediction loss lower the loss, with dropout active, and the EMA
+//! follows.
+
+use burn::module::Module;
+use burn::optim::GradientsParams;
+use burn::tensor::{Device, Distribution, Tensor, TensorData};
+use skil_nn::{
+    ConditionalUnet1D, ConditionalUnet1DConfig, CosineWarmup, DdpmScheduleConfig, Ema,
+    KeypointEncoder, KeypointEncoderConfig, OptimizerConfig, keep_mask_from_float,
+};
+
+#[derive(Module, Debug)]
+struct Policy {
+    encoder: KeypointEncoder,
+    unet: ConditionalUnet1D,
+}
+
+#[test]
+fn encoder_and_unet_train_with_adamw() {
+    let device = Device::flex().autodiff();
+    device.seed(7);
+    let (b, n, h, a) = (8, 6, 4, 3);
+    let mut policy = Policy {
+        encoder: KeypointEncoderConfig::new(n + 3)
+            .with_d_model(16)
+            .with_n_heads(4)
+            .with_d_ff(32)
+            .init(&device)
+            .expect("encoder"),
+        unet: ConditionalUnet1DConfig::new(a)
+            .with_global_cond_dim(16)
+            .with_diffusion_step_embed_dim(8)
+            .with_down_dims(vec![8, 16])
+            .init(&device)
+            .expect("unet"),
+    };
+    let schedule = DdpmScheduleConfig::new().init().expect("schedule");
+    let kp = Tensor::<3>::random([b, n, n + 3], Distribution::Normal(0.0, 1.0), &device);
+    let actions = Tensor::<3>::random([b, h, a], Distribution::Uniform(-1.0, 1.0), &device);
+    let noise = Tensor::<3>::random([b, h, a], Distribution::Normal(0.0, 1.0), &device);
+    let steps: Vec<usize> = (0..b).map(|i| (i * 13) % 100).collect();
+    let keep_values: Vec<f32> = (0..b * n)
+        .map(|i| if i % 5 == 0 { 0.0 } else { 1.0 })
+        .collect();
+    let keep = keep_mask_from_float(Tensor::from_data(
+        TensorData::new(keep_values, [b, n]),
+        &device,
+    ));
+    let ts = Tensor::<1>::from_data(
+        TensorData::new(steps.iter().map(|t| *t as f32).collect::<Vec<_>>(), [b]),
+        &device,
+    );
+    let noisy = schedule
+        .add_noise(actions.clone(), noise.clone(), &steps)
+        .expect("noise");
+    let target = schedule.target(actions, noise);
+
+    let config = OptimizerConfig::new().with_lr(3e-3).with_warmup_steps(2);
+    let mut optim = config.init();
+    let lr: CosineWarmup = config.schedule(40).expect("schedule");
+    let mut ema = Ema::new(policy.clone());
+    let loss_of = |p: &Policy| {
+        let cond = p
+            .encoder
+            .forward_masked(kp.clone(), keep.clone())
+            .expect("encode");
+        let pred = p
+            .unet
+            .forward(noisy.clone(), ts.clone(), Some(cond))
+            .expect("unet");
+        (pred - target.clone()).square().mean()
+    };
+    let first = loss_of(&policy).into_scalar::<f32>();
+    let mut last = first;
+    for step in 0..40 {
+        let loss = loss_of(&policy);
+        last = loss.clone().into_scalar::<f32>();
+        let grads = GradientsParams::from_grads(loss.backward(), &policy);
+        policy = optim.step(lr.lr_at(step), policy, grads);
+        ema.update(&policy).expect("ema");
+    }
+    eprintln!("training loss {first} -> {last} after 40 AdamW steps");
+    assert!(
+        last.is_finite() && last < 0.7 * first,
+        "loss {first} -> {last}"
+    );
+    // The EMA copy evaluates on the inner (non-autodiff) backend too.
+    let eval = ema.model().valid();
+    let cond = eval.encoder.forward(kp.clone().inner()).expect("encode");
+    let out = eval
+        .unet
+        .forward(noisy.inner(), ts.inner(), Some(cond))
+        .expect("unet");
+    assert_eq!(out.dims(), [b, h, a]);
+}

@@ -27,6 +27,23 @@ enum Command {
     /// Inspect a robot: its joints, limits, frames and dimensions; `--fk` link poses; `--ik` a
     /// joint solution for a TCP pose (or why there is none).
     Robot(commands::robot::Args),
+    /// Run a task's scripted expert in the simulator and write the demonstrations as a dataset
+    /// (only successful episodes unless `--keep-failures`).
+    Collect(commands::collect::Args),
+    /// Write the simulator camera's first frame of a task (RGB, depth, segmentation PNGs) and,
+    /// with `--episode`, a GIF of an expert episode.
+    Render(commands::render::Args),
+    /// Backbone weights: `fetch NAME` downloads and converts them into the cache
+    /// (`$SKIL_HOME`, default `~/.cache/skil`), `list` shows what is cached.
+    Weights(commands::weights::Args),
+    /// Build the one-time reference keypoints of a task: `reference.safetensors` and a picture
+    /// `reference.png`, from an image, a dataset frame or a fresh simulator render.
+    Reference(commands::reference::Args),
+    /// Match the reference keypoints on every frame of a dataset episode and draw them with
+    /// their trails (GIF and PNG strip).
+    Keypoints(commands::keypoints::Args),
+    /// Compute the descriptors of every frame of a dataset once and cache them beside it.
+    Describe(commands::describe::Args),
 }
 
 fn main() -> ExitCode {
@@ -44,6 +61,12 @@ fn main() -> ExitCode {
             Command::Validate(args) => commands::validate::run(&args, &registry),
             Command::Plugins(args) => commands::plugins::run(&args, &registry),
             Command::Robot(args) => commands::robot::run(&args, &registry),
+            Command::Collect(args) => commands::collect::run(&args, &registry),
+            Command::Render(args) => commands::render::run(&args, &registry),
+            Command::Weights(args) => commands::weights::run(&args, &registry),
+            Command::Reference(args) => commands::reference::run(&args, &registry),
+            Command::Keypoints(args) => commands::keypoints::run(&args, &registry),
+            Command::Describe(args) => commands::describe::run(&args, &registry),
         });
     match result {
         Ok(code) => code,

@@ -1,0 +1,120 @@
+//! `skil render SPEC --seed S`: the camera's first frame as PNGs (and `--episode`: a GIF of an
+//! expert episode), to look at a task before training on it.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::Context;
+use image::codecs::gif::{GifEncoder, Repeat};
+use image::{Delay, Frame, RgbaImage};
+use skil_core::plugin::{EpisodeSetup, Registry};
+use skil_core::types::RgbImage;
+use skil_sim::camera::{depth_colour_map, save_png, segmentation_colour_map};
+use skil_sim::{ExpertStatus, SimTask};
+
+use super::sim_args::{SplitArg, load_spec};
+
+/// Arguments of `skil render`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Task spec (TOML).
+    #[arg(value_name = "SPEC")]
+    spec: PathBuf,
+    /// Episode seed (object poses, instances, colours).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Object instances.
+    #[arg(long, value_enum, default_value_t = SplitArg::Train)]
+    split: SplitArg,
+    /// The paper's situation 0–3.
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u8).range(0..=3))]
+    situation: u8,
+    /// Also write `episode.gif`: the expert's episode from this seed.
+    #[arg(long)]
+    episode: bool,
+    /// Output folder.
+    #[arg(long, value_name = "DIR", default_value = "render")]
+    out: PathBuf,
+}
+
+/// Writes `rgb.png`, `depth.png` (colour map), `seg.png` and optionally `episode.gif`.
+pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
+    let spec = load_spec(&args.spec, registry)?;
+    let mut task = SimTask::from_spec(&spec, registry).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let setup = EpisodeSetup {
+        seed: args.seed,
+        split: args.split.into(),
+        situation: args.situation,
+    };
+    let mut state = task.reset(&setup)?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let frame = task.render();
+    let write = |img: &RgbImage, name: &str| -> anyhow::Result<PathBuf> {
+        let p = args.out.join(name);
+        save_png(img, &p)?;
+        Ok(p)
+    };
+    let mut written = vec![
+        write(&frame.rgb, "rgb.png")?,
+        write(&depth_colour_map(&frame.depth), "depth.png")?,
+    ];
+    if let Some(seg) = &frame.segmentation {
+        written.push(write(&segmentation_colour_map(seg), "seg.png")?);
+    }
+    if args.episode {
+        let mut frames = vec![frame.rgb.clone()];
+        let mut outcome = String::from("reached max_steps");
+        for _ in 0..task.max_steps() {
+            let (_, status) = task.expert_tick(&state)?;
+            frames.push(task.render().rgb);
+            let st = task.status()?;
+            if st.success {
+                outcome = "success".into();
+                break;
+            }
+            if st.failed {
+                outcome = "failed (an object fell)".into();
+                break;
+            }
+            if let ExpertStatus::Failed(reason) = status {
+                outcome = format!("expert failed: {reason}");
+                break;
+            }
+            state = task.state()?;
+        }
+        let gif = args.out.join("episode.gif");
+        write_gif(&frames, task.dt(), &gif)?;
+        println!("expert episode: {} frames, {outcome}", frames.len());
+        written.push(gif);
+    }
+    for p in written {
+        println!("wrote {}", p.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// An animated GIF of `frames`, `dt` seconds apart (at most 50 frames/s, which GIF players
+/// honour).
+pub fn write_gif(frames: &[RgbImage], dt: f64, path: &Path) -> anyhow::Result<()> {
+    let file =
+        std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    let mut enc = GifEncoder::new_with_speed(std::io::BufWriter::new(file), 10);
+    enc.set_repeat(Repeat::Infinite)?;
+    // Long episodes at high control rates: keep every k-th frame so the GIF plays in real time.
+    let step = ((0.02 / dt).ceil() as usize).max(1);
+    let delay_ms = (dt * step as f64 * 1000.0).round() as u32;
+    for f in frames.iter().step_by(step) {
+        let mut rgba = RgbaImage::new(f.width(), f.height());
+        for (px, rgb) in rgba.pixels_mut().zip(f.as_slice().chunks_exact(3)) {
+            *px = image::Rgba([rgb[0], rgb[1], rgb[2], 255]);
+        }
+        enc.encode_frame(Frame::from_parts(
+            rgba,
+            0,
+            0,
+            Delay::from_numer_denom_ms(delay_ms, 1),
+        ))?;
+    }
+    Ok(())
+}

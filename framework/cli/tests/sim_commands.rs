@@ -1,0 +1,111 @@
+//! `skil collect` and `skil render` as a user runs them.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn skil(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_skil"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .expect("skil runs")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+#[test]
+fn collect_writes_a_dataset_and_refuses_to_overwrite() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("button");
+    let out_s = out.to_str().unwrap();
+    let args = [
+        "collect",
+        "tasks/metaworld/button_press.toml",
+        "--episodes",
+        "2",
+        "--seed",
+        "3",
+        "--out",
+        out_s,
+    ];
+    let o = skil(&args);
+    assert!(o.status.success(), "{}", text(&o));
+    let t = text(&o);
+    assert!(
+        t.contains("2 episodes written") && t.contains("frames") && t.contains("MB"),
+        "{t}"
+    );
+    let data = skil_core::dataset::Dataset::open(&out).unwrap();
+    assert_eq!(data.len(), 2);
+    assert!(data.meta().episodes.iter().all(|e| e.success == Some(true)));
+
+    let o = skil(&args);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("not empty"), "{}", text(&o));
+    let mut again = args.to_vec();
+    again.push("--overwrite");
+    let o = skil(&again);
+    assert!(o.status.success(), "{}", text(&o));
+}
+
+#[test]
+fn render_writes_the_first_frame_and_an_episode_gif() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let o = skil(&[
+        "render",
+        "tasks/metaworld/button_press.toml",
+        "--seed",
+        "1",
+        "--episode",
+        "--out",
+        out,
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("success"), "{}", text(&o));
+    for f in ["rgb.png", "depth.png", "seg.png", "episode.gif"] {
+        let p = Path::new(out).join(f);
+        assert!(
+            std::fs::metadata(&p)
+                .map(|m| m.len() > 100)
+                .unwrap_or(false),
+            "{}",
+            p.display()
+        );
+    }
+    let rgb = image::open(Path::new(out).join("rgb.png")).unwrap();
+    assert_eq!((rgb.width(), rgb.height()), (128, 128));
+}
+
+#[test]
+fn a_spec_without_an_expert_cannot_be_collected() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = dir.path().join("no_expert.toml");
+    let base = root().join("tasks/base/franka_table.toml");
+    std::fs::write(
+        &spec,
+        format!(
+            "extends = \"{}\"\n[[scene.objects]]\nname = \"mouse\"\ncategory = \"mouse\"\ntrain_instances = [0]\n",
+            base.display()
+        ),
+    )
+    .unwrap();
+    let o = skil(&[
+        "collect",
+        spec.to_str().unwrap(),
+        "--out",
+        dir.path().join("out").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("no [[expert.phase]]"), "{}", text(&o));
+}

@@ -1,25 +1,14 @@
 //! `collect`: datasets are reproducible, reload exactly, and expert failures name their phase.
 
-use std::path::{Path, PathBuf};
+mod common;
 
+use std::path::Path;
+
+use common::{registry, task_path};
 use skil_core::dataset::Dataset;
-use skil_core::plugin::{EpisodeSetup, Registry, Split};
+use skil_core::plugin::{EpisodeSetup, Split};
 use skil_core::spec::TaskSpec;
 use skil_sim::{CollectOptions, SimTask, collect, run_expert_episode};
-
-fn task_path(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tasks")
-        .join(rel)
-}
-
-fn registry() -> Registry {
-    let r = Registry::new();
-    skil_robot_franka::register(&r).unwrap();
-    skil_robot_sawyer_sim::register(&r).unwrap();
-    skil_robot_allegro_sim::register(&r).unwrap();
-    r
-}
 
 fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
     let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)

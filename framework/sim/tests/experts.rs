@@ -1,11 +1,13 @@
 //! The scripted experts of every task succeed on training and test instances.
 //!
 //! The default run tries a few seeds per task and split; the full measurement (50 seeds per
-//! split, the bar of 95 %) is `cargo test -p skil-sim --release --test experts -- --ignored --nocapture`.
+//! split, the bar of 95 %, about 2 minutes) is
+//! `cargo test -p skil-sim --test experts -- --ignored --nocapture`.
 
-use std::path::{Path, PathBuf};
+mod common;
 
-use skil_core::plugin::{EpisodeSetup, Registry, Split};
+use common::{registry, task_path};
+use skil_core::plugin::{EpisodeSetup, Split};
 use skil_core::spec::TaskSpec;
 use skil_sim::{SimTask, run_expert_episode};
 
@@ -16,20 +18,6 @@ const TASKS: [&str; 5] = [
     "metaworld/button_press.toml",
     "dexart/laptop.toml",
 ];
-
-fn task_path(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tasks")
-        .join(rel)
-}
-
-fn registry() -> Registry {
-    let r = Registry::new();
-    skil_robot_franka::register(&r).unwrap();
-    skil_robot_sawyer_sim::register(&r).unwrap();
-    skil_robot_allegro_sim::register(&r).unwrap();
-    r
-}
 
 fn sim_task(rel: &str) -> SimTask {
     let spec = TaskSpec::load(&task_path(rel)).unwrap_or_else(|e| panic!("{rel}: {e}"));
@@ -99,7 +87,7 @@ fn laptop_expert_succeeds() {
 
 /// The measurement: 50 seeds per split, ≥ 95 %.
 #[test]
-#[ignore = "slow: 500 episodes; run with --release -- --ignored --nocapture"]
+#[ignore = "slow: 500 episodes; run with -- --ignored --nocapture"]
 fn every_expert_succeeds_on_50_seeds() {
     for rel in TASKS {
         check(rel, 50, 0.95);

@@ -1,0 +1,102 @@
+//! CPU-preset SKIL policy: inference of one chunk (DDIM 10 steps) for batch 1 and the
+//! 20-sample ensemble, and one training step at batch 64.
+//!
+//! `cargo bench -p skil-policy-skil --bench inference` (set `RAYON_NUM_THREADS` to pin threads).
+
+use std::hint::black_box;
+
+use burn::optim::GradientsParams;
+use burn::tensor::{Device, Distribution, Tensor};
+use criterion::{Criterion, criterion_group, criterion_main};
+use skil_core::types::{DescriptorFrame, ObsFrame};
+use skil_nn::MinMaxNormalizer;
+use skil_nn::OptimizerConfig;
+use skil_policy_skil::{Checkpoint, PolicyNormalizer, SkilModel, SkilPolicy, SkilPolicyConfig};
+
+const N: usize = 20;
+const S: usize = 9;
+const A: usize = 4;
+
+fn config() -> SkilPolicyConfig {
+    // The paper's simulation horizons: T_o 2, T_p 4, T_a 2.
+    SkilPolicyConfig::cpu(N, S, A).with_horizons(2, 4, 2)
+}
+
+fn normalizer() -> PolicyNormalizer {
+    let lim = |d: usize| MinMaxNormalizer::from_limits(vec![-1.0; d], vec![1.0; d]);
+    PolicyNormalizer {
+        state: lim(S),
+        action: lim(A),
+        position: Some(lim(3)),
+    }
+}
+
+fn frames() -> Vec<ObsFrame> {
+    (0..2)
+        .map(|t| ObsFrame {
+            descriptors: Some(
+                DescriptorFrame::from_raw(
+                    N,
+                    (0..N * (N + 3))
+                        .map(|i| ((i * 7 + t) % 13) as f32 / 13.0)
+                        .collect(),
+                )
+                .expect("descriptors"),
+            ),
+            robot_state: vec![0.1; S],
+            stamp: t as f64,
+        })
+        .collect()
+}
+
+fn bench_inference(c: &mut Criterion) {
+    let cfg = config();
+    let model = SkilModel::init(&cfg, &Device::flex(), 0).expect("init");
+    let ckpt = Checkpoint::from_model(&model, &cfg, &normalizer(), None).expect("ckpt");
+    let frames = frames();
+    let refs: Vec<&ObsFrame> = frames.iter().collect();
+    for ensemble in [1usize, 20] {
+        let mut policy = SkilPolicy::from_checkpoint(&ckpt)
+            .expect("policy")
+            .with_ensemble(ensemble)
+            .expect("ensemble");
+        c.bench_function(
+            &format!("cpu preset inference, ensemble {ensemble}, DDIM 10"),
+            |b| b.iter(|| black_box(policy.predict(&refs).expect("predict"))),
+        );
+    }
+}
+
+fn bench_train_step(c: &mut Criterion) {
+    let cfg = config();
+    let device = Device::flex().autodiff();
+    let schedule = cfg.schedule_config().init().expect("schedule");
+    let mut model = SkilModel::init(&cfg, &device, 0).expect("init");
+    let mut optim = OptimizerConfig::new().init();
+    let b = 64;
+    let desc = Tensor::<4>::random([b, 2, N, N + 3], Distribution::Uniform(-1.0, 1.0), &device);
+    let state = Tensor::<3>::random([b, 2, S], Distribution::Uniform(-1.0, 1.0), &device);
+    let actions = Tensor::<3>::random([b, 4, A], Distribution::Uniform(-1.0, 1.0), &device);
+    let noise = Tensor::<3>::random([b, 4, A], Distribution::Normal(0.0, 1.0), &device);
+    let steps: Vec<usize> = (0..b).map(|i| (i * 37) % 100).collect();
+    c.bench_function("cpu preset training step, batch 64", |bench| {
+        bench.iter(|| {
+            let loss = model
+                .loss(
+                    &schedule,
+                    desc.clone(),
+                    state.clone(),
+                    None,
+                    actions.clone(),
+                    noise.clone(),
+                    &steps,
+                )
+                .expect("loss");
+            let grads = GradientsParams::from_grads(loss.backward(), &model);
+            model = optim.step(1e-4, model.clone(), grads);
+        })
+    });
+}
+
+criterion_group!(benches, bench_inference, bench_train_step);
+criterion_main!(benches);

@@ -1,0 +1,539 @@
+//! Training data: episodes of descriptors, states and actions; the normalisers; Diffusion
+//! Policy's padded window sampling; batch assembly with noise and token dropout.
+
+use burn::tensor::{Bool, Device, Tensor, TensorData};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use skil_core::dataset::EpisodeData;
+use skil_core::keypoints::EpisodeDescriptors;
+use skil_nn::MinMaxNormalizer;
+
+use crate::{PolicyError, SkilPolicyConfig};
+
+/// One demonstration for training: per frame the N × (N+3) descriptors, the robot state and
+/// the action, as flat row-major arrays (`[T, N, N+3]`, `[T, S]`, `[T, A]`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainEpisode {
+    label: String,
+    frames: usize,
+    num_keypoints: usize,
+    descriptors: Vec<f32>,
+    states: Vec<f32>,
+    actions: Vec<f32>,
+}
+
+impl TrainEpisode {
+    /// Wraps the arrays of one episode; `label` names it in errors (e.g. `episode_00003`).
+    /// Fails, naming the array and both shapes, when the lengths do not fit N, S, A.
+    pub fn new(
+        label: impl Into<String>,
+        num_keypoints: usize,
+        state_dim: usize,
+        action_dim: usize,
+        descriptors: Vec<f32>,
+        states: Vec<f32>,
+        actions: Vec<f32>,
+    ) -> Result<Self, PolicyError> {
+        let label = label.into();
+        if num_keypoints == 0 || state_dim == 0 || action_dim == 0 {
+            return Err(PolicyError::shape(
+                format!("episode {label}"),
+                "N, S, A ≥ 1",
+                format!("N {num_keypoints}, S {state_dim}, A {action_dim}"),
+            ));
+        }
+        let n = num_keypoints;
+        if states.is_empty() || !states.len().is_multiple_of(state_dim) {
+            return Err(PolicyError::shape(
+                format!("episode {label} states"),
+                format!("[T ≥ 1, {state_dim}]"),
+                format!("{} values", states.len()),
+            ));
+        }
+        let frames = states.len() / state_dim;
+        if descriptors.len() != frames * n * (n + 3) {
+            return Err(PolicyError::shape(
+                format!("episode {label} descriptors"),
+                format!(
+                    "[{frames}, {n}, {}] ({} values)",
+                    n + 3,
+                    frames * n * (n + 3)
+                ),
+                format!("{} values", descriptors.len()),
+            ));
+        }
+        if actions.len() != frames * action_dim {
+            return Err(PolicyError::shape(
+                format!("episode {label} actions"),
+                format!("[{frames}, {action_dim}] ({} values)", frames * action_dim),
+                format!("{} values", actions.len()),
+            ));
+        }
+        Ok(Self {
+            label,
+            frames,
+            num_keypoints,
+            descriptors,
+            states,
+            actions,
+        })
+    }
+
+    /// An episode from a descriptor-cache entry and the dataset episode it was computed from.
+    pub fn from_cache(
+        label: impl Into<String>,
+        descriptors: &EpisodeDescriptors,
+        episode: &EpisodeData,
+    ) -> Result<Self, PolicyError> {
+        let label = label.into();
+        let action_dim = episode.action_dim().ok_or_else(|| {
+            PolicyError::shape(
+                format!("episode {label} actions"),
+                "[T, A]",
+                "none (an episode without actions cannot train the policy)",
+            )
+        })?;
+        if descriptors.frames() != episode.frames() {
+            return Err(PolicyError::shape(
+                format!("episode {label} descriptor cache"),
+                format!("{} frames", episode.frames()),
+                format!("{} frames", descriptors.frames()),
+            ));
+        }
+        Self::new(
+            label,
+            descriptors.count(),
+            episode.state_dim(),
+            action_dim,
+            descriptors.as_slice().to_vec(),
+            episode.state().to_vec(),
+            episode.action().to_vec(),
+        )
+    }
+
+    /// The label given at construction.
+    pub fn label(&self) -> &str {
+        &self.label
+    }
+    /// Frames T.
+    pub fn frames(&self) -> usize {
+        self.frames
+    }
+    /// Keypoints N.
+    pub fn num_keypoints(&self) -> usize {
+        self.num_keypoints
+    }
+    /// State dimension S.
+    pub fn state_dim(&self) -> usize {
+        self.states.len() / self.frames
+    }
+    /// Action dimension A.
+    pub fn action_dim(&self) -> usize {
+        self.actions.len() / self.frames
+    }
+    /// `[T, N, N+3]` descriptors.
+    pub fn descriptors(&self) -> &[f32] {
+        &self.descriptors
+    }
+    /// `[T, S]` states.
+    pub fn states(&self) -> &[f32] {
+        &self.states
+    }
+    /// `[T, A]` actions.
+    pub fn actions(&self) -> &[f32] {
+        &self.actions
+    }
+
+    /// Checks N, S and A against the policy configuration.
+    pub(crate) fn check(&self, config: &SkilPolicyConfig) -> Result<(), PolicyError> {
+        for (what, got, want) in [
+            ("keypoints N", self.num_keypoints, config.num_keypoints),
+            ("state dimension S", self.state_dim(), config.state_dim),
+            ("action dimension A", self.action_dim(), config.action_dim),
+        ] {
+            if got != want {
+                return Err(PolicyError::shape(
+                    format!("episode {} {what}", self.label),
+                    want,
+                    got,
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Min/max over the finite values of each dimension (non-finite values are reported later, by
+/// the batch that contains them, with their step and source).
+fn fit_finite<'a>(rows: impl Iterator<Item = &'a [f32]>, dim: usize) -> MinMaxNormalizer {
+    let mut lo = vec![f64::INFINITY; dim];
+    let mut hi = vec![f64::NEG_INFINITY; dim];
+    for row in rows {
+        for (j, v) in row.iter().enumerate() {
+            if v.is_finite() {
+                lo[j] = lo[j].min(f64::from(*v));
+                hi[j] = hi[j].max(f64::from(*v));
+            }
+        }
+    }
+    for j in 0..dim {
+        if lo[j] > hi[j] {
+            (lo[j], hi[j]) = (0.0, 0.0);
+        }
+    }
+    MinMaxNormalizer::from_limits(lo, hi)
+}
+
+/// The normalisers saved with a checkpoint: robot state and actions per dimension to [−1, 1]
+/// (Diffusion Policy's "limits"), and optionally the keypoints' 3D positions per axis (shared
+/// by all keypoints). Similarities are cosines, already in [−1, 1], and stay as they are.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PolicyNormalizer {
+    /// Robot state, S dimensions.
+    pub state: MinMaxNormalizer,
+    /// Actions, A dimensions.
+    pub action: MinMaxNormalizer,
+    /// Keypoint positions, 3 axes (absent: positions are used as they are).
+    pub position: Option<MinMaxNormalizer>,
+}
+
+impl PolicyNormalizer {
+    /// Fits the limits on `episodes` (the training split).
+    pub fn fit(episodes: &[&TrainEpisode], config: &SkilPolicyConfig) -> Self {
+        let (s, a, w) = (config.state_dim, config.action_dim, config.token_dim());
+        let state = fit_finite(episodes.iter().flat_map(|e| e.states.chunks_exact(s)), s);
+        let action = fit_finite(episodes.iter().flat_map(|e| e.actions.chunks_exact(a)), a);
+        let position = config.normalize_positions.then(|| {
+            fit_finite(
+                episodes
+                    .iter()
+                    .flat_map(|e| e.descriptors.chunks_exact(w).map(|t| &t[w - 3..])),
+                3,
+            )
+        });
+        Self {
+            state,
+            action,
+            position,
+        }
+    }
+
+    /// Normalises descriptor tokens (last axis N + 3) in place.
+    pub fn normalize_descriptors(&self, token_dim: usize, values: &mut [f32]) {
+        let Some(p) = &self.position else { return };
+        for token in values.chunks_exact_mut(token_dim) {
+            for (k, v) in token[token_dim - 3..].iter_mut().enumerate() {
+                *v = (f64::from(*v) * p.scale[k] + p.offset[k]) as f32;
+            }
+        }
+    }
+
+    /// Normalises states (last axis S) in place.
+    pub fn normalize_states(&self, values: &mut [f32]) -> Result<(), PolicyError> {
+        Ok(self.state.normalize_in_place(values)?)
+    }
+
+    /// Maps normalised actions (last axis A) back to the robot's action space in place.
+    pub fn unnormalize_actions(&self, values: &mut [f32]) -> Result<(), PolicyError> {
+        Ok(self.action.unnormalize_in_place(values)?)
+    }
+
+    /// Checks the dimensions against a configuration.
+    pub(crate) fn check(&self, config: &SkilPolicyConfig) -> Result<(), String> {
+        if self.state.dim() != config.state_dim {
+            return Err(format!(
+                "state normaliser has {} dimensions, the network {}",
+                self.state.dim(),
+                config.state_dim
+            ));
+        }
+        if self.action.dim() != config.action_dim {
+            return Err(format!(
+                "action normaliser has {} dimensions, the network {}",
+                self.action.dim(),
+                config.action_dim
+            ));
+        }
+        if self.position.as_ref().is_some_and(|p| p.dim() != 3) {
+            return Err("position normaliser must have 3 axes".into());
+        }
+        if self.position.is_some() != config.normalize_positions {
+            return Err(format!(
+                "position normaliser present: {}, but normalize_positions is {}",
+                self.position.is_some(),
+                config.normalize_positions
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// An episode with its values normalised once for training.
+#[derive(Debug, Clone)]
+pub(crate) struct NormEpisode {
+    pub label: String,
+    pub frames: usize,
+    pub descriptors: Vec<f32>,
+    pub states: Vec<f32>,
+    pub actions: Vec<f32>,
+}
+
+impl NormEpisode {
+    pub fn new(e: &TrainEpisode, norm: &PolicyNormalizer, config: &SkilPolicyConfig) -> Self {
+        let mut descriptors = e.descriptors.clone();
+        norm.normalize_descriptors(config.token_dim(), &mut descriptors);
+        // Dimensions were checked, so these cannot fail; NaN stays NaN for the batch check.
+        let mut states = e.states.clone();
+        let _ = norm.state.normalize_in_place(&mut states);
+        let mut actions = e.actions.clone();
+        let _ = norm.action.normalize_in_place(&mut actions);
+        Self {
+            label: e.label.clone(),
+            frames: e.frames,
+            descriptors,
+            states,
+            actions,
+        }
+    }
+}
+
+/// A training sample: T_p consecutive frames of one episode starting at `start` (negative when
+/// padded before the first frame).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Window {
+    pub episode: usize,
+    pub start: i64,
+}
+
+/// Diffusion Policy's `SequenceSampler` windows with `pad_before = T_o − 1` and
+/// `pad_after = T_a − 1`: starts from `−pad_before` to `T − T_p + pad_after`; frames outside the
+/// episode repeat its first (before) or last (after) frame.
+pub(crate) fn windows(
+    episodes: &[NormEpisode],
+    indices: &[usize],
+    config: &SkilPolicyConfig,
+) -> Vec<Window> {
+    let pad_before = config.obs_horizon as i64 - 1;
+    let pad_after = config.action_horizon as i64 - 1;
+    let mut out = Vec::new();
+    for &e in indices {
+        let t = episodes[e].frames as i64;
+        let last = t - config.prediction_horizon as i64 + pad_after;
+        for start in -pad_before..=last {
+            out.push(Window { episode: e, start });
+        }
+    }
+    out
+}
+
+/// A batch on the host, ready for upload.
+#[derive(Debug, Clone)]
+pub(crate) struct HostBatch {
+    pub size: usize,
+    pub descriptors: Vec<f32>,
+    pub states: Vec<f32>,
+    pub actions: Vec<f32>,
+    pub keep: Option<Vec<bool>>,
+    pub noise: Vec<f32>,
+    pub timesteps: Vec<usize>,
+}
+
+/// A standard normal draw (Box–Muller).
+pub(crate) fn gaussian(rng: &mut ChaCha8Rng) -> f32 {
+    let u1: f64 = rng.random::<f64>().max(f64::MIN_POSITIVE);
+    let u2: f64 = rng.random::<f64>();
+    ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()) as f32
+}
+
+/// `frames × N` keep flags with exactly `drop` tokens dropped per frame, chosen at random.
+pub(crate) fn keep_masks(rng: &mut ChaCha8Rng, frames: usize, n: usize, drop: usize) -> Vec<bool> {
+    let mut keep = vec![true; frames * n];
+    let mut idx: Vec<usize> = (0..n).collect();
+    for f in 0..frames {
+        for i in 0..drop {
+            let j = rng.random_range(i..n);
+            idx.swap(i, j);
+            keep[f * n + idx[i]] = false;
+        }
+    }
+    keep
+}
+
+fn find_non_finite(values: &[f32]) -> Option<(usize, f32)> {
+    values
+        .iter()
+        .enumerate()
+        .find(|(_, v)| !v.is_finite())
+        .map(|(i, v)| (i, *v))
+}
+
+/// Assembles the windows into a batch: padded observation frames `[0, T_o)` and action frames
+/// `[0, T_p)` of each window, DDPM steps and noise from `rng`, and token keep-masks when
+/// `dropout`. A non-finite input value is an error naming the step, episode, frame and array.
+pub(crate) fn assemble(
+    episodes: &[NormEpisode],
+    batch: &[Window],
+    config: &SkilPolicyConfig,
+    step: usize,
+    rng: &mut ChaCha8Rng,
+    dropout: bool,
+) -> Result<HostBatch, PolicyError> {
+    let (t_o, t_p) = (config.obs_horizon, config.prediction_horizon);
+    let (n, w, s, a) = (
+        config.num_keypoints,
+        config.token_dim(),
+        config.state_dim,
+        config.action_dim,
+    );
+    let b = batch.len();
+    let mut descriptors = Vec::with_capacity(b * t_o * n * w);
+    let mut states = Vec::with_capacity(b * t_o * s);
+    let mut actions = Vec::with_capacity(b * t_p * a);
+    let non_finite =
+        |field: &str, e: &NormEpisode, frame: usize, value: f32| PolicyError::NonFinite {
+            step,
+            field: field.into(),
+            episode: e.label.clone(),
+            frame,
+            value,
+        };
+    for win in batch {
+        let e = &episodes[win.episode];
+        let clamp = |i: i64| (win.start + i).clamp(0, e.frames as i64 - 1) as usize;
+        for i in 0..t_o as i64 {
+            let f = clamp(i);
+            let d = &e.descriptors[f * n * w..(f + 1) * n * w];
+            if let Some((_, v)) = find_non_finite(d) {
+                return Err(non_finite("descriptors", e, f, v));
+            }
+            descriptors.extend_from_slice(d);
+            let st = &e.states[f * s..(f + 1) * s];
+            if let Some((_, v)) = find_non_finite(st) {
+                return Err(non_finite("state", e, f, v));
+            }
+            states.extend_from_slice(st);
+        }
+        for i in 0..t_p as i64 {
+            let f = clamp(i);
+            let ac = &e.actions[f * a..(f + 1) * a];
+            if let Some((_, v)) = find_non_finite(ac) {
+                return Err(non_finite("action", e, f, v));
+            }
+            actions.extend_from_slice(ac);
+        }
+    }
+    let timesteps: Vec<usize> = (0..b)
+        .map(|_| rng.random_range(0..config.train_timesteps))
+        .collect();
+    let noise: Vec<f32> = (0..b * t_p * a).map(|_| gaussian(rng)).collect();
+    let keep = (dropout && config.dropped_tokens() > 0)
+        .then(|| keep_masks(rng, b * t_o, n, config.dropped_tokens()));
+    Ok(HostBatch {
+        size: b,
+        descriptors,
+        states,
+        actions,
+        keep,
+        noise,
+        timesteps,
+    })
+}
+
+/// The tensors of a batch on `device`.
+pub(crate) struct DeviceBatch {
+    pub descriptors: Tensor<4>,
+    pub states: Tensor<3>,
+    pub keep: Option<Tensor<2, Bool>>,
+    pub actions: Tensor<3>,
+    pub noise: Tensor<3>,
+}
+
+impl HostBatch {
+    pub fn upload(&self, config: &SkilPolicyConfig, device: &Device) -> DeviceBatch {
+        let (b, t_o, t_p) = (self.size, config.obs_horizon, config.prediction_horizon);
+        let (n, w) = (config.num_keypoints, config.token_dim());
+        let f = |v: &[f32], shape: Vec<usize>| TensorData::new(v.to_vec(), shape);
+        DeviceBatch {
+            descriptors: Tensor::from_data(f(&self.descriptors, vec![b, t_o, n, w]), device),
+            states: Tensor::from_data(f(&self.states, vec![b, t_o, config.state_dim]), device),
+            keep: self
+                .keep
+                .as_ref()
+                .map(|k| Tensor::from_data(TensorData::new(k.clone(), [b * t_o, n]), device)),
+            actions: Tensor::from_data(f(&self.actions, vec![b, t_p, config.action_dim]), device),
+            noise: Tensor::from_data(f(&self.noise, vec![b, t_p, config.action_dim]), device),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    fn episode(frames: usize) -> TrainEpisode {
+        let (n, s, a) = (2, 1, 1);
+        let desc: Vec<f32> = (0..frames * n * (n + 3)).map(|i| i as f32).collect();
+        let states: Vec<f32> = (0..frames).map(|t| t as f32).collect();
+        let actions: Vec<f32> = (0..frames).map(|t| 10.0 + t as f32).collect();
+        TrainEpisode::new("ep", n, s, a, desc, states, actions).expect("episode")
+    }
+
+    #[test]
+    fn windows_pad_like_diffusion_policy() {
+        let cfg = SkilPolicyConfig::cpu(2, 1, 1).with_horizons(2, 4, 2);
+        let e = episode(5);
+        let norm = PolicyNormalizer::fit(&[&e], &cfg);
+        let ne = vec![NormEpisode::new(&e, &norm, &cfg)];
+        let w = windows(&ne, &[0], &cfg);
+        // starts −1 ..= 5 − 4 + 1 = 2
+        assert_eq!(
+            w.iter().map(|w| w.start).collect::<Vec<_>>(),
+            vec![-1, 0, 1, 2]
+        );
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let b = assemble(&ne, &[w[0], w[3]], &cfg, 0, &mut rng, true).expect("batch");
+        // States are t normalised over [0, 4]: frame t ↦ t/2 − 1.
+        let st = |t: f32| t / 2.0 - 1.0;
+        assert_eq!(b.states, vec![st(0.), st(0.), st(2.), st(3.)]);
+        // Actions 10 + t over [10, 14]; the last window pads frame 5 with frame 4.
+        assert_eq!(
+            b.actions,
+            vec![
+                st(0.),
+                st(0.),
+                st(1.),
+                st(2.),
+                st(2.),
+                st(3.),
+                st(4.),
+                st(4.)
+            ]
+        );
+        // 20 % of 2 keypoints rounds to 0 dropped tokens: no mask.
+        assert!(b.keep.is_none());
+        let cfg5 = SkilPolicyConfig::cpu(5, 1, 1).with_horizons(2, 4, 2);
+        assert_eq!(cfg5.dropped_tokens(), 1);
+        let err = TrainEpisode::new("bad", 2, 1, 1, vec![0.0; 9], vec![0.0; 1], vec![0.0])
+            .expect_err("length");
+        assert!(err.to_string().contains("[1, 2, 5]"), "{err}");
+    }
+
+    #[test]
+    fn masks_drop_exactly_k_per_frame() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let m = keep_masks(&mut rng, 50, 20, 4);
+        for f in m.chunks(20) {
+            assert_eq!(f.iter().filter(|k| !**k).count(), 4);
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let g: Vec<f32> = (0..20000).map(|_| gaussian(&mut rng)).collect();
+        let mean = g.iter().sum::<f32>() / g.len() as f32;
+        let var = g.iter().map(|x| (x - mean).powi(2)).sum::<f32>() / g.len() as f32;
+        assert!(
+            mean.abs() < 0.03 && (var - 1.0).abs() < 0.05,
+            "{mean} {var}"
+        );
+    }
+}

@@ -1,0 +1,36 @@
+//! The SKIL policy (Semantic Keypoint Imitation Learning, "Policy Module") in burn 0.22:
+//! per-frame keypoint transformer encoder → fusion MLP with the robot state → FiLM condition of
+//! Diffusion Policy's 1D U-Net, sample prediction, DDPM training and DDIM sampling with the
+//! 20-sample token-dropout ensemble and its element-wise median.
+//!
+//! - [`SkilPolicyConfig`]: sizes and horizons, with the `paper` and `cpu` presets.
+//! - [`SkilModel`]: the network.
+//! - [`train()`]: training with validation, EMA, atomic checkpoints and exact resume;
+//!   [`TrainEpisode`] is the input (descriptors `[T, N, N+3]`, states `[T, S]`, actions `[T, A]`
+//!   per episode; [`TrainEpisode::from_cache`] adapts the descriptor cache).
+//! - [`Checkpoint`]: the checkpoint file (safetensors + JSON metadata).
+//! - [`SkilPolicy`]: inference as a `skil_core::plugin::Policy`; [`register`] adds it to a
+//!   plugin registry as `skil`.
+
+#![warn(missing_docs)]
+
+mod checkpoint;
+mod config;
+mod data;
+mod error;
+mod model;
+mod plot;
+mod policy;
+mod train;
+
+pub use checkpoint::{CHECKPOINT_FORMAT, CHECKPOINT_VERSION, Checkpoint, CheckpointMeta};
+pub use config::SkilPolicyConfig;
+pub use data::{PolicyNormalizer, TrainEpisode};
+pub use error::PolicyError;
+pub use model::SkilModel;
+pub use plot::{render_loss_curve, write_loss_curve};
+pub use policy::{PLUGIN_NAME, SkilPolicy, median_over_samples, register};
+pub use train::{
+    BEST_CHECKPOINT, LAST_CHECKPOINT, LOSS_CURVE, LossRecord, Progress, TrainOptions, TrainReport,
+    TrainSettings, TrainState, train,
+};

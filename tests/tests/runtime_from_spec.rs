@@ -28,8 +28,10 @@ fn runtime() -> Runtime {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let registry = Registry::new();
     skil_robot_franka::register(&registry).expect("register franka");
-    let spec =
+    let mut spec =
         TaskSpec::load(&root.join("tasks/real/pick_mouse.toml")).unwrap_or_else(|e| panic!("{e}"));
+    // The task's `skil` policy needs a trained checkpoint; these tests install their own.
+    spec.policy = None;
     Runtime::from_spec(&spec, &registry).unwrap_or_else(|e| panic!("{e}"))
 }
 

@@ -33,6 +33,15 @@ enum Command {
     /// Write the simulator camera's first frame of a task (RGB, depth, segmentation PNGs) and,
     /// with `--episode`, a GIF of an expert episode.
     Render(commands::render::Args),
+    /// Train the SKIL policy on a dataset (descriptors are computed and cached first), with
+    /// checkpoints, the best-validation EMA weights, `--resume` and a loss curve.
+    Train(commands::train::Args),
+    /// Run a trained policy in the simulator and write a report: success per split with a 95 %
+    /// interval, steps, guard interventions, per-stage latency.
+    Eval(commands::eval::Args),
+    /// The main job: collect demonstrations, build the reference, describe, train and evaluate,
+    /// skipping each stage whose output is current.
+    Run(commands::run::Args),
     /// Backbone weights: `fetch NAME` downloads and converts them into the cache
     /// (`$SKIL_HOME`, default `~/.cache/skil`), `list` shows what is cached.
     Weights(commands::weights::Args),
@@ -63,6 +72,9 @@ fn main() -> ExitCode {
             Command::Robot(args) => commands::robot::run(&args, &registry),
             Command::Collect(args) => commands::collect::run(&args, &registry),
             Command::Render(args) => commands::render::run(&args, &registry),
+            Command::Train(args) => commands::train::run(&args, &registry),
+            Command::Eval(args) => commands::eval::run(&args, &registry),
+            Command::Run(args) => commands::run::run(&args, &registry),
             Command::Weights(args) => commands::weights::run(&args, &registry),
             Command::Reference(args) => commands::reference::run(&args, &registry),
             Command::Keypoints(args) => commands::keypoints::run(&args, &registry),

@@ -2,12 +2,15 @@
 
 pub mod collect;
 pub mod describe;
+pub mod eval;
 pub mod keypoints;
 mod overlay;
 pub mod plugins;
 pub mod reference;
 pub mod render;
 pub mod robot;
+pub mod run;
 mod sim_args;
+pub mod train;
 pub mod validate;
 pub mod weights;

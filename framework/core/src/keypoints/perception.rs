@@ -30,6 +30,9 @@ pub struct KeypointPerception {
     describer: Describer,
     events: DepthEvents,
     last: Option<KeypointFrame>,
+    /// (backbone, matching + descriptors) seconds of each frame since the last
+    /// `record_metrics`.
+    timings: Vec<(f64, f64)>,
 }
 
 impl std::fmt::Debug for KeypointPerception {
@@ -68,6 +71,7 @@ impl KeypointPerception {
             describer: Describer::new(depth),
             events: DepthEvents::default(),
             last: None,
+            timings: Vec::new(),
         })
     }
 
@@ -79,7 +83,9 @@ impl KeypointPerception {
     /// Extracts, matches and describes one frame.
     pub fn process(&mut self, frame: &CameraFrame) -> PluginResult<&KeypointFrame> {
         frame.check()?;
+        let t0 = std::time::Instant::now();
         let features = self.extractor.extract(&frame.rgb)?;
+        let backbone_s = t0.elapsed().as_secs_f64();
         let size = (frame.rgb.width(), frame.rgb.height());
         if features.image_size() != size {
             return Err(ShapeError::new(
@@ -92,10 +98,12 @@ impl KeypointPerception {
             )
             .into());
         }
+        let t1 = std::time::Instant::now();
         let matches = self
             .matcher
             .match_features(&features, &self.backbone, &self.reference)?;
         let described = self.describer.describe(frame, &matches)?;
+        self.timings.push((backbone_s, t1.elapsed().as_secs_f64()));
         self.events.add(&described.events);
         Ok(self.last.insert(KeypointFrame { matches, described }))
     }
@@ -131,5 +139,9 @@ impl Perception for KeypointPerception {
     }
     fn record_metrics(&mut self, metrics: &mut crate::runtime::Metrics) {
         self.take_events().record(metrics);
+        for (backbone, matching) in self.timings.drain(..) {
+            metrics.record_stage("backbone", backbone);
+            metrics.record_stage("matching", matching);
+        }
     }
 }

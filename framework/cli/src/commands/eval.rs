@@ -1,0 +1,367 @@
+//! `skil eval SPEC --checkpoint CKPT`: the trained policy in the simulator, through the runtime
+//! (camera → features → keypoints → policy → guard → robot → physics → success), and a report
+//! (Markdown + JSON): success per split and situation with a 95 % interval, mean steps, guard
+//! interventions, per-stage latency; optionally a GIF per episode.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::Context;
+use serde::Serialize;
+use skil_core::keypoints::{DepthConfig, KeypointPerception};
+use skil_core::plugin::{EpisodeSetup, Registry, Split};
+use skil_core::runtime::{EpisodeEnd, LatestFrame, Runtime};
+use skil_core::spec::TaskSpec;
+use skil_core::types::RgbImage;
+
+use super::reference::{extractor, load_reference, load_spec, reference_path};
+use super::render::write_gif;
+use super::sim_args::SplitArg;
+
+/// Arguments of `skil eval`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Task spec (TOML).
+    #[arg(value_name = "SPEC")]
+    spec: PathBuf,
+    /// The trained policy (`best.safetensors` from `skil train`).
+    #[arg(long, value_name = "FILE")]
+    checkpoint: PathBuf,
+    /// The reference the policy was trained with (default: beside the checkpoint's dataset,
+    /// `CKPT/../../reference.safetensors`).
+    #[arg(long, value_name = "FILE")]
+    reference: Option<PathBuf>,
+    /// Episodes per split and situation.
+    #[arg(long, default_value_t = 10)]
+    episodes: usize,
+    /// Only this split (default: both).
+    #[arg(long, value_enum)]
+    split: Option<SplitArg>,
+    /// Only this situation (default: 0).
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u8).range(0..=3))]
+    situation: u8,
+    /// Seed of the first evaluation episode (collect uses seeds from 0: evaluate elsewhere).
+    #[arg(long, default_value_t = 10_000)]
+    seed: u64,
+    /// Report folder (default: beside the checkpoint).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Write a GIF of every episode.
+    #[arg(long)]
+    gifs: bool,
+}
+
+/// One evaluated episode.
+#[derive(Debug, Clone, Serialize)]
+pub struct EpisodeResult {
+    /// `train` or `test`.
+    pub split: String,
+    /// The situation.
+    pub situation: u8,
+    /// The episode seed.
+    pub seed: u64,
+    /// Whether the success predicate held.
+    pub success: bool,
+    /// `success`, `timeout`, `failed` or `fault: reason`.
+    pub end: String,
+    /// Ticks run.
+    pub steps: u64,
+}
+
+/// Success of one split × situation.
+#[derive(Debug, Clone, Serialize)]
+pub struct Cell {
+    /// `train` or `test`.
+    pub split: String,
+    /// The situation.
+    pub situation: u8,
+    /// Episodes run.
+    pub episodes: usize,
+    /// Of them, successful.
+    pub successes: usize,
+    /// Success rate.
+    pub rate: f64,
+    /// Wilson 95 % interval of the rate.
+    pub ci95: [f64; 2],
+    /// Mean ticks per episode.
+    pub mean_steps: f64,
+}
+
+/// Latency of one stage, milliseconds.
+#[derive(Debug, Clone, Serialize)]
+pub struct StageLatency {
+    /// Stage name.
+    pub stage: String,
+    /// Samples.
+    pub count: usize,
+    /// Mean.
+    pub mean_ms: f64,
+    /// Median.
+    pub p50_ms: f64,
+    /// 99th percentile.
+    pub p99_ms: f64,
+}
+
+/// The evaluation report.
+#[derive(Debug, Clone, Serialize)]
+pub struct EvalReport {
+    /// Task name.
+    pub task: String,
+    /// The checkpoint.
+    pub checkpoint: String,
+    /// Per split × situation.
+    pub cells: Vec<Cell>,
+    /// Every episode.
+    pub episodes: Vec<EpisodeResult>,
+    /// Commands the guard changed.
+    pub guard_clamps: u64,
+    /// Commands the guard refused.
+    pub guard_rejections: u64,
+    /// Per-stage latency.
+    pub latency: Vec<StageLatency>,
+}
+
+/// Wilson score interval (95 %) of `k` successes in `n` trials.
+pub fn wilson95(k: usize, n: usize) -> [f64; 2] {
+    if n == 0 {
+        return [0.0, 1.0];
+    }
+    let (z, n_f) = (1.959_963_985, n as f64);
+    let p = k as f64 / n_f;
+    let denom = 1.0 + z * z / n_f;
+    let centre = (p + z * z / (2.0 * n_f)) / denom;
+    let half = z * (p * (1.0 - p) / n_f + z * z / (4.0 * n_f * n_f)).sqrt() / denom;
+    [(centre - half).max(0.0), (centre + half).min(1.0)]
+}
+
+/// Runs `skil eval`.
+pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
+    let spec = load_spec(&args.spec, registry)?;
+    let splits = match args.split {
+        Some(s) => vec![Split::from(s)],
+        None => vec![Split::Train, Split::Test],
+    };
+    let reference = args.reference.clone().or_else(|| {
+        args.checkpoint
+            .parent()
+            .and_then(Path::parent)
+            .map(|d| d.join("reference.safetensors"))
+    });
+    let out = args.out.clone().unwrap_or_else(|| {
+        args.checkpoint
+            .parent()
+            .map_or_else(|| PathBuf::from("."), |d| d.join("eval"))
+    });
+    let report = evaluate(
+        &spec,
+        registry,
+        &args.checkpoint,
+        reference.as_deref(),
+        &splits,
+        args.situation,
+        args.episodes,
+        args.seed,
+        args.gifs.then_some(out.as_path()),
+    )?;
+    let (json, md) = write_report(&report, &out)?;
+    print!("{}", markdown(&report));
+    println!("wrote {}\nwrote {}", md.display(), json.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Evaluates `checkpoint` on `episodes` episodes per split at `situation`, seeds from `seed`.
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate(
+    spec: &TaskSpec,
+    registry: &Registry,
+    checkpoint: &Path,
+    reference: Option<&Path>,
+    splits: &[Split],
+    situation: u8,
+    episodes: usize,
+    seed: u64,
+    gifs: Option<&Path>,
+) -> anyhow::Result<EvalReport> {
+    // The policy plugin reads its checkpoint from `[policy.params]`; the runtime builds the
+    // simulator from `task.environment`.
+    let mut spec = spec.clone();
+    let policy = spec
+        .policy
+        .as_mut()
+        .context("the spec has no [policy] section")?;
+    policy.params.insert(
+        "checkpoint".into(),
+        toml::Value::String(checkpoint.display().to_string()),
+    );
+    if spec.task.environment.is_none() {
+        spec.task.environment = Some(skil_sim::PLUGIN_NAME.to_string());
+    }
+    let features = extractor(&spec, registry)?;
+    let ref_path = reference_path(&spec, reference, None);
+    let reference = load_reference(&ref_path, features.as_ref())?;
+    let perception = KeypointPerception::new(features, reference, DepthConfig::default())?;
+    let mut rt = Runtime::from_spec(&spec, registry)
+        .map_err(|e| anyhow::anyhow!("{e}"))?
+        .with_perception(Box::new(perception));
+    if let Some(dir) = gifs {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let dt = 1.0 / spec.task.control_hz;
+    let mut results = Vec::new();
+    for &split in splits {
+        for k in 0..episodes {
+            let setup = EpisodeSetup {
+                seed: seed + k as u64,
+                split,
+                situation,
+            };
+            let mut frames: Vec<RgbImage> = Vec::new();
+            let (end, steps) = match rt.reset_episode(setup.clone()) {
+                Err(e) => (EpisodeEnd::Fault(e.to_string()), 0),
+                Ok(()) => loop {
+                    let end = rt.tick();
+                    if gifs.is_some()
+                        && let Some(f) = rt
+                            .world()
+                            .get::<LatestFrame>(rt.camera_entity())
+                            .and_then(|f| f.0.as_ref())
+                    {
+                        frames.push(f.rgb.clone());
+                    }
+                    if let Some(end) = end {
+                        break (end, rt.world().resource::<skil_core::runtime::Clock>().tick);
+                    }
+                },
+            };
+            let split_name = skil_sim::collect::split_name(split).to_string();
+            if let Some(dir) = gifs {
+                let gif = dir.join(format!("{split_name}_s{situation}_seed{}.gif", setup.seed));
+                write_gif(&frames, dt, &gif)?;
+            }
+            results.push(EpisodeResult {
+                split: split_name,
+                situation,
+                seed: setup.seed,
+                success: end == EpisodeEnd::Success,
+                end: match &end {
+                    EpisodeEnd::Success => "success".into(),
+                    EpisodeEnd::Timeout => "timeout".into(),
+                    EpisodeEnd::Failed => "failed".into(),
+                    EpisodeEnd::Fault(r) => format!("fault: {r}"),
+                },
+                steps,
+            });
+        }
+    }
+    let mut cells = Vec::new();
+    for &split in splits {
+        let name = skil_sim::collect::split_name(split);
+        let of: Vec<&EpisodeResult> = results.iter().filter(|r| r.split == name).collect();
+        let k = of.iter().filter(|r| r.success).count();
+        cells.push(Cell {
+            split: name.into(),
+            situation,
+            episodes: of.len(),
+            successes: k,
+            rate: k as f64 / of.len().max(1) as f64,
+            ci95: wilson95(k, of.len()),
+            mean_steps: of.iter().map(|r| r.steps as f64).sum::<f64>() / of.len().max(1) as f64,
+        });
+    }
+    let m = rt.metrics();
+    let latency = [
+        "render", "backbone", "matching", "policy", "guard", "physics",
+    ]
+    .iter()
+    .map(|s| {
+        let l = m.stage(s);
+        StageLatency {
+            stage: s.to_string(),
+            count: l.count,
+            mean_ms: l.mean * 1e3,
+            p50_ms: l.p50 * 1e3,
+            p99_ms: l.p99 * 1e3,
+        }
+    })
+    .collect();
+    Ok(EvalReport {
+        task: spec.task.name.clone(),
+        checkpoint: checkpoint.display().to_string(),
+        cells,
+        episodes: results,
+        guard_clamps: m.counter("guard_clamp"),
+        guard_rejections: m.counter("guard_reject"),
+        latency,
+    })
+}
+
+/// The report as Markdown.
+pub fn markdown(r: &EvalReport) -> String {
+    let mut s = format!(
+        "# {} — evaluation of {}\n\n| split | situation | success | 95 % CI | mean steps |\n|---|---|---|---|---|\n",
+        r.task, r.checkpoint
+    );
+    for c in &r.cells {
+        s += &format!(
+            "| {} | {} | {}/{} = {:.0} % | {:.0}–{:.0} % | {:.1} |\n",
+            c.split,
+            c.situation,
+            c.successes,
+            c.episodes,
+            100.0 * c.rate,
+            100.0 * c.ci95[0],
+            100.0 * c.ci95[1],
+            c.mean_steps
+        );
+    }
+    s += &format!(
+        "\nGuard: {} clamped, {} rejected commands.\n\n| stage | mean ms | p50 ms | p99 ms | samples |\n|---|---|---|---|---|\n",
+        r.guard_clamps, r.guard_rejections
+    );
+    for l in &r.latency {
+        s += &format!(
+            "| {} | {:.2} | {:.2} | {:.2} | {} |\n",
+            l.stage, l.mean_ms, l.p50_ms, l.p99_ms, l.count
+        );
+    }
+    let faults: Vec<&EpisodeResult> = r
+        .episodes
+        .iter()
+        .filter(|e| e.end.starts_with("fault"))
+        .collect();
+    if !faults.is_empty() {
+        s += "\nEpisodes that ended on an error (counted as failed):\n";
+        for e in faults {
+            s += &format!("- {} seed {}: {}\n", e.split, e.seed, e.end);
+        }
+    }
+    s
+}
+
+/// Writes `report.json` and `report.md` into `dir` (atomically).
+pub fn write_report(r: &EvalReport, dir: &Path) -> anyhow::Result<(PathBuf, PathBuf)> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let json = dir.join("report.json");
+    let md = dir.join("report.md");
+    skil_core::dataset::write_atomic(&json, serde_json::to_string_pretty(r)?.as_bytes())?;
+    skil_core::dataset::write_atomic(&md, markdown(r).as_bytes())?;
+    Ok((json, md))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::wilson95;
+
+    #[test]
+    fn wilson_interval_matches_known_values() {
+        // 45/50: the textbook Wilson interval is 0.786–0.957.
+        let [lo, hi] = wilson95(45, 50);
+        assert!(
+            (lo - 0.786).abs() < 1e-3 && (hi - 0.957).abs() < 1e-3,
+            "{lo} {hi}"
+        );
+        let [lo, hi] = wilson95(0, 10);
+        assert!(lo == 0.0 && (hi - 0.2775).abs() < 1e-3, "{hi}");
+        assert_eq!(wilson95(0, 0), [0.0, 1.0]);
+    }
+}

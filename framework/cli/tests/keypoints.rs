@@ -201,6 +201,7 @@ fn skil_registry() -> skil_core::plugin::Registry {
     skil_proposers::register(&r).unwrap();
     skil_backbone_dinov2::register(&r).unwrap();
     skil_sim::register(&r).unwrap();
+    skil_policy_skil::register(&r).unwrap();
     r
 }
 

@@ -10,7 +10,8 @@ use skil_core::plugin::Registry;
 use skil_core::spec::TaskSpec;
 use skil_sim::{CollectOptions, SimTask, collect};
 
-use super::sim_args::{SplitArg, load_spec};
+use super::reference::load_spec;
+use super::sim_args::SplitArg;
 
 /// Arguments of `skil collect`.
 #[derive(clap::Args, Debug)]

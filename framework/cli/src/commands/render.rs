@@ -12,7 +12,8 @@ use skil_core::types::RgbImage;
 use skil_sim::camera::{depth_colour_map, save_png, segmentation_colour_map};
 use skil_sim::{ExpertStatus, SimTask};
 
-use super::sim_args::{SplitArg, load_spec};
+use super::reference::load_spec;
+use super::sim_args::SplitArg;
 
 /// Arguments of `skil render`.
 #[derive(clap::Args, Debug)]

@@ -1,9 +1,6 @@
-//! Arguments and helpers shared by the simulator commands.
+//! Arguments shared by the simulator commands.
 
-use std::path::Path;
-
-use skil_core::plugin::{Registry, Split};
-use skil_core::spec::TaskSpec;
+use skil_core::plugin::Split;
 
 /// `--split train|test`.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -21,12 +18,4 @@ impl From<SplitArg> for Split {
             SplitArg::Test => Split::Test,
         }
     }
-}
-
-/// Loads and validates a spec, turning its errors into one message (every error on a line).
-pub fn load_spec(path: &Path, registry: &Registry) -> anyhow::Result<TaskSpec> {
-    TaskSpec::validate(path, registry).map_err(|errors| {
-        let lines: Vec<String> = errors.0.iter().map(|e| format!("  {e}")).collect();
-        anyhow::anyhow!("{} is invalid:\n{}", path.display(), lines.join("\n"))
-    })
 }

@@ -42,6 +42,9 @@ enum Command {
     /// The main job: collect demonstrations, build the reference, describe, train and evaluate,
     /// skipping each stage whose output is current.
     Run(commands::run::Args),
+    /// Latency of one control tick (per system set and stage) with a trained policy in the
+    /// simulator, and of policy inference alone (batch 1 and the test-time ensemble).
+    Bench(commands::bench::Args),
     /// Backbone weights: `fetch NAME` downloads and converts them into the cache
     /// (`$SKIL_HOME`, default `~/.cache/skil`), `list` shows what is cached.
     Weights(commands::weights::Args),
@@ -75,6 +78,7 @@ fn main() -> ExitCode {
             Command::Train(args) => commands::train::run(&args, &registry),
             Command::Eval(args) => commands::eval::run(&args, &registry),
             Command::Run(args) => commands::run::run(&args, &registry),
+            Command::Bench(args) => commands::bench::run(&args, &registry),
             Command::Weights(args) => commands::weights::run(&args, &registry),
             Command::Reference(args) => commands::reference::run(&args, &registry),
             Command::Keypoints(args) => commands::keypoints::run(&args, &registry),

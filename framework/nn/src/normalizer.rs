@@ -134,6 +134,22 @@ impl MinMaxNormalizer {
         Ok(())
     }
 
+    /// Clamps each value of a buffer whose last axis is D to its dimension's data limits
+    /// `[input_min, input_max]`, in place.
+    ///
+    /// Un-normalised network outputs need it: a constant dimension maps [−1, 1] back to
+    /// `[min − 1, min + 1]`, and a sample's overshoot would otherwise leave the range the
+    /// demonstrations covered (and the robot's action bounds).
+    pub fn clamp_to_limits(&self, values: &mut [f32]) -> Result<(), NnError> {
+        self.check(values.len())?;
+        for row in values.chunks_exact_mut(self.dim()) {
+            for ((v, lo), hi) in row.iter_mut().zip(&self.input_min).zip(&self.input_max) {
+                *v = f64::from(*v).clamp(*lo, *hi) as f32;
+            }
+        }
+        Ok(())
+    }
+
     /// [`normalize_in_place`](Self::normalize_in_place) on a copy.
     pub fn normalize(&self, values: &[f32]) -> Result<Vec<f32>, NnError> {
         let mut out = values.to_vec();

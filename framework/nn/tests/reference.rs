@@ -317,6 +317,21 @@ fn ema_matches_diffusion_policy() {
 // ------------------------------------------------------------------- normaliser
 
 #[test]
+fn unnormalised_outputs_clamp_to_the_data_limits() {
+    // Dimension 0 spans [0, 2]; dimension 1 is constant 1 (a gripper held closed), which the
+    // normaliser only shifts, so an output of 0.1 would un-normalise to 1.1.
+    let n = MinMaxNormalizer::fit(&[[0.0f32, 1.0], [2.0, 1.0]], 2).expect("fit");
+    let mut out = n.unnormalize(&[1.3, 0.1, -0.5, -0.2]).expect("unnormalize");
+    assert!((out[1] - 1.1).abs() < 1e-6, "{out:?}");
+    n.clamp_to_limits(&mut out).expect("clamp");
+    assert_eq!(out, vec![2.0, 1.0, 0.5, 1.0]);
+    assert!(
+        n.clamp_to_limits(&mut [0.0; 3]).is_err(),
+        "3 values are not rows of 2"
+    );
+}
+
+#[test]
 fn normalizer_limits_and_round_trip() {
     let f = json("normalizer.json");
     let rows: Vec<Vec<f32>> = f["data"]

@@ -234,9 +234,11 @@ impl PolicyNormalizer {
         Ok(self.state.normalize_in_place(values)?)
     }
 
-    /// Maps normalised actions (last axis A) back to the robot's action space in place.
+    /// Maps normalised actions (last axis A) back to the robot's action space in place, clamped
+    /// to the range the demonstrations covered.
     pub fn unnormalize_actions(&self, values: &mut [f32]) -> Result<(), PolicyError> {
-        Ok(self.action.unnormalize_in_place(values)?)
+        self.action.unnormalize_in_place(values)?;
+        Ok(self.action.clamp_to_limits(values)?)
     }
 
     /// Checks the dimensions against a configuration.

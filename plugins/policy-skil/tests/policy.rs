@@ -469,3 +469,45 @@ fn registers_as_the_skil_plugin() {
         "{err}"
     );
 }
+
+#[test]
+fn untrained_outputs_stay_within_the_demonstrated_action_range() {
+    // The second action dimension is constant (a gripper held closed at 1.0), which the
+    // normaliser only shifts: without clamping, an untrained network's outputs un-normalise to
+    // values up to 2.0 and the robot's HAL refuses the action.
+    let cfg = tiny_config();
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let eps: Vec<TrainEpisode> = (0..3)
+        .map(|i| {
+            let mut desc = Vec::new();
+            let mut actions = Vec::new();
+            for _ in 0..T {
+                desc.extend(descriptors([0.1, 0.2], &mut rng));
+                actions.extend_from_slice(&[rng.random_range(-0.5..0.5f32), 1.0]);
+            }
+            TrainEpisode::new(
+                format!("episode_{i:05}"),
+                N,
+                S,
+                A,
+                desc,
+                vec![0.0; T * S],
+                actions,
+            )
+            .expect("episode")
+        })
+        .collect();
+    let refs: Vec<&TrainEpisode> = eps.iter().collect();
+    let norm = skil_policy_skil::PolicyNormalizer::fit(&refs, &cfg);
+    let model = SkilModel::init(&cfg, &burn::tensor::Device::flex(), 5).expect("init");
+    let mut policy = SkilPolicy::new(model, cfg, norm).expect("policy");
+    for k in 0..4 {
+        let f0 = frame(descriptors([0.3, 0.1], &mut rng), [0.0, 0.0], 0.0);
+        let f1 = frame(descriptors([0.3, 0.1], &mut rng), [0.0, 0.0], 0.1);
+        let chunk = policy.predict(&[&f0, &f1]).expect("predict");
+        for step in chunk.chunks_exact(A) {
+            assert!((-0.5..=0.5).contains(&step[0]), "call {k}: {chunk:?}");
+            assert_eq!(step[1], 1.0, "call {k}: {chunk:?}");
+        }
+    }
+}

@@ -10,7 +10,7 @@ use anyhow::Context;
 use serde::Serialize;
 use skil_core::keypoints::{DepthConfig, KeypointPerception};
 use skil_core::plugin::{EpisodeSetup, Registry, Split};
-use skil_core::runtime::{EpisodeEnd, LatestFrame, Runtime};
+use skil_core::runtime::{EpisodeEnd, LatencySummary, LatestFrame, Metrics, Runtime};
 use skil_core::spec::TaskSpec;
 use skil_core::types::RgbImage;
 
@@ -40,6 +40,9 @@ pub struct Args {
     /// Only this situation (default: 0).
     #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u8).range(0..=3))]
     situation: u8,
+    /// End an episode as a timeout after this many ticks (default: `[task] max_steps`).
+    #[arg(long, value_name = "TICKS", value_parser = clap::value_parser!(u32).range(1..))]
+    max_steps: Option<u32>,
     /// Seed of the first evaluation episode (collect uses seeds from 0: evaluate elsewhere).
     #[arg(long, default_value_t = 10_000)]
     seed: u64,
@@ -136,7 +139,10 @@ pub fn wilson95(k: usize, n: usize) -> [f64; 2] {
 
 /// Runs `skil eval`.
 pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
-    let spec = load_spec(&args.spec, registry)?;
+    let mut spec = load_spec(&args.spec, registry)?;
+    if let Some(n) = args.max_steps {
+        spec.task.max_steps = n;
+    }
     let splits = match args.split {
         Some(s) => vec![Split::from(s)],
         None => vec![Split::Train, Split::Test],
@@ -182,27 +188,7 @@ pub fn evaluate(
     seed: u64,
     gifs: Option<&Path>,
 ) -> anyhow::Result<EvalReport> {
-    // The policy plugin reads its checkpoint from `[policy.params]`; the runtime builds the
-    // simulator from `task.environment`.
-    let mut spec = spec.clone();
-    let policy = spec
-        .policy
-        .as_mut()
-        .context("the spec has no [policy] section")?;
-    policy.params.insert(
-        "checkpoint".into(),
-        toml::Value::String(checkpoint.display().to_string()),
-    );
-    if spec.task.environment.is_none() {
-        spec.task.environment = Some(skil_sim::PLUGIN_NAME.to_string());
-    }
-    let features = extractor(&spec, registry)?;
-    let ref_path = reference_path(&spec, reference, None);
-    let reference = load_reference(&ref_path, features.as_ref())?;
-    let perception = KeypointPerception::new(features, reference, DepthConfig::default())?;
-    let mut rt = Runtime::from_spec(&spec, registry)
-        .map_err(|e| anyhow::anyhow!("{e}"))?
-        .with_perception(Box::new(perception));
+    let mut rt = policy_runtime(spec, registry, checkpoint, reference)?;
     if let Some(dir) = gifs {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
@@ -269,21 +255,7 @@ pub fn evaluate(
         });
     }
     let m = rt.metrics();
-    let latency = [
-        "render", "backbone", "matching", "policy", "guard", "physics",
-    ]
-    .iter()
-    .map(|s| {
-        let l = m.stage(s);
-        StageLatency {
-            stage: s.to_string(),
-            count: l.count,
-            mean_ms: l.mean * 1e3,
-            p50_ms: l.p50 * 1e3,
-            p99_ms: l.p99 * 1e3,
-        }
-    })
-    .collect();
+    let latency = stage_latency(m, &STAGES);
     Ok(EvalReport {
         task: spec.task.name.clone(),
         checkpoint: checkpoint.display().to_string(),
@@ -293,6 +265,64 @@ pub fn evaluate(
         guard_rejections: m.counter("guard_reject"),
         latency,
     })
+}
+
+/// The stages a report lists, in tick order.
+pub const STAGES: [&str; 6] = [
+    "render", "backbone", "matching", "policy", "guard", "physics",
+];
+
+impl StageLatency {
+    /// A named summary in milliseconds.
+    pub fn new(stage: &str, l: LatencySummary) -> Self {
+        Self {
+            stage: stage.to_string(),
+            count: l.count,
+            mean_ms: l.mean * 1e3,
+            p50_ms: l.p50 * 1e3,
+            p99_ms: l.p99 * 1e3,
+        }
+    }
+}
+
+/// The latency of each of `stages` recorded in `metrics`.
+pub fn stage_latency(metrics: &Metrics, stages: &[&str]) -> Vec<StageLatency> {
+    stages
+        .iter()
+        .map(|s| StageLatency::new(s, metrics.stage(s)))
+        .collect()
+}
+
+/// The runtime that evaluates a checkpoint: the spec's robot and guard, the simulator (when
+/// `[task] environment` names none), keypoint perception with `reference` (default: the
+/// task's run folder) and the `skil` policy reading `checkpoint`.
+pub fn policy_runtime(
+    spec: &TaskSpec,
+    registry: &Registry,
+    checkpoint: &Path,
+    reference: Option<&Path>,
+) -> anyhow::Result<Runtime> {
+    // The policy plugin reads its checkpoint from `[policy.params]`; the runtime builds the
+    // simulator from `task.environment`.
+    let mut spec = spec.clone();
+    let policy = spec
+        .policy
+        .as_mut()
+        .context("the spec has no [policy] section")?;
+    policy.params.insert(
+        "checkpoint".into(),
+        toml::Value::String(checkpoint.display().to_string()),
+    );
+    if spec.task.environment.is_none() {
+        spec.task.environment = Some(skil_sim::PLUGIN_NAME.to_string());
+    }
+    let features = extractor(&spec, registry)?;
+    let ref_path = reference_path(&spec, reference, None);
+    let reference = load_reference(&ref_path, features.as_ref())?;
+    let perception = KeypointPerception::new(features, reference, DepthConfig::default())?;
+    Ok(Runtime::from_spec(&spec, registry)
+        .map_err(|e| anyhow::anyhow!("{e}"))?
+        .with_perception(Box::new(perception)))
 }
 
 /// The report as Markdown.

@@ -1,5 +1,6 @@
 //! One module per subcommand.
 
+pub mod bench;
 pub mod collect;
 pub mod describe;
 pub mod eval;

@@ -31,6 +31,9 @@ pub struct Args {
     /// Evaluation episodes on the unseen test instances.
     #[arg(long, default_value_t = 10)]
     eval_episodes: usize,
+    /// Cap evaluation episodes at this many ticks (default: `[task] max_steps`).
+    #[arg(long, value_name = "TICKS")]
+    eval_max_steps: Option<u32>,
 }
 
 /// One command line of a stage, parsed like the user's own.
@@ -138,7 +141,7 @@ pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
 
     // 5. Evaluation on the unseen test instances.
     let eval_dir = out.join("eval");
-    let a = parse::<super::eval::Args>(&[
+    let mut words = vec![
         spec_s,
         "--checkpoint".into(),
         path(&best),
@@ -150,8 +153,11 @@ pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
         "test".into(),
         "--out".into(),
         path(&eval_dir),
-    ])?;
-    super::eval::run(&a, registry)?;
+    ];
+    if let Some(n) = args.eval_max_steps {
+        words.extend(["--max-steps".into(), n.to_string()]);
+    }
+    super::eval::run(&parse::<super::eval::Args>(&words)?, registry)?;
     log.push(format!(
         "eval       {}",
         eval_dir.join("report.md").display()

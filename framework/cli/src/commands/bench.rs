@@ -1,0 +1,219 @@
+//! `skil bench SPEC`: the latency of one control tick, per system set and per stage, with the
+//! trained policy in the simulator through the runtime (as `skil eval` runs it), and of policy
+//! inference alone: one sample (batch 1) and the batched test-time ensemble.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::Context;
+use serde::Serialize;
+use skil_core::plugin::{EpisodeSetup, Policy, Registry, Split};
+use skil_core::runtime::{LatencyStats, Observations, SkilSet};
+use skil_core::types::ObsWindow;
+use skil_policy_skil::{BEST_CHECKPOINT, SkilPolicy};
+
+use super::eval::{STAGES, StageLatency, policy_runtime, stage_latency};
+use super::reference::{load_spec, run_dir};
+
+/// Arguments of `skil bench`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Task spec (TOML) with `[features]`, `[keypoints]` and `[policy]`.
+    #[arg(value_name = "SPEC")]
+    spec: PathBuf,
+    /// The trained policy (default: `runs/<task>/data/policy/best.safetensors`, where
+    /// `skil run` writes it).
+    #[arg(long, value_name = "FILE")]
+    checkpoint: Option<PathBuf>,
+    /// The reference keypoints (default: `runs/<task>/data/reference.safetensors`).
+    #[arg(long, value_name = "FILE")]
+    reference: Option<PathBuf>,
+    /// Control ticks to time (episodes restart when one ends).
+    #[arg(long, default_value_t = 40, value_parser = clap::value_parser!(u64).range(1..))]
+    ticks: u64,
+    /// Timed policy calls per setting (after two untimed warm-up calls).
+    #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u64).range(1..))]
+    iters: u64,
+    /// Seed of the first episode.
+    #[arg(long, default_value_t = 10_000)]
+    seed: u64,
+    /// Also write the figures as JSON to this file.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+}
+
+/// Latency of policy inference alone for one ensemble size.
+#[derive(Debug, Clone, Serialize)]
+pub struct InferenceLatency {
+    /// Samples drawn per call (1: one sample, no token dropout).
+    pub samples: usize,
+    /// DDIM steps.
+    pub ddim_steps: usize,
+    /// Per-call latency.
+    pub latency: StageLatency,
+}
+
+/// What `skil bench` measured.
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchReport {
+    /// Task name.
+    pub task: String,
+    /// The checkpoint.
+    pub checkpoint: String,
+    /// CPU threads available to the process.
+    pub threads: usize,
+    /// One whole control tick, wall clock.
+    pub tick: StageLatency,
+    /// Per system set, in tick order.
+    pub sets: Vec<StageLatency>,
+    /// Per named stage inside the sets.
+    pub stages: Vec<StageLatency>,
+    /// Policy inference alone: batch 1, then the checkpoint's ensemble.
+    pub inference: Vec<InferenceLatency>,
+}
+
+/// Runs `skil bench`.
+pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
+    let spec = load_spec(&args.spec, registry)?;
+    let data = run_dir(&spec).join("data");
+    let checkpoint = args
+        .checkpoint
+        .clone()
+        .unwrap_or_else(|| data.join("policy").join(BEST_CHECKPOINT));
+    if !checkpoint.exists() {
+        anyhow::bail!(
+            "no checkpoint at {}: train one with `skil run {}` or pass --checkpoint FILE",
+            checkpoint.display(),
+            args.spec.display()
+        );
+    }
+    let reference = args
+        .reference
+        .clone()
+        .unwrap_or_else(|| data.join(skil_core::keypoints::REFERENCE_FILE));
+    let report = bench(&spec, registry, &checkpoint, &reference, args)?;
+    print!("{}", markdown(&report));
+    if let Some(path) = &args.json {
+        skil_core::dataset::write_atomic(path, serde_json::to_string_pretty(&report)?.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
+        println!("wrote {}", path.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn bench(
+    spec: &skil_core::spec::TaskSpec,
+    registry: &Registry,
+    checkpoint: &Path,
+    reference: &Path,
+    args: &Args,
+) -> anyhow::Result<BenchReport> {
+    let mut rt = policy_runtime(spec, registry, checkpoint, Some(reference))?;
+    let mut episode = 0;
+    let begin = |rt: &mut skil_core::runtime::Runtime, episode: &mut u64| {
+        let setup = EpisodeSetup {
+            seed: args.seed + *episode,
+            split: Split::Test,
+            situation: 0,
+        };
+        *episode += 1;
+        rt.reset_episode(setup)
+            .map_err(|e| anyhow::anyhow!("episode reset: {e}"))
+    };
+    begin(&mut rt, &mut episode)?;
+    let mut tick = LatencyStats::default();
+    // The window of the last tick with a full observation, for timing the policy alone.
+    let mut window: Option<ObsWindow> = None;
+    for _ in 0..args.ticks {
+        let t0 = Instant::now();
+        let end = rt.tick();
+        tick.record(t0.elapsed().as_secs_f64());
+        let obs = &rt.world().resource::<Observations>().0;
+        if obs.latest().is_some_and(|f| f.descriptors.is_some()) {
+            window = Some(obs.clone());
+        }
+        if end.is_some() {
+            begin(&mut rt, &mut episode)?;
+        }
+    }
+    let window = window.context("no tick produced an observation with descriptors")?;
+    let m = rt.metrics();
+    let sets = SkilSet::ORDER
+        .iter()
+        .map(|s| StageLatency::new(s.name(), m.set(*s)))
+        .collect();
+    let stages = stage_latency(m, &STAGES);
+
+    let trained = SkilPolicy::load(checkpoint)?;
+    let ensemble = trained.ensemble();
+    let steps = trained.config().inference_steps;
+    let mut inference = Vec::new();
+    for samples in [1, ensemble] {
+        let mut policy = SkilPolicy::load(checkpoint)?.with_ensemble(samples)?;
+        let mut stats = LatencyStats::default();
+        for i in 0..args.iters + 2 {
+            policy.reset();
+            let t0 = Instant::now();
+            policy
+                .act(&window)
+                .map_err(|e| anyhow::anyhow!("policy inference: {e}"))?;
+            if i >= 2 {
+                stats.record(t0.elapsed().as_secs_f64());
+            }
+        }
+        inference.push(InferenceLatency {
+            samples,
+            ddim_steps: steps,
+            latency: StageLatency::new(&format!("policy ×{samples}"), stats.summary()),
+        });
+        if ensemble == 1 {
+            break;
+        }
+    }
+    Ok(BenchReport {
+        task: spec.task.name.clone(),
+        checkpoint: checkpoint.display().to_string(),
+        threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
+        tick: StageLatency::new("tick", tick.summary()),
+        sets,
+        stages,
+        inference,
+    })
+}
+
+fn rows(s: &mut String, rows: &[&StageLatency]) {
+    for l in rows {
+        s.push_str(&format!(
+            "| {} | {:.2} | {:.2} | {:.2} | {} |\n",
+            l.stage, l.mean_ms, l.p50_ms, l.p99_ms, l.count
+        ));
+    }
+}
+
+/// The report as Markdown.
+pub fn markdown(r: &BenchReport) -> String {
+    const HEAD: &str = "| | mean ms | p50 ms | p99 ms | samples |\n|---|---|---|---|---|\n";
+    let mut s = format!(
+        "# {} — skil bench ({}, {} threads)\n\n## Control tick\n\n{HEAD}",
+        r.task, r.checkpoint, r.threads
+    );
+    rows(&mut s, &[&r.tick]);
+    s.push_str("\n## Per system set\n\n");
+    s.push_str(HEAD);
+    rows(&mut s, &r.sets.iter().collect::<Vec<_>>());
+    s.push_str("\n## Per stage\n\n");
+    s.push_str(HEAD);
+    rows(&mut s, &r.stages.iter().collect::<Vec<_>>());
+    if let Some(i) = r.inference.first() {
+        s.push_str(&format!(
+            "\n## Policy inference alone (DDIM {} steps, one chunk)\n\n{HEAD}",
+            i.ddim_steps
+        ));
+    }
+    rows(
+        &mut s,
+        &r.inference.iter().map(|i| &i.latency).collect::<Vec<_>>(),
+    );
+    s
+}

@@ -1,0 +1,187 @@
+//! The main job `skil run` end to end at a tiny scale — collect 2 demonstrations, build the
+//! reference, describe with the real DINOv2, train 20 steps, evaluate one episode — and
+//! `skil bench` on the checkpoint it wrote.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn skil(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_skil"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .expect("skil runs")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "status {:?}\n--- stdout\n{}--- stderr\n{}",
+        o.status.code(),
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// The DINOv2 weights in the cache the `skil` processes read, fetched when missing.
+fn ensure_weights() {
+    let home = skil_backbone_dinov2::weights::default_home();
+    if let Err(e) = skil_backbone_dinov2::weights::fetch("dinov2-small", &home) {
+        panic!(
+            "this test needs the dinov2-small weights in {} and could not fetch them: {e}",
+            home.display()
+        );
+    }
+}
+
+fn json(path: &Path) -> Value {
+    let s = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&s).expect("valid JSON")
+}
+
+#[test]
+fn run_trains_and_evaluates_one_episode_and_bench_times_it() {
+    ensure_weights();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let spec_s = "tasks/metaworld/button_press.toml".to_string();
+    let out = dir.path().join("run");
+    let out_s = out.display().to_string();
+    let o = skil(&[
+        "run",
+        &spec_s,
+        "--out",
+        &out_s,
+        "--demos",
+        "2",
+        "--max-steps",
+        "20",
+        "--eval-episodes",
+        "1",
+        // An untrained policy's episode times out: keep it short.
+        "--eval-max-steps",
+        "30",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("report: "), "{}", text(&o));
+
+    // Every stage left its output.
+    let data = out.join("data");
+    for f in [
+        "reference.safetensors",
+        "policy/best.safetensors",
+        "policy/last.safetensors",
+    ] {
+        assert!(data.join(f).is_file(), "missing {f}\n{}", text(&o));
+    }
+
+    // One evaluation episode on the test split, run through the whole tick.
+    let report = json(&out.join("eval/report.json"));
+    let cells = report["cells"].as_array().expect("cells");
+    assert_eq!(cells.len(), 1, "{report}");
+    assert_eq!(cells[0]["split"], "test");
+    assert_eq!(cells[0]["episodes"], 1);
+    let episodes = report["episodes"].as_array().expect("episodes");
+    assert_eq!(episodes.len(), 1);
+    let end = episodes[0]["end"].as_str().expect("end");
+    // 20 training steps do not press the button, but the policy must run the whole episode
+    // without a fault: its actions stay in the robot's action range.
+    assert!(
+        ["success", "timeout", "failed"].contains(&end),
+        "episode ended with {end}"
+    );
+    let steps = episodes[0]["steps"].as_u64().expect("steps");
+    assert!((1..=30).contains(&steps), "{steps} steps");
+    let latency = report["latency"].as_array().expect("latency");
+    for stage in [
+        "render", "backbone", "matching", "policy", "guard", "physics",
+    ] {
+        let l = latency
+            .iter()
+            .find(|l| l["stage"] == stage)
+            .unwrap_or_else(|| panic!("no {stage} latency in {report}"));
+        assert!(l["count"].as_u64().unwrap_or(0) > 0, "{stage}: {l}");
+        assert!(l["mean_ms"].as_f64().unwrap_or(-1.0) >= 0.0, "{stage}: {l}");
+    }
+
+    // skil bench on the checkpoint: per-set and per-stage tick latency, then the policy alone.
+    let bench_json = dir.path().join("bench.json");
+    let o = skil(&[
+        "bench",
+        &spec_s,
+        "--checkpoint",
+        &data.join("policy/best.safetensors").display().to_string(),
+        "--reference",
+        &data.join("reference.safetensors").display().to_string(),
+        "--ticks",
+        "4",
+        "--iters",
+        "2",
+        "--json",
+        &bench_json.display().to_string(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    for heading in [
+        "## Control tick",
+        "## Per system set",
+        "## Policy inference alone",
+    ] {
+        assert!(stdout.contains(heading), "{}", text(&o));
+    }
+    let b = json(&bench_json);
+    assert_eq!(b["tick"]["count"], 4, "{b}");
+    let sets: Vec<&str> = b["sets"]
+        .as_array()
+        .expect("sets")
+        .iter()
+        .filter_map(|s| s["stage"].as_str())
+        .collect();
+    assert_eq!(
+        sets,
+        [
+            "sense", "perceive", "decide", "guard", "act", "step", "evaluate"
+        ]
+    );
+    let backbone = b["stages"]
+        .as_array()
+        .expect("stages")
+        .iter()
+        .find(|s| s["stage"] == "backbone")
+        .expect("backbone stage");
+    assert_eq!(backbone["count"], 4, "{b}");
+    let inference = b["inference"].as_array().expect("inference");
+    let samples: Vec<u64> = inference
+        .iter()
+        .filter_map(|i| i["samples"].as_u64())
+        .collect();
+    assert_eq!(samples, [1, 20], "{b}");
+    for i in inference {
+        assert_eq!(i["latency"]["count"], 2, "{i}");
+        assert!(i["latency"]["mean_ms"].as_f64().unwrap_or(0.0) > 0.0, "{i}");
+    }
+}
+
+#[test]
+fn bench_without_a_checkpoint_says_how_to_make_one() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let missing = dir.path().join("nope.safetensors");
+    let o = skil(&[
+        "bench",
+        "tasks/metaworld/button_press.toml",
+        "--checkpoint",
+        &missing.display().to_string(),
+    ]);
+    assert!(!o.status.success(), "{}", text(&o));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("no checkpoint at") && err.contains("skil run"),
+        "{}",
+        text(&o)
+    );
+}

@@ -1,23 +1,10 @@
 //! Runs the `skil` binary as a user would.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
+use common::{root, skil, stdout};
 
-fn skil(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_skil"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("skil runs")
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
+use std::path::Path;
 
 /// Every `*.toml` under `dir`, sorted.
 fn specs_in(dir: &Path) -> Vec<String> {

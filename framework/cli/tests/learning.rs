@@ -2,31 +2,13 @@
 //! reference, describe with the real DINOv2, train 20 steps, evaluate one episode — and
 //! `skil bench` on the checkpoint it wrote.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
+
+use common::{skil, text};
+
+use std::path::Path;
 
 use serde_json::Value;
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn skil(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_skil"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("skil runs")
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "status {:?}\n--- stdout\n{}--- stderr\n{}",
-        o.status.code(),
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
 
 /// The DINOv2 weights in the cache the `skil` processes read, fetched when missing.
 fn ensure_weights() {

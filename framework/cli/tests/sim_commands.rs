@@ -1,27 +1,10 @@
 //! `skil collect` and `skil render` as a user runs them.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
+use common::{root, skil, text};
 
-fn skil(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_skil"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("skil runs")
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
+use std::path::Path;
 
 #[test]
 fn collect_writes_a_dataset_and_refuses_to_overwrite() {

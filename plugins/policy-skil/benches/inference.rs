@@ -1,5 +1,6 @@
 //! CPU-preset SKIL policy: inference of one chunk (DDIM 10 steps) for batch 1 and the
-//! 20-sample ensemble, and one training step at batch 64.
+//! 20-sample ensemble (on one thread and split over the cores), and one training step at
+//! batch 64.
 //!
 //! `cargo bench -p skil-policy-skil --bench inference` (set `RAYON_NUM_THREADS` to pin threads).
 
@@ -55,13 +56,16 @@ fn bench_inference(c: &mut Criterion) {
     let ckpt = Checkpoint::from_model(&model, &cfg, &normalizer(), None).expect("ckpt");
     let frames = frames();
     let refs: Vec<&ObsFrame> = frames.iter().collect();
-    for ensemble in [1usize, 20] {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    // The ensemble on one thread and split over the cores (the policy's default).
+    for (ensemble, threads) in [(1usize, 1usize), (20, 1), (20, cores)] {
         let mut policy = SkilPolicy::from_checkpoint(&ckpt)
             .expect("policy")
             .with_ensemble(ensemble)
-            .expect("ensemble");
+            .expect("ensemble")
+            .with_threads(threads);
         c.bench_function(
-            &format!("cpu preset inference, ensemble {ensemble}, DDIM 10"),
+            &format!("cpu preset inference, ensemble {ensemble}, DDIM 10, {threads} threads"),
             |b| b.iter(|| black_box(policy.predict(&refs).expect("predict"))),
         );
     }

@@ -38,7 +38,12 @@ pub struct SkilPolicy {
     rng: ChaCha8Rng,
     history: ObsWindow,
     last_stamp: Option<f64>,
+    threads: usize,
 }
+
+/// Fewest ensemble samples a sampling thread takes: below it, a thread's start and the U-Net's
+/// per-operation overhead outweigh the split.
+const MIN_SAMPLES_PER_THREAD: usize = 4;
 
 impl std::fmt::Debug for SkilPolicy {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -110,6 +115,7 @@ impl SkilPolicy {
             rng: ChaCha8Rng::seed_from_u64(0),
             history: ObsWindow::new(config.obs_horizon),
             last_stamp: None,
+            threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
             config,
         })
     }
@@ -221,13 +227,58 @@ impl SkilPolicy {
         let keep = keep.map(|k| Tensor::from_data(TensorData::new(k, [e * t_o, n]), dev));
         let cond = self.model.condition(desc, state, keep)?;
         let noise = Tensor::<3>::from_data(TensorData::new(noise, [e, t_p, a]), dev);
-        let out = self.model.sample(&self.sampler, cond, noise)?;
+        let out = self.sample_split(cond, noise)?;
         let values = out
             .try_into_vec_as::<f32>()
             .map_err(|e| PolicyError::Nn(skil_nn::NnError::Data(format!("{e:?}"))))?;
         let mut chunk = median_over_samples(&values, e, t_p * a);
         self.normalizer.unnormalize_actions(&mut chunk)?;
         Ok(chunk)
+    }
+
+    /// DDIM sampling of the ensemble, its samples split over `threads` scoped threads.
+    ///
+    /// The U-Net's small convolutions and matrix products run on the calling thread, so one
+    /// batched call uses one core; each sample's denoising is independent of the others, so
+    /// splitting the batch gives the same values on several cores.
+    fn sample_split(&self, cond: Tensor<2>, noise: Tensor<3>) -> Result<Tensor<3>, PolicyError> {
+        let [e, _, _] = noise.dims();
+        let threads = self.threads.min(e / MIN_SAMPLES_PER_THREAD).max(1);
+        if threads == 1 {
+            return self.model.sample(&self.sampler, cond, noise);
+        }
+        let chunk = e.div_ceil(threads);
+        let (model, sampler) = (&self.model, &self.sampler);
+        let parts: Vec<Result<Tensor<3>, PolicyError>> = std::thread::scope(|scope| {
+            let handles: Vec<_> = (0..e)
+                .step_by(chunk)
+                .map(|start| {
+                    let len = chunk.min(e - start);
+                    let c = cond.clone().narrow(0, start, len);
+                    let n = noise.clone().narrow(0, start, len);
+                    scope.spawn(move || model.sample(sampler, c, n))
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| {
+                    h.join().unwrap_or_else(|_| {
+                        Err(PolicyError::Nn(skil_nn::NnError::Data(
+                            "an ensemble sampling thread panicked".into(),
+                        )))
+                    })
+                })
+                .collect()
+        });
+        let parts = parts.into_iter().collect::<Result<Vec<_>, _>>()?;
+        Ok(Tensor::cat(parts, 0))
+    }
+
+    /// Splits the ensemble over at most `threads` threads (default: the available cores; 1
+    /// samples the whole batch on the calling thread).
+    pub fn with_threads(mut self, threads: usize) -> Self {
+        self.threads = threads.max(1);
+        self
     }
 
     fn update_history(&mut self, obs: &ObsWindow) {

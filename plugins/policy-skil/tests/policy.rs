@@ -511,3 +511,29 @@ fn untrained_outputs_stay_within_the_demonstrated_action_range() {
         }
     }
 }
+
+#[test]
+fn the_ensemble_split_over_threads_gives_the_values_of_one_batch() {
+    let t = trained();
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let f0 = frame(descriptors([-0.2, 0.3], &mut rng), [0.0, 0.0], 0.0);
+    let f1 = frame(descriptors([-0.2, 0.3], &mut rng), [-0.1, 0.1], 0.1);
+    let predict = |threads: usize| {
+        SkilPolicy::load(&t.best)
+            .expect("load")
+            .with_seed(6)
+            .with_threads(threads)
+            .predict(&[&f0, &f1])
+            .expect("predict")
+    };
+    let one = predict(1);
+    for threads in [2, 3] {
+        let split = predict(threads);
+        let worst = one
+            .iter()
+            .zip(&split)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f32, f32::max);
+        assert!(worst <= 1e-5, "{threads} threads differ by {worst}");
+    }
+}

@@ -10,6 +10,7 @@ use anyhow::Context;
 use clap::Parser;
 use skil_core::dataset::{Dataset, spec_hash};
 use skil_core::plugin::Registry;
+use skil_core::spec::TaskSpec;
 
 use super::reference::{extractor, load_reference, load_spec, run_dir};
 
@@ -54,10 +55,33 @@ fn path(p: &Path) -> String {
     p.display().to_string()
 }
 
+/// Fetches the DINOv2 weights `[features]` names into the cache when they are a fetchable
+/// cache name the cache lacks: `skil run` is the first command a new user types. Paths and
+/// other backbones are left to the plugin, which names what is missing.
+fn ensure_backbone_weights(spec: &TaskSpec) -> anyhow::Result<()> {
+    use skil_backbone_dinov2::{ExtractorOptions, PLUGIN, WeightsRef, weights};
+    let Some(features) = spec.features.as_ref().filter(|f| f.plugin == PLUGIN) else {
+        return Ok(());
+    };
+    let options = ExtractorOptions::from_params(&features.params)?;
+    if let WeightsRef::Cached(name) = &options.weights
+        && weights::source(name).is_some()
+        && !options.weights.path(&options.home).exists()
+    {
+        println!(
+            "fetching the backbone weights `{name}` into {} (once)",
+            options.home.display()
+        );
+        weights::fetch(name, &options.home)?;
+    }
+    Ok(())
+}
+
 /// Runs the main job.
 pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
     let t0 = Instant::now();
     let spec = load_spec(&args.spec, registry)?;
+    ensure_backbone_weights(&spec)?;
     let hash = spec_hash(&spec)?;
     let out = args.out.clone().unwrap_or_else(|| run_dir(&spec));
     let data = out.join("data");

@@ -11,7 +11,7 @@ use burn::tensor::{Device, Distribution, Tensor};
 use criterion::{Criterion, criterion_group, criterion_main};
 use skil_core::types::{DescriptorFrame, ObsFrame};
 use skil_nn::MinMaxNormalizer;
-use skil_nn::OptimizerConfig;
+use skil_nn::{Ema, OptimizerConfig};
 use skil_policy_skil::{Checkpoint, PolicyNormalizer, SkilModel, SkilPolicy, SkilPolicyConfig};
 
 const N: usize = 20;
@@ -100,6 +100,32 @@ fn bench_train_step(c: &mut Criterion) {
             model = optim.step(1e-4, model.clone(), grads);
         })
     });
+    // As `skil train` steps: 20 % keypoint-token dropout, the loss read back, the EMA update.
+    let keep =
+        Tensor::<2>::random([b * 2, N], Distribution::Uniform(0.0, 1.0), &device).greater_elem(0.2);
+    let mut ema = Ema::new(model.clone());
+    c.bench_function(
+        "cpu preset training step, batch 64, dropout + EMA",
+        |bench| {
+            bench.iter(|| {
+                let loss = model
+                    .loss(
+                        &schedule,
+                        desc.clone(),
+                        state.clone(),
+                        Some(keep.clone()),
+                        actions.clone(),
+                        noise.clone(),
+                        &steps,
+                    )
+                    .expect("loss");
+                black_box(loss.clone().into_scalar::<f32>());
+                let grads = GradientsParams::from_grads(loss.backward(), &model);
+                model = optim.step(1e-4, model.clone(), grads);
+                ema.update(&model).expect("ema");
+            })
+        },
+    );
 }
 
 criterion_group!(benches, bench_inference, bench_train_step);

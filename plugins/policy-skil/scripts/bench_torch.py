@@ -12,7 +12,9 @@ Measures, on `--threads` threads (default 2, as the Rust bench with RAYON_NUM_TH
   - one AdamW training step at batch 64 (sample-prediction MSE).
 
 Usage: python3 scripts/bench_torch.py [--threads 2] [--iters 50]
-Requires torch (CPU build: pip install torch --index-url https://download.pytorch.org/whl/cpu).
+Requires torch. PyPI's default Linux wheel (a CUDA build, ~5 GB with its dependencies) runs on the
+CPU: python3 -m venv /tmp/tv && /tmp/tv/bin/pip install torch numpy, then
+/tmp/tv/bin/python scripts/bench_torch.py (measured with torch 2.15.0).
 """
 
 import argparse

@@ -492,6 +492,16 @@ pub fn train(
             Some(optim_bytes),
         )
     };
+    // The EMA weights alone, for inference.
+    let write_best = |run: &Run, ema: &Ema<SkilModel>, step: usize| {
+        Checkpoint::write(
+            &best_path,
+            &run.meta(step, ema.step(), None),
+            &export_params(ema.model())?,
+            None,
+            None,
+        )
+    };
     let optim_bytes = |optim: &burn::optim::ModuleOptimizer| -> Result<Vec<u8>, PolicyError> {
         optim
             .into_bytes()
@@ -560,13 +570,7 @@ pub fn train(
                 if state.best_val_loss.is_none_or(|b| v < b) {
                     state.best_val_loss = Some(v);
                     state.best_step = Some(step);
-                    Checkpoint::write(
-                        &best_path,
-                        &run.meta(step, ema.step(), None),
-                        &export_params(ema.model())?,
-                        None,
-                        None,
-                    )?;
+                    write_best(&run, &ema, step)?;
                 }
             }
             let n = state.pending_losses.len().max(1) as f64;
@@ -607,13 +611,7 @@ pub fn train(
         }
     }
     if !stopped_early && val_windows.is_empty() {
-        Checkpoint::write(
-            &best_path,
-            &run.meta(step, ema.step(), None),
-            &export_params(ema.model())?,
-            None,
-            None,
-        )?;
+        write_best(&run, &ema, step)?;
     }
     if options.loss_curve && !stopped_early {
         crate::plot::write_loss_curve(&out.join(LOSS_CURVE), &state.history)?;

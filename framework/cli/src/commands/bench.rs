@@ -11,7 +11,7 @@ use serde::Serialize;
 use skil_core::plugin::{EpisodeSetup, Policy, Registry, Split};
 use skil_core::runtime::{LatencyStats, Observations, SkilSet};
 use skil_core::types::ObsWindow;
-use skil_policy_skil::{BEST_CHECKPOINT, SkilPolicy};
+use skil_policy_skil::{BEST_CHECKPOINT, Checkpoint, SkilPolicy};
 
 use super::eval::{STAGES, StageLatency, policy_runtime, stage_latency};
 use super::reference::{load_spec, run_dir};
@@ -145,12 +145,13 @@ fn bench(
         .collect();
     let stages = stage_latency(m, &STAGES);
 
-    let trained = SkilPolicy::load(checkpoint)?;
-    let ensemble = trained.ensemble();
-    let steps = trained.config().inference_steps;
+    // Read once; each ensemble size gets its own policy (and generator) from it.
+    let ckpt = Checkpoint::read(checkpoint)?;
+    let ensemble = ckpt.meta.config.ensemble;
+    let steps = ckpt.meta.config.inference_steps;
     let mut inference = Vec::new();
     for samples in [1, ensemble] {
-        let mut policy = SkilPolicy::load(checkpoint)?.with_ensemble(samples)?;
+        let mut policy = SkilPolicy::from_checkpoint(&ckpt)?.with_ensemble(samples)?;
         let mut stats = LatencyStats::default();
         for i in 0..args.iters + 2 {
             policy.reset();

@@ -169,6 +169,7 @@ fn seed_showing(env: &mut SimEnvironment, split: Split, instance: u64, start: u6
                 seed,
                 split,
                 situation: 0,
+                instance: None,
             })
             .expect("reset");
             cup_instance(env) == instance

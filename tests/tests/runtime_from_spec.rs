@@ -40,6 +40,7 @@ fn setup() -> EpisodeSetup {
         seed: 0,
         split: Split::Train,
         situation: 0,
+        instance: None,
     }
 }
 

@@ -170,6 +170,7 @@ impl Host {
                 seed: 0,
                 split: Split::Train,
                 situation: 0,
+                instance: None,
             },
         );
 

@@ -142,6 +142,7 @@ fn sim_dataset(dir: &Path, frames: u64) {
             seed,
             split: Split::Train,
             situation: 0,
+            instance: None,
         })
         .unwrap();
         rendered.push(task.render());

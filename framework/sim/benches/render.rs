@@ -42,6 +42,7 @@ fn scene(size: u32) -> SimEnvironment {
         seed: 1,
         split: Split::Train,
         situation: 3,
+        instance: None,
     })
     .expect("reset");
     backend.reset(&home).expect("robot reset");
@@ -82,6 +83,7 @@ fn bench(c: &mut Criterion) {
             seed: 1,
             split: Split::Train,
             situation: 0,
+            instance: None,
         };
         let mut state = task.reset(&setup).expect("reset");
         g.bench_function(format!("expert_tick_{size}"), |b| {

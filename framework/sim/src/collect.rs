@@ -227,6 +227,7 @@ pub fn collect(
             seed,
             split: options.split,
             situation: options.situation,
+            instance: None,
         };
         let ep = run_expert_episode(task, &setup, true)?;
         summary.attempts += 1;

@@ -77,6 +77,7 @@ impl SimEnvironment {
                 seed: 0,
                 split: Split::Train,
                 situation: 0,
+                instance: None,
             },
             frame: 0,
             robot: None,

@@ -53,12 +53,7 @@ pub struct ObjectConfig {
 impl ObjectConfig {
     /// The instance seeds of `split`.
     pub fn instances(&self, split: Split) -> &[u64] {
-        match split {
-            Split::Test if !self.test.is_empty() => &self.test,
-            _ if !self.train.is_empty() => &self.train,
-            // No instance list: instance 0 is the object.
-            _ => &[0],
-        }
+        skil_core::spec::split_instances(&self.train, &self.test, split)
     }
 }
 
@@ -225,7 +220,9 @@ impl SceneConfig {
         let mut instances = Vec::new();
         for o in &self.objects {
             let list = o.instances(setup.split);
-            let instance = list[poses.random_range(0..list.len())];
+            // Drawn even when the setup names the instance, so the poses depend on the seed alone.
+            let drawn = poses.random_range(0..list.len());
+            let instance = list[setup.instance.map_or(drawn, |i| i % list.len())];
             let bp = Arc::new(o.category.generate(instance)?);
             let (x, y) = match &o.position {
                 Some(p) => (draw(&mut poses, p.x), draw(&mut poses, p.y)),

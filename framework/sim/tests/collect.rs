@@ -79,6 +79,7 @@ fn an_unreachable_expert_target_fails_naming_the_phase() {
         seed: 0,
         split: Split::Train,
         situation: 0,
+        instance: None,
     };
     let ep = run_expert_episode(&mut task, &setup, false).unwrap();
     assert!(!ep.success);

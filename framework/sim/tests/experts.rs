@@ -34,6 +34,7 @@ fn rate(rel: &str, split: Split, seeds: std::ops::Range<u64>) -> (usize, usize) 
             seed,
             split,
             situation: 0,
+            instance: None,
         };
         let ep = run_expert_episode(&mut task, &setup, false).unwrap();
         if ep.success {

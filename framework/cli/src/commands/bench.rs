@@ -116,6 +116,7 @@ fn bench(
             seed: args.seed + *episode,
             split: Split::Test,
             situation: 0,
+            instance: None,
         };
         *episode += 1;
         rt.reset_episode(setup)

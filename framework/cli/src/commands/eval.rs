@@ -31,7 +31,9 @@ pub struct Args {
     /// `CKPT/../../reference.safetensors`).
     #[arg(long, value_name = "FILE")]
     reference: Option<PathBuf>,
-    /// Episodes per split and situation.
+    /// Episodes per split and situation. Episode k uses instance ⌊k / E⌋ of the split's list
+    /// (E = `[policy.eval] episodes_per_instance`), so 50 episodes over 10 test cups with E = 5
+    /// run each cup 5 times.
     #[arg(long, default_value_t = 10)]
     episodes: usize,
     /// Only this split (default: both).
@@ -63,6 +65,8 @@ pub struct EpisodeResult {
     pub situation: u8,
     /// The episode seed.
     pub seed: u64,
+    /// The instance seed of each task object that has several, `name instance` joined by `, `.
+    pub instances: String,
     /// Whether the success predicate held.
     pub success: bool,
     /// `success`, `timeout`, `failed` or `fault: reason`.
@@ -90,6 +94,19 @@ pub struct Cell {
     pub mean_steps: f64,
 }
 
+/// Success on one object instance of a split (only reported when a split has several).
+#[derive(Debug, Clone, Serialize)]
+pub struct InstanceCell {
+    /// `train` or `test`.
+    pub split: String,
+    /// The instance seed of each task object (as in [`EpisodeResult::instances`]).
+    pub instances: String,
+    /// Episodes run.
+    pub episodes: usize,
+    /// Of them, successful.
+    pub successes: usize,
+}
+
 /// Latency of one stage, milliseconds.
 #[derive(Debug, Clone, Serialize)]
 pub struct StageLatency {
@@ -114,6 +131,8 @@ pub struct EvalReport {
     pub checkpoint: String,
     /// Per split × situation.
     pub cells: Vec<Cell>,
+    /// Per object instance, for splits with more than one.
+    pub per_instance: Vec<InstanceCell>,
     /// Every episode.
     pub episodes: Vec<EpisodeResult>,
     /// Commands the guard changed.
@@ -193,6 +212,11 @@ pub fn evaluate(
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
     let dt = 1.0 / spec.task.control_hz;
+    let per_instance = spec
+        .policy
+        .as_ref()
+        .and_then(|p| p.eval.as_ref())
+        .map_or(1, |e| e.episodes_per_instance.max(1));
     let mut results = Vec::new();
     for &split in splits {
         for k in 0..episodes {
@@ -200,6 +224,7 @@ pub fn evaluate(
                 seed: seed + k as u64,
                 split,
                 situation,
+                instance: Some(k / per_instance),
             };
             let mut frames: Vec<RgbImage> = Vec::new();
             let (end, steps) = match rt.reset_episode(setup.clone()) {
@@ -228,6 +253,7 @@ pub fn evaluate(
                 split: split_name,
                 situation,
                 seed: setup.seed,
+                instances: instance_names(spec, split, k / per_instance),
                 success: end == EpisodeEnd::Success,
                 end: match &end {
                     EpisodeEnd::Success => "success".into(),
@@ -260,11 +286,56 @@ pub fn evaluate(
         task: spec.task.name.clone(),
         checkpoint: checkpoint.display().to_string(),
         cells,
+        per_instance: instance_cells(&results),
         episodes: results,
         guard_clamps: m.counter("guard_clamp"),
         guard_rejections: m.counter("guard_reject"),
         latency,
     })
+}
+
+/// `name instance` of every task object with several instances in `split`, in episode setups
+/// with `instance: Some(index)` (empty when no object has a choice).
+fn instance_names(spec: &TaskSpec, split: Split, index: usize) -> String {
+    spec.scene
+        .iter()
+        .flat_map(|s| &s.objects)
+        .filter_map(|o| {
+            let list = o.instances(split);
+            (list.len() > 1).then(|| format!("{} {}", o.name, list[index % list.len()]))
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Success per split × instance, in the order the episodes ran; splits that ran one instance
+/// only are left out (their cell says it all).
+fn instance_cells(results: &[EpisodeResult]) -> Vec<InstanceCell> {
+    let mut cells: Vec<InstanceCell> = Vec::new();
+    for r in results {
+        match cells
+            .iter_mut()
+            .find(|c| c.split == r.split && c.instances == r.instances)
+        {
+            Some(c) => {
+                c.episodes += 1;
+                c.successes += usize::from(r.success);
+            }
+            None => cells.push(InstanceCell {
+                split: r.split.clone(),
+                instances: r.instances.clone(),
+                episodes: 1,
+                successes: usize::from(r.success),
+            }),
+        }
+    }
+    let several = |split: &str| cells.iter().filter(|c| c.split == split).count() > 1;
+    let keep: Vec<bool> = cells.iter().map(|c| several(&c.split)).collect();
+    cells
+        .into_iter()
+        .zip(keep)
+        .filter_map(|(c, k)| k.then_some(c))
+        .collect()
 }
 
 /// The stages a report lists, in tick order.
@@ -344,6 +415,15 @@ pub fn markdown(r: &EvalReport) -> String {
             c.mean_steps
         );
     }
+    if !r.per_instance.is_empty() {
+        s += "\n| split | instance | success |\n|---|---|---|\n";
+        for c in &r.per_instance {
+            s += &format!(
+                "| {} | {} | {}/{} |\n",
+                c.split, c.instances, c.successes, c.episodes
+            );
+        }
+    }
     s += &format!(
         "\nGuard: {} clamped, {} rejected commands.\n\n| stage | mean ms | p50 ms | p99 ms | samples |\n|---|---|---|---|---|\n",
         r.guard_clamps, r.guard_rejections
@@ -362,7 +442,10 @@ pub fn markdown(r: &EvalReport) -> String {
     if !faults.is_empty() {
         s += "\nEpisodes that ended on an error (counted as failed):\n";
         for e in faults {
-            s += &format!("- {} seed {}: {}\n", e.split, e.seed, e.end);
+            s += &format!(
+                "- {} seed {} ({}): {}\n",
+                e.split, e.seed, e.instances, e.end
+            );
         }
     }
     s
@@ -380,7 +463,46 @@ pub fn write_report(r: &EvalReport, dir: &Path) -> anyhow::Result<(PathBuf, Path
 
 #[cfg(test)]
 mod tests {
-    use super::wilson95;
+    use super::{EpisodeResult, instance_cells, wilson95};
+
+    fn episode(split: &str, instances: &str, success: bool) -> EpisodeResult {
+        EpisodeResult {
+            split: split.into(),
+            situation: 0,
+            seed: 0,
+            instances: instances.into(),
+            success,
+            end: if success { "success" } else { "timeout" }.into(),
+            steps: 1,
+        }
+    }
+
+    #[test]
+    fn instance_cells_count_per_instance_and_skip_single_instance_splits() {
+        let r = [
+            episode("train", "cup 0", true),
+            episode("test", "cup 100", true),
+            episode("test", "cup 100", false),
+            episode("test", "cup 101", true),
+            episode("train", "cup 0", false),
+        ];
+        let cells = instance_cells(&r);
+        let got: Vec<(&str, &str, usize, usize)> = cells
+            .iter()
+            .map(|c| {
+                (
+                    c.split.as_str(),
+                    c.instances.as_str(),
+                    c.successes,
+                    c.episodes,
+                )
+            })
+            .collect();
+        assert_eq!(
+            got,
+            vec![("test", "cup 100", 1, 2), ("test", "cup 101", 1, 1)]
+        );
+    }
 
     #[test]
     fn wilson_interval_matches_known_values() {

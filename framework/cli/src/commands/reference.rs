@@ -242,6 +242,7 @@ pub(crate) fn render(
         seed,
         split: Split::Train,
         situation: 0,
+        instance: None,
     })
     .context("cannot reset the simulator")?;
     Ok(task.render())

@@ -46,6 +46,7 @@ pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
         seed: args.seed,
         split: args.split.into(),
         situation: args.situation,
+        instance: None,
     };
     let mut state = task.reset(&setup)?;
     std::fs::create_dir_all(&args.out)

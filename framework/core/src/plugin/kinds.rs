@@ -163,6 +163,10 @@ pub struct EpisodeSetup {
     pub split: Split,
     /// The paper's situation: 0 none, 1 distractors, 2 background change, 3 both.
     pub situation: u8,
+    /// Which of the split's instances every task object takes: an index into its instance
+    /// list, modulo the list's length (an evaluation runs each instance in turn). `None` draws
+    /// the instance from `seed`.
+    pub instance: Option<usize>,
 }
 
 /// Training or test instances of the task's objects.

@@ -107,6 +107,7 @@ pub fn init_world(world: &mut World, config: &RuntimeConfig) -> (Entity, Entity)
             seed: 0,
             split: Default::default(),
             situation: 0,
+            instance: None,
         },
         max_steps: config.max_steps,
         end: None,

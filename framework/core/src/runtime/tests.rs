@@ -120,6 +120,7 @@ fn setup() -> EpisodeSetup {
         seed: 1,
         split: Split::Train,
         situation: 0,
+        instance: None,
     }
 }
 

@@ -218,6 +218,27 @@ pub struct ObjectSpec {
     pub yaw_deg: Option<[f64; 2]>,
 }
 
+impl ObjectSpec {
+    /// The instance seeds of `split`.
+    pub fn instances(&self, split: crate::plugin::Split) -> &[u64] {
+        split_instances(&self.train_instances, &self.test_instances, split)
+    }
+}
+
+/// The instance seeds of `split` given an object's lists: the test split falls back to the
+/// training instances when it lists none, and an object with no list is instance 0.
+pub fn split_instances<'a>(
+    train: &'a [u64],
+    test: &'a [u64],
+    split: crate::plugin::Split,
+) -> &'a [u64] {
+    match split {
+        crate::plugin::Split::Test if !test.is_empty() => test,
+        _ if !train.is_empty() => train,
+        _ => &[0],
+    }
+}
+
 /// `[min, max]` ranges of an object's position.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -24,6 +24,7 @@ fn setup(seed: u64, split: Split, situation: u8) -> EpisodeSetup {
         seed,
         split,
         situation,
+        instance: None,
     }
 }
 
@@ -222,5 +223,23 @@ fn dump_first_frames_when_asked() {
             &dir.join(format!("{stem}_seg.png")),
         )
         .unwrap();
+    }
+}
+
+#[test]
+fn a_named_instance_replaces_the_drawn_one_and_keeps_the_seeds_poses() {
+    let mut env = env_of("real/grasp_cup_handle.toml");
+    let cup_pose = |env: &SimEnvironment| env.scene().frame_pose("cup").unwrap().translation;
+    env.reset(&setup(7, Split::Test, 0)).unwrap();
+    let drawn = cup_pose(&env);
+    // The test split lists cups 100–109: index 3 is cup 103, index 13 wraps to it too.
+    for index in [3, 13] {
+        env.reset(&EpisodeSetup {
+            instance: Some(index),
+            ..setup(7, Split::Test, 0)
+        })
+        .unwrap();
+        assert_eq!(env.current().instances[0], ("cup".to_string(), 103));
+        assert_eq!(cup_pose(&env), drawn, "the instance changed the poses");
     }
 }

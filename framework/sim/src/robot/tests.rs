@@ -80,6 +80,7 @@ impl Rig {
             seed: 0,
             split: Split::Train,
             situation: 0,
+            instance: None,
         })
         .unwrap();
         backend.reset(&full).unwrap();

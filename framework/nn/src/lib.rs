@@ -19,6 +19,7 @@
 
 #![warn(missing_docs)]
 
+mod conv;
 mod ema;
 mod encoder;
 mod error;
@@ -28,6 +29,7 @@ pub mod params;
 mod schedule;
 mod unet;
 
+pub use conv::conv1d_gemm;
 pub use ema::Ema;
 pub use encoder::{
     EncoderLayer, EncoderLayerConfig, KeypointEncoder, KeypointEncoderConfig, SelfAttention,

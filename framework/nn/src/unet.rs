@@ -8,6 +8,7 @@ use burn::nn::{GroupNorm, GroupNormConfig, Linear, LinearConfig, PaddingConfig1d
 use burn::tensor::{Device, Tensor, TensorData};
 
 use crate::NnError;
+use crate::conv::conv1d_gemm;
 use crate::error::check_shape;
 
 /// Configuration of a [`ConditionalUnet1D`]. Defaults are Diffusion Policy's low-dim
@@ -188,7 +189,7 @@ pub struct Conv1dBlock {
 impl Conv1dBlock {
     /// `[B, C_in, T]` → `[B, C_out, T]`.
     pub fn forward(&self, x: Tensor<3>) -> Tensor<3> {
-        mish(self.norm.forward(self.conv.forward(x)))
+        mish(self.norm.forward(conv1d_gemm(&self.conv, x)))
     }
 }
 
@@ -231,7 +232,7 @@ impl ConditionalResidualBlock1D {
         };
         let out = self.block_2.forward(out);
         match &self.residual_conv {
-            Some(conv) => out + conv.forward(x),
+            Some(conv) => out + conv1d_gemm(conv, x),
             None => out + x,
         }
     }
@@ -416,7 +417,7 @@ impl ConditionalUnet1D {
             x = level.res_2.forward_activated(x, cond.clone());
             skips.push(x.clone());
             if let Some(down) = &level.downsample {
-                x = down.forward(x);
+                x = conv1d_gemm(down, x);
             }
         }
         for block in &self.mid_modules {
@@ -431,7 +432,7 @@ impl ConditionalUnet1D {
             x = level.res_2.forward_activated(x, cond.clone());
             x = level.upsample.forward(x);
         }
-        let x = self.final_conv.forward(self.final_block.forward(x));
+        let x = conv1d_gemm(&self.final_conv, self.final_block.forward(x));
         Ok(x.swap_dims(1, 2))
     }
 }

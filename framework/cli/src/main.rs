@@ -2,6 +2,7 @@
 
 mod builtin;
 mod commands;
+mod progress;
 
 use std::process::ExitCode;
 

@@ -5,7 +5,6 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::Context;
-use indicatif::{ProgressBar, ProgressStyle};
 use skil_core::plugin::Registry;
 use skil_core::spec::TaskSpec;
 use skil_sim::{CollectOptions, SimTask, collect};
@@ -63,13 +62,9 @@ pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
         overwrite: args.overwrite,
         max_attempts: 0,
     };
-    let bar = ProgressBar::new(args.episodes as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} collect [{bar:30}] {pos}/{len} episodes {msg} ({elapsed}, ETA {eta})",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar())
-        .progress_chars("=> "),
+    let bar = crate::progress::bar(
+        args.episodes as u64,
+        "{spinner} collect [{bar:30}] {pos}/{len} episodes {msg} ({elapsed}, ETA {eta})",
     );
     let t0 = Instant::now();
     let summary = collect(

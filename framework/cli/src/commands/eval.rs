@@ -217,7 +217,11 @@ pub fn evaluate(
         .as_ref()
         .and_then(|p| p.eval.as_ref())
         .map_or(1, |e| e.episodes_per_instance.max(1));
-    let mut results = Vec::new();
+    let mut results: Vec<EpisodeResult> = Vec::new();
+    let bar = crate::progress::bar(
+        (splits.len() * episodes) as u64,
+        "eval [{bar:30}] {pos}/{len} episodes {msg} ({elapsed}, ETA {eta})",
+    );
     for &split in splits {
         for k in 0..episodes {
             let setup = EpisodeSetup {
@@ -250,7 +254,7 @@ pub fn evaluate(
                 write_gif(&frames, dt, &gif)?;
             }
             results.push(EpisodeResult {
-                split: split_name,
+                split: split_name.clone(),
                 situation,
                 seed: setup.seed,
                 instances: instance_names(spec, split, k / per_instance),
@@ -263,8 +267,13 @@ pub fn evaluate(
                 },
                 steps,
             });
+            let done = results.iter().filter(|r| r.split == split_name);
+            let (n, ok) = done.fold((0, 0), |(n, ok), r| (n + 1, ok + usize::from(r.success)));
+            bar.set_message(format!("{split_name}: {ok}/{n} succeeded"));
+            bar.inc(1);
         }
     }
+    bar.finish_and_clear();
     let mut cells = Vec::new();
     for &split in splits {
         let name = skil_sim::collect::split_name(split);

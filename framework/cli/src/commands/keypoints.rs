@@ -8,7 +8,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::Context;
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use skil_core::dataset::Dataset;
 use skil_core::keypoints::Matcher;
 use skil_core::plugin::Registry;
@@ -64,11 +64,9 @@ pub struct Args {
 
 /// Progress bar over `n` frames on stderr.
 pub(crate) fn progress(n: u64, what: &str) -> ProgressBar {
-    let bar = ProgressBar::new(n);
-    bar.set_style(
-        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} frames, {per_sec}, eta {eta}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> "),
+    let bar = crate::progress::bar(
+        n,
+        "{msg} [{bar:30}] {pos}/{len} frames, {per_sec}, eta {eta}",
     );
     bar.set_message(what.to_string());
     bar

@@ -7,7 +7,6 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::Context;
-use indicatif::{ProgressBar, ProgressStyle};
 use skil_core::dataset::{Dataset, spec_hash};
 use skil_core::keypoints::{DepthConfig, DescriptorCache};
 use skil_core::plugin::Registry;
@@ -159,13 +158,9 @@ pub fn train_from_dataset(
     let mut settings = TrainSettings::from_spec(&train_spec, spec.task.seed);
     settings.max_steps = max_steps;
 
-    let bar = ProgressBar::new(0);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "train [{bar:30}] {pos}/{len} steps {msg} ({elapsed}, ETA {eta})",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar())
-        .progress_chars("=> "),
+    let bar = crate::progress::bar(
+        0,
+        "train [{bar:30}] {pos}/{len} steps {msg} ({elapsed}, ETA {eta})",
     );
     let t0 = Instant::now();
     let mut on_step = |p: &skil_policy_skil::Progress| {

@@ -74,8 +74,13 @@ mod tests {
             let x = Tensor::<3>::random([3, c_in, t], Distribution::Normal(0.0, 1.0), &device);
             let want = conv.forward(x.clone());
             let got = conv1d_gemm(&conv, x);
-            assert_eq!(got.dims(), want.dims(), "case {c_in}→{c_out} k{k} s{stride}");
-            got.to_data().assert_approx_eq::<f32>(&want.to_data(), burn::tensor::Tolerance::absolute(1e-5));
+            assert_eq!(
+                got.dims(),
+                want.dims(),
+                "case {c_in}→{c_out} k{k} s{stride}"
+            );
+            got.to_data()
+                .assert_approx_eq::<f32>(&want.to_data(), burn::tensor::Tolerance::absolute(1e-5));
         }
     }
 }

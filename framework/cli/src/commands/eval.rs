@@ -36,6 +36,10 @@ pub struct Args {
     /// run each cup 5 times.
     #[arg(long, default_value_t = 10)]
     episodes: usize,
+    /// Episodes per object instance before the next one (default: `[policy.eval]
+    /// episodes_per_instance`); 1 runs every instance once in turn.
+    #[arg(long, value_name = "E", value_parser = clap::value_parser!(u64).range(1..))]
+    episodes_per_instance: Option<u64>,
     /// Only this split (default: both).
     #[arg(long, value_enum)]
     split: Option<SplitArg>,
@@ -161,6 +165,14 @@ pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
     let mut spec = load_spec(&args.spec, registry)?;
     if let Some(n) = args.max_steps {
         spec.task.max_steps = n;
+    }
+    if let Some(e) = args.episodes_per_instance
+        && let Some(policy) = spec.policy.as_mut()
+    {
+        policy
+            .eval
+            .get_or_insert_with(Default::default)
+            .episodes_per_instance = e as usize;
     }
     let splits = match args.split {
         Some(s) => vec![Split::from(s)],

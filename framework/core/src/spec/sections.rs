@@ -559,6 +559,15 @@ pub struct EvalSpec {
     pub ensemble: usize,
 }
 
+impl Default for EvalSpec {
+    fn default() -> Self {
+        Self {
+            episodes_per_instance: defaults::episodes_per_instance(),
+            ensemble: defaults::ensemble(),
+        }
+    }
+}
+
 /// `[safety]`: limits the guard enforces.
 #[derive(Debug, Clone, PartialEq, Deserialize, Default)]
 #[serde(deny_unknown_fields)]

@@ -8,6 +8,7 @@ use burn::tensor::activation::{relu, softmax};
 use burn::tensor::{Bool, Device, Tensor, TensorData};
 
 use crate::NnError;
+use crate::dropout::dropout;
 use crate::error::check_shape;
 
 /// Score added to attention logits of dropped keys (finite, so a sample whose every token is
@@ -95,7 +96,7 @@ impl SelfAttention {
         if let Some(bias) = key_bias {
             scores = scores + bias;
         }
-        let weights = self.dropout.forward(softmax(scores, 3));
+        let weights = dropout(&self.dropout, softmax(scores, 3));
         let out = weights.matmul(v).swap_dims(1, 2).reshape([b, n, d]);
         self.output.forward(out)
     }
@@ -164,11 +165,12 @@ impl EncoderLayer {
     /// `[B, N, d]` → `[B, N, d]`; `key_bias` as in [`SelfAttention::forward`].
     pub fn forward(&self, x: Tensor<3>, key_bias: Option<Tensor<4>>) -> Tensor<3> {
         let att = self.self_attn.forward(x.clone(), key_bias);
-        let x = self.norm_1.forward(x + self.dropout.forward(att));
-        let ff = self
-            .linear_2
-            .forward(self.dropout.forward(relu(self.linear_1.forward(x.clone()))));
-        self.norm_2.forward(x + self.dropout.forward(ff))
+        let x = self.norm_1.forward(x + dropout(&self.dropout, att));
+        let ff = self.linear_2.forward(dropout(
+            &self.dropout,
+            relu(self.linear_1.forward(x.clone())),
+        ));
+        self.norm_2.forward(x + dropout(&self.dropout, ff))
     }
 }
 
@@ -263,9 +265,7 @@ impl KeypointEncoder {
         };
         let pe =
             Tensor::<2>::from_data(TensorData::new(sinusoidal_positions(n, d), [n, d]), &device);
-        let mut y = self
-            .dropout
-            .forward(self.embed.forward(x) + pe.unsqueeze::<3>());
+        let mut y = dropout(&self.dropout, self.embed.forward(x) + pe.unsqueeze::<3>());
         let key_bias = keep.clone().map(|k| {
             (k.neg().add_scalar(1.0))
                 .mul_scalar(MASKED_SCORE)

@@ -20,6 +20,7 @@
 #![warn(missing_docs)]
 
 mod conv;
+mod dropout;
 mod ema;
 mod encoder;
 mod error;
@@ -30,6 +31,7 @@ mod schedule;
 mod unet;
 
 pub use conv::conv1d_gemm;
+pub use dropout::dropout;
 pub use ema::Ema;
 pub use encoder::{
     EncoderLayer, EncoderLayerConfig, KeypointEncoder, KeypointEncoderConfig, SelfAttention,

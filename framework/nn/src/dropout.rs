@@ -17,7 +17,7 @@ pub fn dropout<const D: usize>(layer: &Dropout, x: Tensor<D>) -> Tensor<D> {
     }
     let bits = Tensor::<1>::random([2], Distribution::Default, &device)
         .into_data()
-        .to_vec::<f32>()
+        .try_to_vec::<f32>()
         .unwrap_or_default();
     let seed = bits
         .iter()
@@ -83,11 +83,11 @@ mod tests {
             device.seed(3);
             dropout(&layer, Tensor::<2>::ones([8, 16], &device))
                 .into_data()
-                .to_vec::<f32>()
+                .try_to_vec::<f32>()
                 .expect("f32")
         };
         let (a, b) = (draw(), draw());
         assert_eq!(a, b, "the same device seed gives the same mask");
-        assert!(a.iter().any(|v| *v == 0.0) && a.iter().any(|v| *v == 2.0));
+        assert!(a.contains(&0.0) && a.contains(&2.0));
     }
 }

@@ -40,6 +40,10 @@ pub struct Args {
     /// episodes_per_instance`); 1 runs every instance once in turn.
     #[arg(long, value_name = "E", value_parser = clap::value_parser!(u64).range(1..))]
     episodes_per_instance: Option<u64>,
+    /// Index of the instance (in the split's list) the first episode uses; with `--seed` it
+    /// reruns one episode of a report: `--seed 10011 --episodes 1 --first-instance 2`.
+    #[arg(long, value_name = "INDEX", default_value_t = 0)]
+    first_instance: usize,
     /// Only this split (default: both).
     #[arg(long, value_enum)]
     split: Option<SplitArg>,
@@ -71,6 +75,8 @@ pub struct EpisodeResult {
     pub seed: u64,
     /// The instance seed of each task object that has several, `name instance` joined by `, `.
     pub instances: String,
+    /// The instance index the setup named (`--first-instance` reruns the episode).
+    pub instance_index: usize,
     /// Whether the success predicate held.
     pub success: bool,
     /// `success`, `timeout`, `failed` or `fault: reason`.
@@ -196,8 +202,11 @@ pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
         reference.as_deref(),
         &splits,
         args.situation,
-        args.episodes,
-        args.seed,
+        Episodes {
+            count: args.episodes,
+            seed: args.seed,
+            first_instance: args.first_instance,
+        },
         args.gifs.then_some(out.as_path()),
     )?;
     let (json, md) = write_report(&report, &out)?;
@@ -206,7 +215,19 @@ pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// Evaluates `checkpoint` on `episodes` episodes per split at `situation`, seeds from `seed`.
+/// Which episodes an evaluation runs on each split.
+#[derive(Debug, Clone, Copy)]
+pub struct Episodes {
+    /// Episodes per split.
+    pub count: usize,
+    /// Seed of the first; episode k has seed `seed + k`.
+    pub seed: u64,
+    /// Instance index of the first; episode k uses `first_instance + ⌊k / E⌋` (E =
+    /// `[policy.eval] episodes_per_instance`), modulo the split's instance count.
+    pub first_instance: usize,
+}
+
+/// Evaluates `checkpoint` on `episodes` of each split at `situation`.
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate(
     spec: &TaskSpec,
@@ -215,8 +236,7 @@ pub fn evaluate(
     reference: Option<&Path>,
     splits: &[Split],
     situation: u8,
-    episodes: usize,
-    seed: u64,
+    episodes: Episodes,
     gifs: Option<&Path>,
 ) -> anyhow::Result<EvalReport> {
     let mut rt = policy_runtime(spec, registry, checkpoint, reference)?;
@@ -231,16 +251,17 @@ pub fn evaluate(
         .map_or(1, |e| e.episodes_per_instance.max(1));
     let mut results: Vec<EpisodeResult> = Vec::new();
     let bar = crate::progress::bar(
-        (splits.len() * episodes) as u64,
+        (splits.len() * episodes.count) as u64,
         "eval [{bar:30}] {pos}/{len} episodes {msg} ({elapsed}, ETA {eta})",
     );
     for &split in splits {
-        for k in 0..episodes {
+        for k in 0..episodes.count {
+            let instance = episodes.first_instance + k / per_instance;
             let setup = EpisodeSetup {
-                seed: seed + k as u64,
+                seed: episodes.seed + k as u64,
                 split,
                 situation,
-                instance: Some(k / per_instance),
+                instance: Some(instance),
             };
             let mut frames: Vec<RgbImage> = Vec::new();
             let (end, steps) = match rt.reset_episode(setup.clone()) {
@@ -269,7 +290,8 @@ pub fn evaluate(
                 split: split_name.clone(),
                 situation,
                 seed: setup.seed,
-                instances: instance_names(spec, split, k / per_instance),
+                instances: instance_names(spec, split, instance),
+                instance_index: instance,
                 success: end == EpisodeEnd::Success,
                 end: match &end {
                     EpisodeEnd::Success => "success".into(),
@@ -455,17 +477,19 @@ pub fn markdown(r: &EvalReport) -> String {
             l.stage, l.mean_ms, l.p50_ms, l.p99_ms, l.count
         );
     }
-    let faults: Vec<&EpisodeResult> = r
-        .episodes
-        .iter()
-        .filter(|e| e.end.starts_with("fault"))
-        .collect();
-    if !faults.is_empty() {
-        s += "\nEpisodes that ended on an error (counted as failed):\n";
-        for e in faults {
+    let missed: Vec<&EpisodeResult> = r.episodes.iter().filter(|e| !e.success).collect();
+    if !missed.is_empty() {
+        // Faults (the policy or the simulator errored) count as failures and say why.
+        s += "\nEpisodes that did not succeed (rerun one with `--split S --seed N --episodes 1 --first-instance I --gifs`):\n";
+        for e in missed {
+            let what = if e.instances.is_empty() {
+                String::new()
+            } else {
+                format!(" ({}, instance index {})", e.instances, e.instance_index)
+            };
             s += &format!(
-                "- {} seed {} ({}): {}\n",
-                e.split, e.seed, e.instances, e.end
+                "- {} seed {}{what}: {} after {} ticks\n",
+                e.split, e.seed, e.end, e.steps
             );
         }
     }
@@ -492,6 +516,7 @@ mod tests {
             situation: 0,
             seed: 0,
             instances: instances.into(),
+            instance_index: 0,
             success,
             end: if success { "success" } else { "timeout" }.into(),
             steps: 1,

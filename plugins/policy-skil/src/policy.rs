@@ -39,6 +39,8 @@ pub struct SkilPolicy {
     history: ObsWindow,
     last_stamp: Option<f64>,
     threads: usize,
+    /// Actions of each predicted chunk executed before the next prediction.
+    execute_steps: usize,
 }
 
 /// Fewest ensemble samples a sampling thread takes: below it, a thread's start and the U-Net's
@@ -111,6 +113,7 @@ impl SkilPolicy {
             sampler,
             device,
             ensemble: config.ensemble,
+            execute_steps: config.action_horizon,
             seed: 0,
             rng: ChaCha8Rng::seed_from_u64(0),
             history: ObsWindow::new(config.obs_horizon),
@@ -134,6 +137,25 @@ impl SkilPolicy {
             });
         }
         self.ensemble = ensemble;
+        Ok(self)
+    }
+
+    /// Executes `steps` actions of each chunk before predicting the next (default: the trained
+    /// `action_horizon`). The network predicts the same T_p steps whatever this is, so it may
+    /// range over 1..=T_p − T_o + 1, the actions from the current step on; fewer steps replan
+    /// more often at the price of more inference.
+    pub fn with_execute_steps(mut self, steps: usize) -> Result<Self, PolicyError> {
+        let most = self.config.prediction_horizon + 1 - self.config.obs_horizon;
+        if !(1..=most).contains(&steps) {
+            return Err(PolicyError::Config {
+                field: "execute_steps".into(),
+                message: format!(
+                    "{steps} is outside 1..={most} (prediction horizon {} from observation step {})",
+                    self.config.prediction_horizon, self.config.obs_horizon
+                ),
+            });
+        }
+        self.execute_steps = steps;
         Ok(self)
     }
 
@@ -314,7 +336,7 @@ impl Policy for SkilPolicy {
     fn info(&self) -> PolicyInfo {
         PolicyInfo {
             obs_horizon: self.config.obs_horizon,
-            action_horizon: self.config.action_horizon,
+            action_horizon: self.execute_steps,
             action_dim: self.config.action_dim,
         }
     }
@@ -337,7 +359,7 @@ impl Policy for SkilPolicy {
             .map_err(|e| PluginError::failed(PLUGIN_NAME, e))?;
         let a = self.config.action_dim;
         let from = (self.config.obs_horizon - 1) * a;
-        let to = from + self.config.action_horizon * a;
+        let to = from + self.execute_steps * a;
         ActionChunk::from_raw(a, chunk[from..to].to_vec()).map_err(PluginError::from)
     }
 }
@@ -401,6 +423,12 @@ pub fn register(registry: &Registry) -> PluginResult<()> {
             "DDIM steps",
         ),
         ParamDoc::new(
+            "execute_steps",
+            "integer in 1..=T_p − T_o + 1",
+            "action_horizon",
+            "actions executed per predicted chunk (evaluation only)",
+        ),
+        ParamDoc::new(
             "num_keypoints / state_dim / action_dim / *_horizon",
             "integer",
             "(none)",
@@ -435,6 +463,7 @@ pub fn register(registry: &Registry) -> PluginResult<()> {
             }
             let ensemble = p.usize_opt("ensemble")?;
             let inference_steps = p.usize_opt("inference_steps")?;
+            let execute_steps = p.usize_opt("execute_steps")?;
             for key in WIDTH_KEYS {
                 let _ = p.value(key);
             }
@@ -476,6 +505,9 @@ pub fn register(registry: &Registry) -> PluginResult<()> {
             }
             if let Some(k) = inference_steps {
                 policy = policy.with_inference_steps(k).map_err(fail)?;
+            }
+            if let Some(n) = execute_steps {
+                policy = policy.with_execute_steps(n).map_err(fail)?;
             }
             Ok(Box::new(policy))
         },

@@ -222,6 +222,42 @@ fn inference_shape_and_seeded_determinism() {
 }
 
 #[test]
+fn execute_steps_takes_a_prefix_of_the_same_chunk_and_checks_its_range() {
+    let t = trained();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut w = ObsWindow::new(2);
+    w.push(frame(descriptors([0.2, -0.1], &mut rng), [0.0, 0.0], 0.0));
+    w.push(frame(descriptors([0.2, -0.1], &mut rng), [0.1, -0.05], 0.1));
+    // T_p 4 from observation step 2: steps 2, 3 and 4 are ahead, so 1..=3 may be executed.
+    let mut full = SkilPolicy::load(&t.best)
+        .expect("load")
+        .with_seed(3)
+        .with_execute_steps(3)
+        .expect("3 steps");
+    assert_eq!(full.info().action_horizon, 3);
+    let three = full.act(&w).expect("act");
+    assert_eq!(three.steps(), 3);
+    let mut one = SkilPolicy::load(&t.best)
+        .expect("load")
+        .with_seed(3)
+        .with_execute_steps(1)
+        .expect("1 step");
+    let first = one.act(&w).expect("act");
+    assert_eq!(
+        first.as_slice(),
+        &three.as_slice()[..A],
+        "the same chunk, cut shorter"
+    );
+    for bad in [0, 4] {
+        let err = SkilPolicy::load(&t.best)
+            .expect("load")
+            .with_execute_steps(bad)
+            .expect_err("out of range");
+        assert!(err.to_string().contains("execute_steps"), "{err}");
+    }
+}
+
+#[test]
 fn checkpoint_round_trip_gives_the_same_outputs() {
     let dir = tempfile::tempdir().expect("tempdir");
     let cfg = tiny_config();

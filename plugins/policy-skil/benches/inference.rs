@@ -7,7 +7,7 @@
 use std::hint::black_box;
 
 use burn::optim::GradientsParams;
-use burn::tensor::{Device, Distribution, Tensor};
+use burn::tensor::{Bool, Device, Distribution, Tensor};
 use criterion::{Criterion, criterion_group, criterion_main};
 use skil_core::types::{DescriptorFrame, ObsFrame};
 use skil_nn::MinMaxNormalizer;
@@ -83,22 +83,28 @@ fn bench_train_step(c: &mut Criterion) {
     let actions = Tensor::<3>::random([b, 4, A], Distribution::Uniform(-1.0, 1.0), &device);
     let noise = Tensor::<3>::random([b, 4, A], Distribution::Normal(0.0, 1.0), &device);
     let steps: Vec<usize> = (0..b).map(|i| (i * 37) % 100).collect();
+    // One AdamW step; `read_loss` reads the loss back first, as `skil train` does for its
+    // progress bar.
+    let mut step = |model: &mut SkilModel, keep: Option<Tensor<2, Bool>>, read_loss: bool| {
+        let loss = model
+            .loss(
+                &schedule,
+                desc.clone(),
+                state.clone(),
+                keep,
+                actions.clone(),
+                noise.clone(),
+                &steps,
+            )
+            .expect("loss");
+        if read_loss {
+            black_box(loss.clone().into_scalar::<f32>());
+        }
+        let grads = GradientsParams::from_grads(loss.backward(), &*model);
+        *model = optim.step(1e-4, model.clone(), grads);
+    };
     c.bench_function("cpu preset training step, batch 64", |bench| {
-        bench.iter(|| {
-            let loss = model
-                .loss(
-                    &schedule,
-                    desc.clone(),
-                    state.clone(),
-                    None,
-                    actions.clone(),
-                    noise.clone(),
-                    &steps,
-                )
-                .expect("loss");
-            let grads = GradientsParams::from_grads(loss.backward(), &model);
-            model = optim.step(1e-4, model.clone(), grads);
-        })
+        bench.iter(|| step(&mut model, None, false))
     });
     // As `skil train` steps: 20 % keypoint-token dropout, the loss read back, the EMA update.
     let keep =
@@ -108,20 +114,7 @@ fn bench_train_step(c: &mut Criterion) {
         "cpu preset training step, batch 64, dropout + EMA",
         |bench| {
             bench.iter(|| {
-                let loss = model
-                    .loss(
-                        &schedule,
-                        desc.clone(),
-                        state.clone(),
-                        Some(keep.clone()),
-                        actions.clone(),
-                        noise.clone(),
-                        &steps,
-                    )
-                    .expect("loss");
-                black_box(loss.clone().into_scalar::<f32>());
-                let grads = GradientsParams::from_grads(loss.backward(), &model);
-                model = optim.step(1e-4, model.clone(), grads);
+                step(&mut model, Some(keep.clone()), true);
                 ema.update(&model).expect("ema");
             })
         },

@@ -249,12 +249,13 @@ pub fn evaluate(
         .as_ref()
         .and_then(|p| p.eval.as_ref())
         .map_or(1, |e| e.episodes_per_instance.max(1));
-    let mut results: Vec<EpisodeResult> = Vec::new();
+    let mut results = Vec::new();
     let bar = crate::progress::bar(
         (splits.len() * episodes.count) as u64,
         "eval [{bar:30}] {pos}/{len} episodes {msg} ({elapsed}, ETA {eta})",
     );
     for &split in splits {
+        let mut succeeded = 0;
         for k in 0..episodes.count {
             let instance = episodes.first_instance + k / per_instance;
             let setup = EpisodeSetup {
@@ -286,13 +287,17 @@ pub fn evaluate(
                 let gif = dir.join(format!("{split_name}_s{situation}_seed{}.gif", setup.seed));
                 write_gif(&frames, dt, &gif)?;
             }
+            let success = end == EpisodeEnd::Success;
+            succeeded += usize::from(success);
+            bar.set_message(format!("{split_name}: {succeeded}/{} succeeded", k + 1));
+            bar.inc(1);
             results.push(EpisodeResult {
-                split: split_name.clone(),
+                split: split_name,
                 situation,
                 seed: setup.seed,
                 instances: instance_names(spec, split, instance),
                 instance_index: instance,
-                success: end == EpisodeEnd::Success,
+                success,
                 end: match &end {
                     EpisodeEnd::Success => "success".into(),
                     EpisodeEnd::Timeout => "timeout".into(),
@@ -301,10 +306,6 @@ pub fn evaluate(
                 },
                 steps,
             });
-            let done = results.iter().filter(|r| r.split == split_name);
-            let (n, ok) = done.fold((0, 0), |(n, ok), r| (n + 1, ok + usize::from(r.success)));
-            bar.set_message(format!("{split_name}: {ok}/{n} succeeded"));
-            bar.inc(1);
         }
     }
     bar.finish_and_clear();

@@ -222,7 +222,9 @@ impl SceneConfig {
             let list = o.instances(setup.split);
             // Drawn even when the setup names the instance, so the poses depend on the seed alone.
             let drawn = poses.random_range(0..list.len());
-            let instance = list[setup.instance.map_or(drawn, |i| i % list.len())];
+            let instance = setup
+                .instance
+                .map_or(list[drawn], |i| skil_core::spec::instance_at(list, i));
             let bp = Arc::new(o.category.generate(instance)?);
             let (x, y) = match &o.position {
                 Some(p) => (draw(&mut poses, p.x), draw(&mut poses, p.y)),

@@ -346,7 +346,8 @@ fn instance_names(spec: &TaskSpec, split: Split, index: usize) -> String {
         .flat_map(|s| &s.objects)
         .filter_map(|o| {
             let list = o.instances(split);
-            (list.len() > 1).then(|| format!("{} {}", o.name, list[index % list.len()]))
+            (list.len() > 1)
+                .then(|| format!("{} {}", o.name, skil_core::spec::instance_at(list, index)))
         })
         .collect::<Vec<_>>()
         .join(", ")

@@ -239,6 +239,12 @@ pub fn split_instances<'a>(
     }
 }
 
+/// The instance an episode whose setup names instance `index` takes from `list`, a split's
+/// list as [`split_instances`] gives it (never empty): the index wraps around the list.
+pub fn instance_at(list: &[u64], index: usize) -> u64 {
+    list[index % list.len()]
+}
+
 /// `[min, max]` ranges of an object's position.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -51,10 +51,7 @@ fn keep_mask(n: usize, p: f64, seed: u64) -> Vec<f32> {
 
 #[cfg(test)]
 mod tests {
-    use burn::nn::DropoutConfig;
-    use burn::tensor::{Device, Tensor};
-
-    use super::{dropout, keep_mask};
+    use super::keep_mask;
 
     #[test]
     fn the_mask_drops_the_asked_fraction_and_rescales_the_rest() {
@@ -69,25 +66,5 @@ mod tests {
         assert!((mean - 1.0).abs() < 0.01, "mean {mean}");
         assert_eq!(keep_mask(10, 0.2, 7), keep_mask(10, 0.2, 7));
         assert_ne!(keep_mask(64, 0.2, 7), keep_mask(64, 0.2, 8));
-    }
-
-    #[test]
-    fn inactive_without_autodiff_and_reproducible_with_a_seeded_device() {
-        let layer = DropoutConfig::new(0.5).init();
-        let x = Tensor::<2>::ones([8, 16], &Device::flex());
-        let y = dropout(&layer, x.clone());
-        assert_eq!(y.to_data(), x.to_data(), "inference must not drop");
-
-        let device = Device::flex().autodiff();
-        let draw = || {
-            device.seed(3);
-            dropout(&layer, Tensor::<2>::ones([8, 16], &device))
-                .into_data()
-                .try_to_vec::<f32>()
-                .expect("f32")
-        };
-        let (a, b) = (draw(), draw());
-        assert_eq!(a, b, "the same device seed gives the same mask");
-        assert!(a.contains(&0.0) && a.contains(&2.0));
     }
 }

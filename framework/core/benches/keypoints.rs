@@ -9,6 +9,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Point3, Vector3};
 use skil_core::keypoints::{DepthConfig, Describer, Matcher, Reference, naive};
 use skil_core::plugin::BackboneId;
+use skil_core::rng::SplitMix64;
 use skil_core::types::{
     CameraExtrinsics, CameraFrame, CameraIntrinsics, DepthImage, FeatureMap, Pixel, RgbImage,
 };
@@ -18,30 +19,15 @@ const GRID: usize = 16;
 const DIM: usize = 384;
 const N: usize = 20;
 
-/// splitmix64, so the inputs are the same on every run.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn signed(&mut self) -> f32 {
-        (self.next() >> 40) as f32 / (1u64 << 23) as f32 - 1.0
-    }
-}
-
 fn inputs() -> (FeatureMap, Reference, CameraFrame, BackboneId) {
-    let mut rng = Rng(1);
-    let common: Vec<f32> = (0..DIM).map(|_| rng.signed()).collect();
+    // Seeded, so the inputs are the same on every run.
+    let mut rng = SplitMix64::new(1);
+    let common: Vec<f32> = (0..DIM).map(|_| rng.signed_f32()).collect();
     let data = (0..GRID * GRID)
         .flat_map(|_| {
             common
                 .iter()
-                .map(|&c| 0.7 * c + rng.signed())
+                .map(|&c| 0.7 * c + rng.signed_f32())
                 .collect::<Vec<_>>()
         })
         .collect();
@@ -53,8 +39,8 @@ fn inputs() -> (FeatureMap, Reference, CameraFrame, BackboneId) {
     let pixels = (0..N)
         .map(|_| {
             Pixel::new(
-                (rng.next() % SIZE as u64) as u32,
-                (rng.next() % SIZE as u64) as u32,
+                (rng.next_u64() % SIZE as u64) as u32,
+                (rng.next_u64() % SIZE as u64) as u32,
             )
         })
         .collect();
@@ -62,7 +48,7 @@ fn inputs() -> (FeatureMap, Reference, CameraFrame, BackboneId) {
     // A table 0.8 m away with a 2 % sprinkling of depth holes.
     let depth = (0..SIZE * SIZE)
         .map(|_| {
-            if rng.next().is_multiple_of(50) {
+            if rng.next_u64().is_multiple_of(50) {
                 0.0
             } else {
                 0.8

@@ -11,6 +11,7 @@ pub mod dataset;
 pub mod keypoints;
 pub mod kinematics;
 pub mod plugin;
+pub mod rng;
 pub mod runtime;
 pub mod safety;
 pub mod spec;

@@ -15,6 +15,7 @@ use burn::nn::conv::Conv2dConfig;
 use burn::nn::{LayerNorm, LayerNormConfig, Linear};
 use burn::tensor::{Device, Tensor, TensorData};
 use safetensors::{Dtype, SafeTensors};
+use skil_core::rng::SplitMix64;
 
 use crate::config::{DinoV2Config, FfnKind};
 use crate::model::{
@@ -102,21 +103,15 @@ pub(crate) trait Source {
 }
 
 /// Random parameters: weights N(0, 0.02), biases 0, LayerNorm weights and layer scales 1.
-pub(crate) struct RandomSource(u64);
+pub(crate) struct RandomSource(SplitMix64);
 
 impl RandomSource {
     pub(crate) fn new(seed: u64) -> Self {
-        Self(seed ^ 0x9e37_79b9_7f4a_7c15)
+        Self(SplitMix64::new(seed ^ skil_core::rng::GOLDEN_GAMMA))
     }
 
     fn uniform(&mut self) -> f64 {
-        // splitmix64
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^= z >> 31;
-        ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        self.0.open_unit()
     }
 }
 

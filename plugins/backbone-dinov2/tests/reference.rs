@@ -34,7 +34,7 @@ fn check(config: &DinoV2Config, weights: &Weights, h: usize, w: usize, prefix: &
     write_safetensors(weights, &path, prefix);
     let device = Device::flex();
     let loaded = load_safetensors(config, &path, &device).unwrap();
-    let pixels = Rng(7).vec(config.num_channels * h * w, 2.0);
+    let pixels = Rng::new(7).vec(config.num_channels * h * w, 2.0);
     let x = Tensor::<4>::from_data(
         TensorData::new(pixels.clone(), [1, config.num_channels, h, w]),
         &device,

@@ -5,30 +5,11 @@ use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use super::naive::{cosine_map, match_naive, upsample_bilinear};
 use super::*;
 use crate::plugin::{BackboneId, FeatureExtractor, PluginError, PluginResult};
+use crate::rng::SplitMix64;
 use crate::runtime::{Metrics, Perception};
 use crate::types::{
     CameraExtrinsics, CameraFrame, CameraIntrinsics, DepthImage, FeatureMap, Pixel, RgbImage,
 };
-
-/// splitmix64: a tiny deterministic generator, so core needs no rand dependency for its tests.
-struct TestRng(u64);
-
-impl TestRng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [-1, 1).
-    fn signed(&mut self) -> f32 {
-        (self.next_u64() >> 40) as f32 / (1u64 << 23) as f32 - 1.0
-    }
-    fn below(&mut self, n: u32) -> u32 {
-        (self.next_u64() % n as u64) as u32
-    }
-}
 
 fn backbone(model: &str) -> BackboneId {
     BackboneId {
@@ -39,30 +20,36 @@ fn backbone(model: &str) -> BackboneId {
 
 /// A random feature map whose cells share a common component, like real backbone features
 /// (neighbouring DINOv2 patches are strongly correlated), plus independent noise.
-fn random_map(rng: &mut TestRng, gh: usize, gw: usize, d: usize, size: (u32, u32)) -> FeatureMap {
-    let common: Vec<f32> = (0..d).map(|_| rng.signed()).collect();
+fn random_map(
+    rng: &mut SplitMix64,
+    gh: usize,
+    gw: usize,
+    d: usize,
+    size: (u32, u32),
+) -> FeatureMap {
+    let common: Vec<f32> = (0..d).map(|_| rng.signed_f32()).collect();
     let data = (0..gh * gw)
         .flat_map(|_| {
             common
                 .iter()
-                .map(|&c| 0.7 * c + rng.signed())
+                .map(|&c| 0.7 * c + rng.signed_f32())
                 .collect::<Vec<_>>()
         })
         .collect();
     FeatureMap::new(gh, gw, d, 14, size, data).unwrap()
 }
 
-fn random_reference(rng: &mut TestRng, map: &FeatureMap, n: usize) -> Reference {
+fn random_reference(rng: &mut SplitMix64, map: &FeatureMap, n: usize) -> Reference {
     let (w, h) = map.image_size();
     let pixels = (0..n)
-        .map(|_| Pixel::new(rng.below(w), rng.below(h)))
+        .map(|_| Pixel::new(rng.below(w.into()) as u32, rng.below(h.into()) as u32))
         .collect();
     // Perturb the sampled features so the references are not exactly on the map.
     let mut r = Reference::from_feature_map(map, pixels, backbone("test"), "img").unwrap();
     let perturbed: Vec<f32> = r
         .features()
         .iter()
-        .map(|&x| x + 0.3 * rng.signed())
+        .map(|&x| x + 0.3 * rng.signed_f32())
         .collect();
     r = Reference::new(
         backbone("test"),
@@ -210,7 +197,7 @@ fn a_zero_feature_has_similarity_zero_not_nan() {
 
 #[test]
 fn fast_matcher_equals_the_full_upsample_formulation_on_random_maps() {
-    let mut rng = TestRng(7);
+    let mut rng = SplitMix64::new(7);
     let cases = [
         (16, 16, 48, (224u32, 224u32), 20), // the benchmark's shape, smaller D
         (5, 7, 24, (83, 61), 6),            // non-square, non-integer scale
@@ -252,10 +239,10 @@ fn fast_matcher_equals_the_full_upsample_formulation_on_random_maps() {
 
 #[test]
 fn matching_the_reference_image_itself_gives_similarity_one() {
-    let mut rng = TestRng(11);
+    let mut rng = SplitMix64::new(11);
     let map = random_map(&mut rng, 8, 8, 32, (112, 112));
     let pixels: Vec<Pixel> = (0..10)
-        .map(|_| Pixel::new(rng.below(112), rng.below(112)))
+        .map(|_| Pixel::new(rng.below(112) as u32, rng.below(112) as u32))
         .collect();
     let r = Reference::from_feature_map(&map, pixels, backbone("t"), "i").unwrap();
     let m = Matcher::new()
@@ -270,7 +257,7 @@ fn matching_the_reference_image_itself_gives_similarity_one() {
 
 #[test]
 fn features_of_another_backbone_or_weights_are_refused() {
-    let mut rng = TestRng(3);
+    let mut rng = SplitMix64::new(3);
     let map = random_map(&mut rng, 4, 4, 8, (56, 56));
     let r = random_reference(&mut rng, &map, 3);
     let other_model = backbone("dinov2-vitb14");
@@ -298,7 +285,7 @@ fn features_of_another_backbone_or_weights_are_refused() {
 
 #[test]
 fn a_feature_dimension_mismatch_names_both_sizes() {
-    let mut rng = TestRng(4);
+    let mut rng = SplitMix64::new(4);
     let map = random_map(&mut rng, 4, 4, 8, (56, 56));
     let r = random_reference(&mut rng, &map, 3);
     let other = random_map(&mut rng, 4, 4, 16, (56, 56));

@@ -6,6 +6,8 @@
 
 use nalgebra::Isometry3;
 
+use crate::rng::SplitMix64;
+
 use super::chain::KinChains;
 use super::convert_k::{isometry_from_k, isometry_to_k};
 use super::urdf::JointLimits;
@@ -97,34 +99,6 @@ pub enum IkError {
     },
 }
 
-/// SplitMix64: a tiny, seedable generator so restarts need no dependency.
-#[derive(Debug, Clone)]
-pub(crate) struct SplitMix(u64);
-
-impl SplitMix {
-    pub(crate) fn new(seed: u64) -> Self {
-        Self(seed)
-    }
-
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [0, 1).
-    pub(crate) fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    /// Uniform in [lo, hi).
-    pub(crate) fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.unit()
-    }
-}
-
 /// Finite bounds for drawing random seeds: continuous joints get ±π.
 fn sample_bounds(l: &JointLimits) -> (f64, f64) {
     let lo = if l.lower.is_finite() {
@@ -173,7 +147,7 @@ pub(crate) fn solve(
         ..Default::default()
     };
     let target_k = isometry_to_k(target);
-    let mut rng = SplitMix::new(options.rng_seed);
+    let mut rng = SplitMix64::new(options.rng_seed);
     let mut best = (f64::INFINITY, f64::INFINITY);
     let attempts = options.restarts + 1;
     let perturbed_restarts = options.restarts.div_ceil(8);
@@ -239,21 +213,4 @@ pub(crate) fn solve(
         position_tolerance: options.position_tolerance,
         angle_tolerance: options.angle_tolerance,
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn splitmix_is_uniform_enough_and_reproducible() {
-        let mut a = SplitMix::new(7);
-        let mut b = SplitMix::new(7);
-        let xs: Vec<f64> = (0..1000).map(|_| a.unit()).collect();
-        let ys: Vec<f64> = (0..1000).map(|_| b.unit()).collect();
-        assert_eq!(xs, ys);
-        let mean = xs.iter().sum::<f64>() / 1000.0;
-        assert!((mean - 0.5).abs() < 0.05, "{mean}");
-        assert!(xs.iter().all(|x| (0.0..1.0).contains(x)));
-    }
 }

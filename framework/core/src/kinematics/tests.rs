@@ -167,7 +167,7 @@ fn panda_matches_hand_computed_modified_dh_poses() {
 fn panda_matches_independent_dh_on_random_configurations() {
     let m = panda();
     let limits = m.arm_limits();
-    let mut rng = ik::SplitMix::new(11);
+    let mut rng = crate::rng::SplitMix64::new(11);
     for _ in 0..200 {
         let q: Vec<f64> = limits.iter().map(|l| rng.range(l.lower, l.upper)).collect();
         let flange = m.frame_pose("panda_link8", &full(&m, &q)).unwrap();
@@ -435,48 +435,6 @@ fn reports_for_the_cli() {
     );
     assert!(pose_from_xyz_wxyz(&[0.0; 7]).is_err());
     assert!(pose_from_xyz_wxyz(&[0.0; 3]).is_err());
-}
-
-/// The figures for the report: success rate and attempts over 1000 random reachable poses per arm
-/// (`cargo test -p skil-core --lib ik_success_rates -- --ignored --nocapture`).
-#[test]
-#[ignore = "slow; prints the IK success rates"]
-fn ik_success_rates() {
-    for m in [panda(), sawyer(), xarm_allegro()] {
-        let mut rng = ik::SplitMix::new(99);
-        let n = 1000;
-        let (mut ok, mut attempts) = (0, 0);
-        let start = std::time::Instant::now();
-        for _ in 0..n {
-            let u: Vec<f64> = (0..7).map(|_| rng.unit()).collect();
-            let v: Vec<f64> = (0..7).map(|_| rng.unit()).collect();
-            let q = lerp_limits(&m, &u);
-            let seed = lerp_limits(&m, &v);
-            let target = m.tcp_pose(&q).unwrap();
-            let env = |k: &str, d: usize| {
-                std::env::var(k)
-                    .ok()
-                    .and_then(|v| v.parse().ok())
-                    .unwrap_or(d)
-            };
-            let opts = IkOptions {
-                iterations: env("IK_IT", IkOptions::default().iterations),
-                restarts: env("IK_RS", IkOptions::default().restarts),
-                ..IkOptions::default()
-            };
-            if let Ok(sol) = m.solve_ik(&target, &seed, &opts) {
-                ok += 1;
-                attempts += sol.attempts;
-            }
-        }
-        eprintln!(
-            "{}: {ok}/{n} converged ({:.1} %), mean attempts {:.2}, {:.2} ms per solve",
-            m.name(),
-            100.0 * ok as f64 / n as f64,
-            attempts as f64 / ok.max(1) as f64,
-            start.elapsed().as_secs_f64() * 1e3 / n as f64
-        );
-    }
 }
 
 proptest! {

@@ -88,12 +88,10 @@ pub fn category(name: &str, params: &Table, key: &str) -> SimResult<Box<dyn Cate
     Ok(c)
 }
 
-/// A 64-bit mix of two values (splitmix64 of their combination): seeds of independent streams.
+/// A 64-bit mix of two values (SplitMix64's finaliser of their combination): seeds of
+/// independent streams.
 pub fn mix(a: u64, b: u64) -> u64 {
-    let mut z = a ^ b.rotate_left(29) ^ 0x9E37_79B9_7F4A_7C15;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+    skil_core::rng::mix64(a ^ b.rotate_left(29) ^ skil_core::rng::GOLDEN_GAMMA)
 }
 
 /// FNV-1a of a name: a stable seed component (std's hasher is randomised per process).

@@ -5,6 +5,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use skil_backbone_dinov2::{DinoV2Config, FfnKind, PosInterpolation};
+use skil_core::rng::SplitMix64;
 
 /// A tensor in Hugging Face layout.
 #[derive(Debug, Clone)]
@@ -16,22 +17,18 @@ pub struct T {
 /// Weights by Hugging Face name.
 pub type Weights = BTreeMap<String, T>;
 
-/// A small deterministic generator (splitmix64).
-pub struct Rng(pub u64);
+/// A small deterministic generator of test data.
+pub struct Rng(pub SplitMix64);
 
 impl Rng {
-    pub fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64
+    /// The stream of `seed`.
+    pub fn new(seed: u64) -> Self {
+        Self(SplitMix64::new(seed))
     }
     /// Uniform in [-s, s].
     pub fn vec(&mut self, n: usize, s: f64) -> Vec<f32> {
         (0..n)
-            .map(|_| ((self.next() * 2.0 - 1.0) * s) as f32)
+            .map(|_| ((self.0.unit() * 2.0 - 1.0) * s) as f32)
             .collect()
     }
 }
@@ -39,7 +36,7 @@ impl Rng {
 /// Random weights for `c`, every tensor (layer scales and LayerNorms included) random, so each
 /// parameter's role is exercised.
 pub fn random_weights(c: &DinoV2Config, seed: u64) -> Weights {
-    let mut rng = Rng(seed);
+    let mut rng = Rng::new(seed);
     let mut w = Weights::new();
     let d = c.hidden_size;
     let mut put = |name: &str, shape: Vec<usize>, scale: f64, offset: f32, rng: &mut Rng| {

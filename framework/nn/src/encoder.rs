@@ -8,7 +8,7 @@ use burn::tensor::activation::{relu, softmax};
 use burn::tensor::{Bool, Device, Tensor, TensorData};
 
 use crate::NnError;
-use crate::dropout::dropout;
+use crate::dropout::{DropoutStream, dropout};
 use crate::error::check_shape;
 
 /// Score added to attention logits of dropped keys (finite, so a sample whose every token is
@@ -81,8 +81,14 @@ pub struct SelfAttention {
 impl SelfAttention {
     /// `[B, N, d]` → `[B, N, d]`: softmax(QKᵀ/√d_head + bias)·V per head, heads concatenated,
     /// then the output projection. `key_bias` `[B, 1, 1, N]` is added to the logits (0 for kept
-    /// keys, a large negative number for dropped ones).
-    pub fn forward(&self, x: Tensor<3>, key_bias: Option<Tensor<4>>) -> Tensor<3> {
+    /// keys, a large negative number for dropped ones); the attention dropout's mask comes from
+    /// `stream` (none: no dropout).
+    pub fn forward(
+        &self,
+        x: Tensor<3>,
+        key_bias: Option<Tensor<4>>,
+        stream: Option<&mut DropoutStream>,
+    ) -> Tensor<3> {
         let [b, n, d] = x.dims();
         let h = self.n_heads;
         let dh = d / h;
@@ -96,7 +102,7 @@ impl SelfAttention {
         if let Some(bias) = key_bias {
             scores = scores + bias;
         }
-        let weights = dropout(&self.dropout, softmax(scores, 3));
+        let weights = dropout(&self.dropout, softmax(scores, 3), stream);
         let out = weights.matmul(v).swap_dims(1, 2).reshape([b, n, d]);
         self.output.forward(out)
     }
@@ -162,15 +168,25 @@ impl EncoderLayerConfig {
 }
 
 impl EncoderLayer {
-    /// `[B, N, d]` → `[B, N, d]`; `key_bias` as in [`SelfAttention::forward`].
-    pub fn forward(&self, x: Tensor<3>, key_bias: Option<Tensor<4>>) -> Tensor<3> {
-        let att = self.self_attn.forward(x.clone(), key_bias);
-        let x = self.norm_1.forward(x + dropout(&self.dropout, att));
+    /// `[B, N, d]` → `[B, N, d]`; `key_bias` and `stream` as in [`SelfAttention::forward`].
+    pub fn forward(
+        &self,
+        x: Tensor<3>,
+        key_bias: Option<Tensor<4>>,
+        mut stream: Option<&mut DropoutStream>,
+    ) -> Tensor<3> {
+        let att = self
+            .self_attn
+            .forward(x.clone(), key_bias, stream.as_deref_mut());
+        let x = self
+            .norm_1
+            .forward(x + dropout(&self.dropout, att, stream.as_deref_mut()));
         let ff = self.linear_2.forward(dropout(
             &self.dropout,
             relu(self.linear_1.forward(x.clone())),
+            stream.as_deref_mut(),
         ));
-        self.norm_2.forward(x + dropout(&self.dropout, ff))
+        self.norm_2.forward(x + dropout(&self.dropout, ff, stream))
     }
 }
 
@@ -225,22 +241,34 @@ impl KeypointEncoder {
         self.embed.weight.lazy_shape().dims::<2>()[1]
     }
 
-    /// `[B, N, N+3]` → `[B, d]`, every token kept.
-    pub fn forward(&self, keypoints: Tensor<3>) -> Result<Tensor<2>, NnError> {
-        self.encode(keypoints, None)
+    /// `[B, N, N+3]` → `[B, d]`, every token kept. Dropout (while training on an autodiff
+    /// device) draws its masks from `stream`; `None` (inference, validation) means no dropout.
+    pub fn forward(
+        &self,
+        keypoints: Tensor<3>,
+        stream: Option<&mut DropoutStream>,
+    ) -> Result<Tensor<2>, NnError> {
+        self.encode(keypoints, None, stream)
     }
 
     /// `[B, N, N+3]` → `[B, d]` with `keep` `[B, N]` (true = kept): dropped tokens are not
     /// attended to and not averaged. A sample with no kept token gets the mean of nothing, 0.
+    /// `stream` as in [`forward`](Self::forward).
     pub fn forward_masked(
         &self,
         keypoints: Tensor<3>,
         keep: Tensor<2, Bool>,
+        stream: Option<&mut DropoutStream>,
     ) -> Result<Tensor<2>, NnError> {
-        self.encode(keypoints, Some(keep))
+        self.encode(keypoints, Some(keep), stream)
     }
 
-    fn encode(&self, x: Tensor<3>, keep: Option<Tensor<2, Bool>>) -> Result<Tensor<2>, NnError> {
+    fn encode(
+        &self,
+        x: Tensor<3>,
+        keep: Option<Tensor<2, Bool>>,
+        mut stream: Option<&mut DropoutStream>,
+    ) -> Result<Tensor<2>, NnError> {
         let [b, n, _] = x.dims();
         check_shape(
             "keypoint descriptors",
@@ -265,14 +293,18 @@ impl KeypointEncoder {
         };
         let pe =
             Tensor::<2>::from_data(TensorData::new(sinusoidal_positions(n, d), [n, d]), &device);
-        let mut y = dropout(&self.dropout, self.embed.forward(x) + pe.unsqueeze::<3>());
+        let mut y = dropout(
+            &self.dropout,
+            self.embed.forward(x) + pe.unsqueeze::<3>(),
+            stream.as_deref_mut(),
+        );
         let key_bias = keep.clone().map(|k| {
             (k.neg().add_scalar(1.0))
                 .mul_scalar(MASKED_SCORE)
                 .reshape([b, 1, 1, n])
         });
         for layer in &self.layers {
-            y = layer.forward(y, key_bias.clone());
+            y = layer.forward(y, key_bias.clone(), stream.as_deref_mut());
         }
         Ok(match keep {
             None => y.mean_dim(1).reshape([b, d]),
@@ -318,16 +350,21 @@ mod tests {
             .init(&device)
             .expect("init");
         let x = Tensor::<3>::zeros([2, 5, 8], &device);
-        assert_eq!(enc.forward(x.clone()).expect("forward").dims(), [2, 16]);
+        assert_eq!(
+            enc.forward(x.clone(), None).expect("forward").dims(),
+            [2, 16]
+        );
         let bad = Tensor::<3>::zeros([2, 5, 7], &device);
-        let err = enc.forward(bad).expect_err("wrong width");
+        let err = enc.forward(bad, None).expect_err("wrong width");
         assert!(err.to_string().contains("[B, N, 8]"), "{err}");
         let keep = Tensor::<2, Bool>::from_data(TensorData::new(vec![true; 8], [2, 4]), &device);
-        let err = enc.forward_masked(x.clone(), keep).expect_err("mask shape");
+        let err = enc
+            .forward_masked(x.clone(), keep, None)
+            .expect_err("mask shape");
         assert!(err.to_string().contains("[2, 5]"), "{err}");
         // Nothing kept: finite zeros.
         let none = Tensor::<2, Bool>::from_data(TensorData::new(vec![false; 10], [2, 5]), &device);
-        let out = enc.forward_masked(x, none).expect("forward");
+        let out = enc.forward_masked(x, none, None).expect("forward");
         let v = out.try_into_vec_as::<f32>().expect("read");
         assert!(v.iter().all(|x| *x == 0.0));
         assert!(

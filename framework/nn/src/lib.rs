@@ -31,7 +31,7 @@ mod schedule;
 mod unet;
 
 pub use conv::conv1d_gemm;
-pub use dropout::dropout;
+pub use dropout::{DropoutStream, dropout};
 pub use ema::Ema;
 pub use encoder::{
     EncoderLayer, EncoderLayerConfig, KeypointEncoder, KeypointEncoderConfig, SelfAttention,

@@ -197,7 +197,7 @@ fn keypoint_encoder_forward_and_mask() {
         .expect("init");
     let enc = load_params(enc, &params).expect("load");
     let x: Tensor<3> = tensor(&io["io.x"], &device);
-    let out = enc.forward(x.clone()).expect("forward");
+    let out = enc.forward(x.clone(), None).expect("forward");
     compare(
         "encoder",
         &values(out),
@@ -208,7 +208,7 @@ fn keypoint_encoder_forward_and_mask() {
             .collect::<Vec<_>>(),
     );
     let keep = keep_mask_from_float(tensor(&io["io.keep"], &device));
-    let out = enc.forward_masked(x, keep).expect("forward");
+    let out = enc.forward_masked(x, keep, None).expect("forward");
     compare(
         "encoder masked",
         &values(out),

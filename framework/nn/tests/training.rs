@@ -6,8 +6,8 @@ use burn::module::Module;
 use burn::optim::GradientsParams;
 use burn::tensor::{Device, Distribution, Tensor, TensorData};
 use skil_nn::{
-    ConditionalUnet1D, ConditionalUnet1DConfig, CosineWarmup, DdpmScheduleConfig, Ema,
-    KeypointEncoder, KeypointEncoderConfig, OptimizerConfig, keep_mask_from_float,
+    ConditionalUnet1D, ConditionalUnet1DConfig, CosineWarmup, DdpmScheduleConfig, DropoutStream,
+    Ema, KeypointEncoder, KeypointEncoderConfig, OptimizerConfig, keep_mask_from_float,
 };
 
 #[derive(Module, Debug)]
@@ -60,10 +60,15 @@ fn encoder_and_unet_train_with_adamw() {
     let mut optim = config.init();
     let lr: CosineWarmup = config.schedule(40).expect("schedule");
     let mut ema = Ema::new(policy.clone());
-    let loss_of = |p: &Policy| {
+    // Each step's dropout masks come from a stream seeded with the step.
+    let loss_of = |p: &Policy, step: u64| {
         let cond = p
             .encoder
-            .forward_masked(kp.clone(), keep.clone())
+            .forward_masked(
+                kp.clone(),
+                keep.clone(),
+                Some(&mut DropoutStream::new(step)),
+            )
             .expect("encode");
         let pred = p
             .unet
@@ -71,10 +76,10 @@ fn encoder_and_unet_train_with_adamw() {
             .expect("unet");
         (pred - target.clone()).square().mean()
     };
-    let first = loss_of(&policy).into_scalar::<f32>();
+    let first = loss_of(&policy, 0).into_scalar::<f32>();
     let mut last = first;
     for step in 0..40 {
-        let loss = loss_of(&policy);
+        let loss = loss_of(&policy, step as u64);
         last = loss.clone().into_scalar::<f32>();
         let grads = GradientsParams::from_grads(loss.backward(), &policy);
         policy = optim.step(lr.lr_at(step), policy, grads);
@@ -87,7 +92,10 @@ fn encoder_and_unet_train_with_adamw() {
     );
     // The EMA copy evaluates on the inner (non-autodiff) backend too.
     let eval = ema.model().valid();
-    let cond = eval.encoder.forward(kp.clone().inner()).expect("encode");
+    let cond = eval
+        .encoder
+        .forward(kp.clone().inner(), None)
+        .expect("encode");
     let out = eval
         .unet
         .forward(noisy.inner(), ts.inner(), Some(cond))

@@ -11,7 +11,7 @@ use burn::tensor::{Bool, Device, Distribution, Tensor};
 use criterion::{Criterion, criterion_group, criterion_main};
 use skil_core::types::{DescriptorFrame, ObsFrame};
 use skil_nn::MinMaxNormalizer;
-use skil_nn::{Ema, OptimizerConfig};
+use skil_nn::{DropoutStream, Ema, OptimizerConfig};
 use skil_policy_skil::{Checkpoint, PolicyNormalizer, SkilModel, SkilPolicy, SkilPolicyConfig};
 
 const N: usize = 20;
@@ -95,6 +95,7 @@ fn bench_train_step(c: &mut Criterion) {
                 actions.clone(),
                 noise.clone(),
                 &steps,
+                Some(&mut DropoutStream::new(0)),
             )
             .expect("loss");
         if read_loss {

@@ -6,13 +6,14 @@ use std::sync::Mutex;
 use burn::module::{Module, ModuleMapper, ModuleVisitor, Param, ParamId};
 use burn::nn::{Linear, LinearConfig};
 use burn::tensor::{Bool, Device, Tensor, TensorData};
-use skil_nn::{ConditionalUnet1D, DdimSampler, DdpmSchedule, KeypointEncoder, mish};
+use skil_nn::{ConditionalUnet1D, DdimSampler, DdpmSchedule, DropoutStream, KeypointEncoder, mish};
 
 use crate::{PolicyError, SkilPolicyConfig};
 
-/// burn's CPU backend keeps one process-wide RNG for random initialisation and dropout. Every
-/// use of it in this crate (seed, then draw) holds this lock, so concurrent trainings in one
-/// process stay reproducible.
+/// burn's CPU backend keeps one process-wide RNG, which burn's initialisers draw from. Seeding
+/// it and initialising a network ([`SkilModel::init`]) holds this lock, so concurrent
+/// initialisations in one process stay reproducible. Dropout does not use it: its masks come
+/// from a [`DropoutStream`] the trainer passes to [`SkilModel::loss`].
 pub(crate) static DEVICE_RNG: Mutex<()> = Mutex::new(());
 
 /// The SKIL policy network (paper, "Policy Module"), as module paths in checkpoints:
@@ -96,11 +97,14 @@ impl SkilModel {
 
     /// The global condition `[B, cond_dim]` of descriptors `[B, T_o, N, N+3]` and states
     /// `[B, T_o, S]`; `keep` `[B·T_o, N]` marks the kept tokens of each frame (all when `None`).
+    /// The encoder's dropout (while training) takes its masks from `dropout`; `None` (inference,
+    /// validation) means no dropout.
     pub fn condition(
         &self,
         descriptors: Tensor<4>,
         state: Tensor<3>,
         keep: Option<Tensor<2, Bool>>,
+        dropout: Option<&mut DropoutStream>,
     ) -> Result<Tensor<2>, PolicyError> {
         let [b, to, n, w] = descriptors.dims();
         let (t_o, s, d_in) = (self.obs_horizon, self.state_dim, self.encoder.d_input());
@@ -120,8 +124,8 @@ impl SkilModel {
         }
         let frames = descriptors.reshape([b * t_o, n, w]);
         let emb = match keep {
-            Some(k) => self.encoder.forward_masked(frames, k)?,
-            None => self.encoder.forward(frames)?,
+            Some(k) => self.encoder.forward_masked(frames, k, dropout)?,
+            None => self.encoder.forward(frames, dropout)?,
         };
         let d = self.encoder.d_model();
         let x = Tensor::cat(
@@ -143,7 +147,8 @@ impl SkilModel {
     }
 
     /// The sample-prediction loss of a batch: `MSE(a, D(o, √ᾱ_k a + √(1−ᾱ_k) ε, k))` with the
-    /// given noise ε `[B, T_p, A]` and steps k (one per sample). Returns a one-element tensor.
+    /// given noise ε `[B, T_p, A]` and steps k (one per sample), dropout masks from `dropout` as
+    /// in [`condition`](Self::condition). Returns a one-element tensor.
     #[allow(clippy::too_many_arguments)]
     pub fn loss(
         &self,
@@ -154,8 +159,9 @@ impl SkilModel {
         actions: Tensor<3>,
         noise: Tensor<3>,
         timesteps: &[usize],
+        dropout: Option<&mut DropoutStream>,
     ) -> Result<Tensor<1>, PolicyError> {
-        let cond = self.condition(descriptors, state, keep)?;
+        let cond = self.condition(descriptors, state, keep, dropout)?;
         let device = actions.device();
         let noisy = schedule.add_noise(actions.clone(), noise.clone(), timesteps)?;
         let steps: Vec<f32> = timesteps.iter().map(|t| *t as f32).collect();
@@ -207,10 +213,10 @@ mod tests {
         assert!(pa.contains_key("fusion_1.weight"));
         let desc = Tensor::<4>::zeros([3, 2, 5, 8], &device);
         let state = Tensor::<3>::zeros([3, 2, 3], &device);
-        let cond = a.condition(desc, state.clone(), None).expect("cond");
+        let cond = a.condition(desc, state.clone(), None, None).expect("cond");
         assert_eq!(cond.dims(), [3, 8]);
         let bad = Tensor::<4>::zeros([3, 2, 5, 7], &device);
-        let err = a.condition(bad, state, None).expect_err("width");
+        let err = a.condition(bad, state, None, None).expect_err("width");
         assert!(err.to_string().contains("[B ≥ 1, 2, 5, 8]"), "{err}");
     }
 }

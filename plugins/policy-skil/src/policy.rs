@@ -247,7 +247,7 @@ impl SkilPolicy {
         let state =
             Tensor::<3>::from_data(TensorData::new(state, [1, t_o, s]), dev).repeat_dim(0, e);
         let keep = keep.map(|k| Tensor::from_data(TensorData::new(k, [e * t_o, n]), dev));
-        let cond = self.model.condition(desc, state, keep)?;
+        let cond = self.model.condition(desc, state, keep, None)?;
         let noise = Tensor::<3>::from_data(TensorData::new(noise, [e, t_p, a]), dev);
         let out = self.sample_split(cond, noise)?;
         let values = out

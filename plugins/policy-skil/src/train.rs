@@ -20,11 +20,10 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use skil_core::spec::TrainSpec;
 use skil_nn::params::export_params;
-use skil_nn::{CosineWarmup, DdpmSchedule, Ema, OptimizerConfig};
+use skil_nn::{CosineWarmup, DdpmSchedule, DropoutStream, Ema, OptimizerConfig};
 
 use crate::checkpoint::{CHECKPOINT_FORMAT, CHECKPOINT_VERSION, Checkpoint, CheckpointMeta};
 use crate::data::{NormEpisode, Window, assemble, windows};
-use crate::model::DEVICE_RNG;
 use crate::{PolicyError, PolicyNormalizer, SkilModel, SkilPolicyConfig, TrainEpisode};
 
 /// File name of the resume checkpoint in the output folder.
@@ -226,14 +225,12 @@ const STREAM_STEP: u64 = 4;
 const STREAM_DROPOUT: u64 = 5;
 const STREAM_VAL: u64 = 6;
 
-/// A 64-bit seed for `(seed, stream, index)` (SplitMix64 finaliser over a combination).
+/// A 64-bit seed for `(seed, stream, index)` (SplitMix64's finaliser over a combination).
 pub(crate) fn mix(seed: u64, stream: u64, index: u64) -> u64 {
-    let mut z = seed
-        ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        ^ index.wrapping_mul(0xD1B5_4A32_D192_ED03).rotate_left(17);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+    skil_core::rng::mix64(
+        seed ^ stream.wrapping_mul(skil_core::rng::GOLDEN_GAMMA)
+            ^ index.wrapping_mul(0xD1B5_4A32_D192_ED03).rotate_left(17),
+    )
 }
 
 /// Episode indices of the validation split: a seeded choice of round(fraction · E) episodes,
@@ -299,6 +296,7 @@ impl Run<'_> {
                     b.actions,
                     b.noise,
                     &host.timesteps,
+                    None,
                 )?
                 .into_scalar::<f32>();
             if !loss.is_finite() {
@@ -537,19 +535,19 @@ pub fn train(
         let mut rng = ChaCha8Rng::seed_from_u64(mix(settings.seed, STREAM_STEP, step as u64));
         let host = assemble(&run.episodes, &batch, config, step, &mut rng, true)?;
         let b = host.upload(config, &device);
-        let loss = {
-            let _guard = DEVICE_RNG.lock().unwrap_or_else(|e| e.into_inner());
-            device.seed(mix(settings.seed, STREAM_DROPOUT, step as u64));
-            model.loss(
-                &run.schedule,
-                b.descriptors,
-                b.states,
-                b.keep,
-                b.actions,
-                b.noise,
-                &host.timesteps,
-            )?
-        };
+        // The step's dropout masks come from (seed, step) alone, so a resumed run draws the
+        // masks of an uninterrupted one and nothing else in the process can change them.
+        let mut dropout = DropoutStream::new(mix(settings.seed, STREAM_DROPOUT, step as u64));
+        let loss = model.loss(
+            &run.schedule,
+            b.descriptors,
+            b.states,
+            b.keep,
+            b.actions,
+            b.noise,
+            &host.timesteps,
+            Some(&mut dropout),
+        )?;
         let value = loss.clone().into_scalar::<f32>();
         if !value.is_finite() {
             return Err(run.loss_error(step, "training", value, &batch));

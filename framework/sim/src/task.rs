@@ -182,7 +182,7 @@ impl SimTask {
                 self.last_safe
                     .clone()
                     .unwrap_or_else(|| Command::hold(state)),
-                GuardOutcome::Rejected(reason),
+                GuardOutcome::Rejected(reason.to_string()),
             ),
         };
         if !matches!(outcome, GuardOutcome::Rejected(_)) {

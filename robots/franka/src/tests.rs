@@ -154,7 +154,11 @@ fn bad_actions_and_commands_are_errors() {
     let Verdict::Reject { reason } = guard.check(&s, &c) else {
         panic!("IK failure accepted")
     };
-    assert!(reason.starts_with("IK failed"), "{reason}");
+    assert!(
+        matches!(reason, skil_core::safety::Rejection::IkFailed { .. }),
+        "{reason:?}"
+    );
+    assert!(reason.to_string().starts_with("IK failed"), "{reason}");
     // Commands: NaN, wrong length, outside the limits.
     let mut nan = Command::hold(&s);
     nan.joint_targets[0] = f64::NAN;

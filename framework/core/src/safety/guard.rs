@@ -17,7 +17,7 @@ use crate::types::{Command, GripperCommand, RobotState};
 
 use super::collision::CollisionWorld;
 use super::config::SafetyConfig;
-use super::{CommandGuard, Verdict};
+use super::{CommandGuard, Rejection, Verdict};
 
 /// Most samples one command's path may need; a longer motion is rejected (it cannot be a single
 /// tick of a sane controller, and checking it would blow the guard's time budget).
@@ -176,17 +176,17 @@ impl SafetyGuard {
         self.steps_at(from, to, self.resolution)
     }
 
-    fn tcp_path_length(&self, from: &[f64], to: &[f64], steps: usize) -> Result<f64, String> {
+    fn tcp_path_length(&self, from: &[f64], to: &[f64], steps: usize) -> Result<f64, Rejection> {
         let n = self.model.arm_dof();
         let mut q = from[..n].to_vec();
-        let mut last = self.model.tcp_pose(&q).map_err(|e| e.to_string())?;
+        let mut last = self.model.tcp_pose(&q)?;
         let mut length = 0.0;
         for s in 1..=steps {
             let t = s as f64 / steps as f64;
             for (i, x) in q.iter_mut().enumerate() {
                 *x = from[i] + t * (to[i] - from[i]);
             }
-            let p = self.model.tcp_pose(&q).map_err(|e| e.to_string())?;
+            let p = self.model.tcp_pose(&q)?;
             length += (p.translation.vector - last.translation.vector).norm();
             last = p;
         }
@@ -209,11 +209,9 @@ impl SafetyGuard {
     /// Pairs already within the margin at `from` may stay there if they do not come closer (a
     /// robot resting near the table can lift off); the path is then sampled finely enough that
     /// such a pair cannot touch between samples either.
-    fn sweep(&mut self, from: &[f64], to: &[f64]) -> Result<(), String> {
+    fn sweep(&mut self, from: &[f64], to: &[f64]) -> Result<(), Rejection> {
         let mut poses = std::mem::take(&mut self.poses);
-        self.model
-            .link_poses_into(from, &mut poses)
-            .map_err(|e| e.to_string())?;
+        self.model.link_poses_into(from, &mut poses)?;
         let tolerated = self.world.within_margin(&poses);
         let closest = tolerated
             .iter()
@@ -222,19 +220,18 @@ impl SafetyGuard {
         if closest <= 0.0 {
             let (k, _) = tolerated[0];
             self.poses = poses;
-            return Err(format!(
-                "collision: {} are in contact already; move the robot clear by other means",
-                self.world.describe(k)
-            ));
+            return Err(Rejection::InContact {
+                what: self.world.describe(k),
+            });
         }
         let resolution = self.resolution.min(closest / 3.0);
         let steps = self.steps_at(from, to, resolution);
         if steps > MAX_SWEEP_STEPS {
             self.poses = poses;
-            return Err(format!(
-                "motion too large to check in one tick ({steps} samples needed, at most \
-                 {MAX_SWEEP_STEPS}); send smaller steps"
-            ));
+            return Err(Rejection::MotionTooLarge {
+                steps,
+                max: MAX_SWEEP_STEPS,
+            });
         }
         let tcp = self.model.tcp_index();
         let mut q = from.to_vec();
@@ -244,32 +241,25 @@ impl SafetyGuard {
                 for (i, x) in q.iter_mut().enumerate() {
                     *x = from[i] + t * (to[i] - from[i]);
                 }
-                self.model
-                    .link_poses_into(&q, &mut poses)
-                    .map_err(|e| e.to_string())?;
+                self.model.link_poses_into(&q, &mut poses)?;
                 if let Some(w) = &self.config.workspace {
                     let p = poses[tcp].translation.vector;
                     if !w.contains(&p) {
-                        return Err(format!(
-                            "TCP would leave the workspace box {:?} – {:?} at ({:.3}, {:.3}, {:.3}) \
-                             ({:.0} % of the motion)",
-                            w.min,
-                            w.max,
-                            p.x,
-                            p.y,
-                            p.z,
-                            100.0 * t
-                        ));
+                        return Err(Rejection::Workspace {
+                            min: w.min,
+                            max: w.max,
+                            at: [p.x, p.y, p.z],
+                            fraction: t,
+                        });
                     }
                 }
                 if let Some(v) = self.world.first_violation_except(&poses, &tolerated) {
-                    return Err(format!(
-                        "collision: {} would be {:.4} m apart, margin {} m ({:.0} % of the motion)",
-                        v.what,
-                        v.distance,
-                        self.config.margin,
-                        100.0 * t
-                    ));
+                    return Err(Rejection::Collision {
+                        what: v.what,
+                        distance: v.distance,
+                        margin: self.config.margin,
+                        fraction: t,
+                    });
                 }
             }
             Ok(())
@@ -283,25 +273,23 @@ impl SafetyGuard {
         &mut self,
         state: &RobotState,
         command: &Command,
-    ) -> Result<Option<(Command, String)>, String> {
+    ) -> Result<Option<(Command, String)>, Rejection> {
         let m = &self.model;
         if !command.is_finite() {
-            return Err("command contains NaN or infinite values".into());
+            return Err(Rejection::NonFinite);
         }
         if command.joint_targets.len() != m.arm_dof() {
-            return Err(format!(
-                "command has {} joint targets, the robot has {} joints",
-                command.joint_targets.len(),
-                m.arm_dof()
-            ));
+            return Err(Rejection::JointCount {
+                got: command.joint_targets.len(),
+                expected: m.arm_dof(),
+            });
         }
         let n_hand = m.hand_joints().len();
         if !command.hand_targets.is_empty() && command.hand_targets.len() != n_hand {
-            return Err(format!(
-                "command has {} hand targets, the hand has {} joints",
-                command.hand_targets.len(),
-                n_hand
-            ));
+            return Err(Rejection::HandCount {
+                got: command.hand_targets.len(),
+                expected: n_hand,
+            });
         }
         let current = m
             .full_configuration(
@@ -309,24 +297,28 @@ impl SafetyGuard {
                 state.gripper_width,
                 &state.hand_joints,
             )
-            .map_err(|e| format!("robot state: {e}"))?;
+            .map_err(Rejection::State)?;
         let mut reasons: Vec<String> = Vec::new();
         let tol = self.config.joint_limit_tolerance;
         let width = match (command.gripper, m.gripper()) {
             (None, _) => state.gripper_width,
-            (Some(_), None) => return Err(format!("robot `{}` has no gripper", m.name())),
+            (Some(_), None) => {
+                return Err(Rejection::NoGripper {
+                    robot: m.name().to_string(),
+                });
+            }
             (Some(GripperCommand::Width(w)), Some(g)) => {
                 if w < -tol || w > g.max_width + tol {
-                    return Err(format!(
-                        "gripper width {w} m is outside [0, {}]",
-                        g.max_width
-                    ));
+                    return Err(Rejection::GripperWidth {
+                        width: w,
+                        max: g.max_width,
+                    });
                 }
                 Some(w)
             }
             (Some(GripperCommand::Effort(e)), Some(g)) => {
                 if !(-1.0..=1.0).contains(&e) {
-                    return Err(format!("gripper effort {e} is outside [-1, 1]"));
+                    return Err(Rejection::GripperEffort(e));
                 }
                 Some(g.width_for_effort(e))
             }
@@ -338,19 +330,19 @@ impl SafetyGuard {
         };
         let mut target = m
             .full_configuration(&command.joint_targets, width, hand)
-            .map_err(|e| format!("command: {e}"))?;
+            .map_err(Rejection::Command)?;
 
         // Joint limits: clamp small excursions (rounding, IK at the boundary), refuse large ones.
         let mut clamped_joints = Vec::new();
         for (i, (&j, l)) in m.movable_joints().iter().zip(&self.limits).enumerate() {
             let x = target[i];
             if x < l.lower - tol || x > l.upper + tol {
-                return Err(format!(
-                    "joint `{}` target {x:.4} is outside its limits [{:.4}, {:.4}]",
-                    m.joints()[j].name,
-                    l.lower,
-                    l.upper
-                ));
+                return Err(Rejection::JointLimit {
+                    joint: m.joints()[j].name.clone(),
+                    target: x,
+                    lower: l.lower,
+                    upper: l.upper,
+                });
             }
             let c = l.clamp(x);
             if c != x {
@@ -367,18 +359,14 @@ impl SafetyGuard {
 
         // IK success: the joint targets must put the TCP where the command says it goes.
         if let Some(goal) = &command.ee_target {
-            let reached = m
-                .tcp_pose(&command.joint_targets)
-                .map_err(|e| e.to_string())?;
+            let reached = m.tcp_pose(&command.joint_targets)?;
             let dp = (reached.translation.vector - goal.translation.vector).norm();
             let da = reached.rotation.angle_to(&goal.rotation);
             if dp > self.config.ik_position_tolerance || da > self.config.ik_angle_tolerance {
-                return Err(format!(
-                    "IK failed: the joint targets put the TCP {:.1} mm and {:.3} rad from the \
-                     commanded pose",
-                    dp * 1e3,
-                    da
-                ));
+                return Err(Rejection::IkFailed {
+                    position_error: dp,
+                    angle_error: da,
+                });
             }
         }
 
@@ -430,10 +418,10 @@ impl SafetyGuard {
             let steps = self.sweep_steps(&current, &goal);
             let length = self.tcp_path_length(&current, &goal, steps)?;
             if length > allowed * (1.0 + 1e-9) {
-                return Err(format!(
-                    "TCP speed limit {v} m/s cannot be met ({:.3} m/s after scaling)",
-                    length / self.config.tick_period
-                ));
+                return Err(Rejection::TcpSpeed {
+                    limit: v,
+                    speed: length / self.config.tick_period,
+                });
             }
             if alpha < before {
                 reasons.push(format!(
@@ -457,7 +445,7 @@ impl SafetyGuard {
                 hand.to_vec()
             },
             ee_target: match command.ee_target {
-                Some(_) => Some(self.model.tcp_pose(arm).map_err(|e| e.to_string())?),
+                Some(_) => Some(self.model.tcp_pose(arm)?),
                 None => None,
             },
             gripper: command.gripper,

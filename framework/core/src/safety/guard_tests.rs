@@ -115,7 +115,7 @@ pub(crate) fn scene_guard() -> SafetyGuard {
     SafetyGuard::new(panda(), cfg).unwrap()
 }
 
-fn reject_reason(v: Verdict) -> String {
+fn reject_reason(v: Verdict) -> Rejection {
     match v {
         Verdict::Reject { reason } => reason,
         other => panic!("expected a rejection, got {other:?}"),
@@ -144,31 +144,63 @@ fn malformed_commands_are_rejected_never_panic() {
     let s = state_at(&m, &READY, 0.04);
     let mut nan = command_to(&READY);
     nan.joint_targets[2] = f64::NAN;
-    assert!(reject_reason(g.check(&s, &nan)).contains("NaN"));
+    let r = reject_reason(g.check(&s, &nan));
+    assert_eq!(r, Rejection::NonFinite);
+    assert!(r.to_string().contains("NaN"), "{r}");
     let short = command_to(&READY[..5]);
+    let r = reject_reason(g.check(&s, &short));
     assert_eq!(
-        reject_reason(g.check(&s, &short)),
+        r,
+        Rejection::JointCount {
+            got: 5,
+            expected: 7
+        }
+    );
+    assert_eq!(
+        r.to_string(),
         "command has 5 joint targets, the robot has 7 joints"
     );
     let mut hand = command_to(&READY);
     hand.hand_targets = vec![0.0; 3];
-    assert!(reject_reason(g.check(&s, &hand)).contains("hand targets"));
+    let r = reject_reason(g.check(&s, &hand));
+    assert_eq!(
+        r,
+        Rejection::HandCount {
+            got: 3,
+            expected: 0
+        }
+    );
+    assert!(r.to_string().contains("hand targets"), "{r}");
     let mut wide = command_to(&READY);
     wide.gripper = Some(GripperCommand::Width(0.5));
-    assert!(reject_reason(g.check(&s, &wide)).contains("gripper width"));
+    let r = reject_reason(g.check(&s, &wide));
+    assert!(
+        matches!(r, Rejection::GripperWidth { width, .. } if width == 0.5),
+        "{r:?}"
+    );
+    assert!(r.to_string().contains("gripper width"), "{r}");
     let mut effort = command_to(&READY);
     effort.gripper = Some(GripperCommand::Effort(3.0));
-    assert!(reject_reason(g.check(&s, &effort)).contains("effort"));
+    let r = reject_reason(g.check(&s, &effort));
+    assert_eq!(r, Rejection::GripperEffort(3.0));
+    assert!(r.to_string().contains("effort"), "{r}");
     let mut far = READY;
     far[3] = 1.0;
     let r = reject_reason(g.check(&s, &command_to(&far)));
     assert!(
-        r.contains("`panda_joint4`") && r.contains("outside its limits"),
-        "{r}"
+        matches!(&r, Rejection::JointLimit { joint, target, .. } if joint == "panda_joint4" && *target == 1.0),
+        "{r:?}"
+    );
+    let text = r.to_string();
+    assert!(
+        text.contains("`panda_joint4`") && text.contains("outside its limits"),
+        "{text}"
     );
     let mut bad_state = s.clone();
     bad_state.joint_positions.pop();
-    assert!(reject_reason(g.check(&bad_state, &command_to(&READY))).contains("robot state"));
+    let r = reject_reason(g.check(&bad_state, &command_to(&READY)));
+    assert!(matches!(r, Rejection::State(_)), "{r:?}");
+    assert!(r.to_string().contains("robot state"), "{r}");
     let mut inf_state = s.clone();
     inf_state.joint_positions[0] = f64::INFINITY;
     assert!(matches!(
@@ -189,7 +221,9 @@ fn malformed_commands_are_rejected_never_panic() {
     };
     let mut c = command_to(&home);
     c.gripper = Some(GripperCommand::Width(0.01));
-    assert!(reject_reason(gx.check(&sx, &c)).contains("has no gripper"));
+    let r = reject_reason(gx.check(&sx, &c));
+    assert!(matches!(r, Rejection::NoGripper { .. }), "{r:?}");
+    assert!(r.to_string().contains("has no gripper"), "{r}");
 }
 
 #[test]
@@ -261,14 +295,19 @@ fn workspace_ik_table_and_self_collisions_are_rejected() {
     )
     .unwrap();
     let r = reject_reason(tight.check(&s, &command_to(&down)));
-    assert!(r.contains("workspace"), "{r}");
+    assert!(matches!(r, Rejection::Workspace { .. }), "{r:?}");
+    assert!(r.to_string().contains("workspace"), "{r}");
 
     // IK success: an ee_target that the joint targets do not reach.
     let mut g = SafetyGuard::new(m.clone(), config()).unwrap();
     let mut c = command_to(&READY);
     c.ee_target = Some(Isometry3::translation(0.1, 0.0, 0.0) * s.ee_pose);
     let r = reject_reason(g.check(&s, &c));
-    assert!(r.starts_with("IK failed") && r.contains("100.0 mm"), "{r}");
+    assert!(
+        matches!(r, Rejection::IkFailed { position_error, .. } if (position_error - 0.1).abs() < 1e-4),
+        "{r:?}"
+    );
+    assert!(r.to_string().contains("100.0 mm"), "{r}");
 
     // The table: from a pose low over the table, pushing down reaches it.
     let low = [0.0, 0.75, 0.0, -1.6, 0.0, 2.35, 0.785];
@@ -279,7 +318,8 @@ fn workspace_ik_table_and_self_collisions_are_rejected() {
     lower[1] += 0.15;
     lower[3] += 0.05;
     let r = reject_reason(g.check(&sl, &command_to(&lower)));
-    assert!(r.contains("the table"), "{r}");
+    assert!(r.is_collision(), "{r:?}");
+    assert!(r.to_string().contains("the table"), "{r}");
 
     // Self collision: find a configuration where links touch (no table, no obstacles), then
     // command a small step into it from just before the first contact on the way from READY.
@@ -324,7 +364,8 @@ fn workspace_ik_table_and_self_collisions_are_rejected() {
         .fold(0.0, f64::max);
     let start = lerp((t_contact - 0.15 / span).max(0.0));
     let r = reject_reason(selfg.check(&state_at(&m, &start, 0.04), &command_to(&lerp(t_contact))));
-    assert!(r.contains("collision: links"), "{r}");
+    assert!(matches!(r, Rejection::Collision { .. }), "{r:?}");
+    assert!(r.to_string().contains("collision: links"), "{r}");
 }
 
 #[test]
@@ -344,7 +385,8 @@ fn a_robot_resting_near_the_table_may_lift_off_but_not_press_on() {
     let up = command_to(&at(0.03, &low));
     assert_eq!(g.check(&s, &up), Verdict::Accept);
     let r = reject_reason(g.check(&s, &command_to(&at(0.006, &low))));
-    assert!(r.contains("the table"), "{r}");
+    assert!(r.is_collision(), "{r:?}");
+    assert!(r.to_string().contains("the table"), "{r}");
 }
 
 #[test]
@@ -544,7 +586,7 @@ fn guard_never_accepts_a_colliding_sweep_and_accepts_clear_ones() {
                     );
                 }
             }
-            (Verdict::Reject { reason }, None) if reason.starts_with("collision") => {
+            (Verdict::Reject { reason }, None) if reason.is_collision() => {
                 counts.rejected_collision += 1;
                 // Not a false alarm: somewhere on the path a pair really comes within the margin
                 // (plus the dense sampling's own resolution and f32 rounding).

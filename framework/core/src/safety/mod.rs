@@ -10,6 +10,7 @@ mod collision;
 mod config;
 mod from_spec;
 mod guard;
+mod rejection;
 
 #[cfg(test)]
 mod guard_tests;
@@ -17,6 +18,7 @@ mod guard_tests;
 pub use collision::{CollisionWorld, PairKey, Violation};
 pub use config::{Obstacle, SafetyConfig, WorkspaceBox};
 pub use guard::{GuardStats, MAX_SWEEP_STEPS, SafetyGuard};
+pub use rejection::Rejection;
 
 use crate::types::{Command, RobotState};
 
@@ -35,7 +37,7 @@ pub enum Verdict {
     /// The command is unsafe; the last safe command is held.
     Reject {
         /// Why it was refused.
-        reason: String,
+        reason: Rejection,
     },
 }
 
@@ -54,16 +56,15 @@ impl CommandGuard for BasicGuard {
     fn check(&mut self, state: &RobotState, command: &Command) -> Verdict {
         if !command.is_finite() {
             return Verdict::Reject {
-                reason: "command contains NaN or infinite values".into(),
+                reason: Rejection::NonFinite,
             };
         }
         if command.joint_targets.len() != state.joint_positions.len() {
             return Verdict::Reject {
-                reason: format!(
-                    "command has {} joint targets, the robot has {} joints",
-                    command.joint_targets.len(),
-                    state.joint_positions.len()
-                ),
+                reason: Rejection::JointCount {
+                    got: command.joint_targets.len(),
+                    expected: state.joint_positions.len(),
+                },
             };
         }
         Verdict::Accept
@@ -81,7 +82,12 @@ mod tests {
         assert_eq!(g.check(&state, &Command::hold(&state)), Verdict::Accept);
         let mut nan = Command::hold(&state);
         nan.joint_targets[0] = f64::NAN;
-        assert!(matches!(g.check(&state, &nan), Verdict::Reject { .. }));
+        assert_eq!(
+            g.check(&state, &nan),
+            Verdict::Reject {
+                reason: Rejection::NonFinite
+            }
+        );
         let mut short = Command::hold(&state);
         short.joint_targets.pop();
         let Verdict::Reject { reason } = g.check(&state, &short) else {
@@ -89,6 +95,13 @@ mod tests {
         };
         assert_eq!(
             reason,
+            Rejection::JointCount {
+                got: 2,
+                expected: 3
+            }
+        );
+        assert_eq!(
+            reason.to_string(),
             "command has 2 joint targets, the robot has 3 joints"
         );
     }

@@ -4,7 +4,9 @@ use std::sync::{Arc, Mutex};
 
 use super::*;
 use crate::plugin::{PluginResult, PolicyInfo, RobotInfo, Split, TaskStatus};
-use crate::types::{ActionChunk, CameraFrame, Command};
+use crate::types::{
+    ActionChunk, CameraExtrinsics, CameraFrame, CameraIntrinsics, Command, DepthImage, RgbImage,
+};
 
 /// A 2-joint robot that applies commands exactly and logs them.
 struct LogRobot {
@@ -88,10 +90,12 @@ impl Policy for StepPolicy {
     }
 }
 
-/// Succeeds once joint a reaches 0.45.
+/// Succeeds once joint a reaches 0.45; its camera renders a blank 4×4 frame, or fails when
+/// `camera` is off.
 struct ReachEnv {
     steps: usize,
     q_a: Arc<Mutex<Vec<Vec<f64>>>>,
+    camera: bool,
 }
 
 impl Environment for ReachEnv {
@@ -100,7 +104,20 @@ impl Environment for ReachEnv {
         Ok(())
     }
     fn render(&mut self) -> PluginResult<CameraFrame> {
-        Err(PluginError::failed("reach", "no camera in this test"))
+        if !self.camera {
+            return Err(PluginError::failed("reach", "no camera in this test"));
+        }
+        Ok(CameraFrame {
+            rgb: RgbImage::filled(4, 4, 0),
+            depth: DepthImage::filled(4, 4, 1.0),
+            segmentation: None,
+            labels: None,
+            intrinsics: CameraIntrinsics::from_fov_y(4, 4, 60.0),
+            extrinsics: CameraExtrinsics {
+                camera_to_base: nalgebra::Isometry3::identity(),
+            },
+            stamp: 0.0,
+        })
     }
     fn step(&mut self, _: f64) -> PluginResult<()> {
         self.steps += 1;
@@ -182,19 +199,25 @@ fn every_set_is_timed_each_tick() {
 
 #[test]
 fn episode_ends_on_success_and_on_timeout() {
-    let (rt, log, _) = runtime(None);
+    // +0.1 rad per tick on joint a: the task's 0.45 is passed at the fifth command, and the
+    // Evaluate set of that tick ends the episode.
+    let (rt, log, calls) = runtime(None);
     let mut rt = rt.with_environment(Box::new(ReachEnv {
         steps: 0,
         q_a: log.clone(),
+        camera: true,
     }));
-    // Camera render fails in this env: the episode ends as a fault in the first tick.
     let s = rt.run_episode(setup()).unwrap();
-    assert!(
-        matches!(&s.end, EpisodeEnd::Fault(m) if m.contains("camera render")),
-        "{s:?}"
+    assert_eq!(
+        s,
+        EpisodeSummary {
+            end: EpisodeEnd::Success,
+            steps: 5
+        }
     );
-    assert_eq!(s.steps, 1);
-    assert_eq!(rt.metrics().counter("plugin_error"), 1);
+    assert!((log.lock().unwrap()[4][0] - 0.5).abs() < 1e-6);
+    assert_eq!(*calls.lock().unwrap(), 3);
+    assert_eq!(rt.metrics().stage("render").count, 5);
 
     let (mut rt, _, _) = runtime(None);
     let s = rt.run_episode(setup()).unwrap();
@@ -205,6 +228,24 @@ fn episode_ends_on_success_and_on_timeout() {
             steps: 50
         }
     );
+}
+
+#[test]
+fn a_failing_camera_ends_the_episode_as_a_fault() {
+    let (rt, log, _) = runtime(None);
+    let mut rt = rt.with_environment(Box::new(ReachEnv {
+        steps: 0,
+        q_a: log.clone(),
+        camera: false,
+    }));
+    // Camera render fails in this env: the episode ends as a fault in the first tick.
+    let s = rt.run_episode(setup()).unwrap();
+    assert!(
+        matches!(&s.end, EpisodeEnd::Fault(m) if m.contains("camera render")),
+        "{s:?}"
+    );
+    assert_eq!(s.steps, 1);
+    assert_eq!(rt.metrics().counter("plugin_error"), 1);
 }
 
 #[test]
@@ -226,7 +267,7 @@ impl CommandGuard for LimitGuard {
     fn check(&mut self, _: &RobotState, c: &Command) -> crate::safety::Verdict {
         if c.joint_targets.iter().any(|q| q.abs() > 0.25) {
             crate::safety::Verdict::Reject {
-                reason: "beyond ±0.25".into(),
+                reason: crate::safety::Rejection::Other("beyond ±0.25".into()),
             }
         } else {
             crate::safety::Verdict::Accept

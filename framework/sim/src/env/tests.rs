@@ -194,38 +194,6 @@ table = { size = [1.0, 1.0, 0.04] }
     );
 }
 
-/// Writes each task's first frame (RGB, depth colour map, segmentation) as PNGs into
-/// `$SKIL_SIM_PNG_DIR` when it is set (e.g. to refresh the pictures under `docs/`).
-#[test]
-fn dump_first_frames_when_asked() {
-    let Some(dir) = std::env::var_os("SKIL_SIM_PNG_DIR") else {
-        return;
-    };
-    let dir = PathBuf::from(dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    for rel in TASKS {
-        let mut env = env_of(rel);
-        env.reset(&setup(0, Split::Train, 0)).unwrap();
-        let f = env.render().unwrap();
-        let stem = Path::new(rel)
-            .file_stem()
-            .unwrap()
-            .to_string_lossy()
-            .to_string();
-        crate::camera::save_png(&f.rgb, &dir.join(format!("{stem}_rgb.png"))).unwrap();
-        crate::camera::save_png(
-            &crate::camera::depth_colour_map(&f.depth),
-            &dir.join(format!("{stem}_depth.png")),
-        )
-        .unwrap();
-        crate::camera::save_png(
-            &crate::camera::segmentation_colour_map(f.segmentation.as_ref().unwrap()),
-            &dir.join(format!("{stem}_seg.png")),
-        )
-        .unwrap();
-    }
-}
-
 #[test]
 fn a_named_instance_replaces_the_drawn_one_and_keeps_the_seeds_poses() {
     let mut env = env_of("real/grasp_cup_handle.toml");

@@ -1,4 +1,4 @@
-//! Semantic correspondence on unseen instances (issue 5), measured with the simulator's part
+//! Semantic correspondence on unseen instances, measured with the simulator's part
 //! labels.
 //!
 //! Protocol (the measurement of `shared/reference/FACTS.md`, "DINOv2-S on flat-shaded synthetic

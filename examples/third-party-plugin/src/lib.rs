@@ -127,7 +127,8 @@ impl FeatureExtractor for ColourStats {
     }
 }
 
-/// SplitMix64: a tiny, good-enough seeded generator (no dependencies).
+/// SplitMix64: a tiny, good-enough seeded generator. The framework's is `skil_core::rng`; this
+/// crate keeps its own copy because it depends on skil-abi alone, as a plugin author's may.
 fn splitmix64(state: &mut u64) -> u64 {
     *state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
     let mut z = *state;

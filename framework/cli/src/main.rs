@@ -8,7 +8,9 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-/// Semantic Keypoint Imitation Learning: validate task specs, inspect plugins and robots.
+/// Semantic Keypoint Imitation Learning: collect demonstrations in the simulator, build the
+/// reference keypoints, train and evaluate the policy, benchmark a control tick, and inspect
+/// specs, plugins, robots, weights and keypoints.
 #[derive(Parser, Debug)]
 #[command(name = "skil", version, about, long_about = None, propagate_version = true)]
 struct Cli {

@@ -1,6 +1,6 @@
 //! Simulator timings on the pick-mouse scene with the Franka in it: one 128×128 and one 224×224
 //! RGB-D render, one control tick of physics (50 steps of 2 ms), and a full tick (physics +
-//! render). Targets (issue 4): a full tick with a 128² render at ≥ 100 ticks/s, 224² at ≥ 30.
+//! render). Targets: a full tick with a 128² render at ≥ 100 ticks/s, 224² at ≥ 30.
 //!
 //! `cargo bench -p skil-sim --bench render`
 

@@ -1,7 +1,7 @@
 //! The scripted experts of every task succeed on training and test instances.
 //!
 //! The default run tries a few seeds per task and split; the full measurement (50 seeds per
-//! split, the bar of 95 %, about 2 minutes) is
+//! split against a bar of 95 %, about 2 minutes) is
 //! `cargo test -p skil-sim --test experts -- --ignored --nocapture`.
 
 mod common;
@@ -86,7 +86,7 @@ fn laptop_expert_succeeds() {
     check(TASKS[4], 4, 0.75);
 }
 
-/// The measurement: 50 seeds per split, ≥ 95 %.
+/// The full measurement: 50 seeds per split, ≥ 95 %.
 #[test]
 #[ignore = "slow: 500 episodes; run with -- --ignored --nocapture"]
 fn every_expert_succeeds_on_50_seeds() {

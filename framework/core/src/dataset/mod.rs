@@ -1,4 +1,5 @@
-//! The dataset format of demonstrations and human videos (see ARCHITECTURE.md, "Data").
+//! The dataset format of demonstrations and human videos, written by `skil collect` and read by
+//! `skil describe`, `train` and `keypoints`.
 //!
 //! A dataset is a folder:
 //!

@@ -3,8 +3,8 @@
 //! commands.
 //!
 //! [`KinematicBackend`] applies every command exactly (the joints are where they were told to be
-//! one tick later); the simulator issue adds a physics backend behind the same [`JointBackend`]
-//! trait, and a real robot adds its driver.
+//! one tick later); skil-sim's `SimJointBackend` drives the joints of its rapier physics behind
+//! the same [`JointBackend`] trait, and a real robot's driver would be one more.
 
 use crate::plugin::{Lifecycle, ParamDoc, ParamReader, PluginError, PluginResult};
 use crate::types::{Command, GripperCommand, RobotState};

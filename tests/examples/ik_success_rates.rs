@@ -52,8 +52,10 @@ fn main() -> Result<(), String> {
         let (mut ok, mut attempts) = (0, 0);
         let start = std::time::Instant::now();
         for _ in 0..n {
-            let u: Vec<f64> = (0..m.arm_dof()).map(|_| rng.unit()).collect();
-            let v: Vec<f64> = (0..m.arm_dof()).map(|_| rng.unit()).collect();
+            // Seven draws each whatever the arm (lerp_limits uses the first arm_dof), so the
+            // poses are those of the figures quoted in IkOptions::default.
+            let u: Vec<f64> = (0..7).map(|_| rng.unit()).collect();
+            let v: Vec<f64> = (0..7).map(|_| rng.unit()).collect();
             let target = m
                 .tcp_pose(&lerp_limits(&m, &u))
                 .map_err(|e| e.to_string())?;

@@ -53,11 +53,9 @@ pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
     }
     if let Some(x) = &args.ik {
         let target = pose_from_xyz_wxyz(x)?;
-        let report = ik_report(&model, &target, args.seed.as_deref());
-        print!("{report}");
-        // The report says "no solution: …" when IK did not converge.
-        let solved = !report.contains("no solution");
-        return Ok(if solved {
+        let report = ik_report(&model, &target, args.seed.as_deref())?;
+        print!("{}", report.text);
+        return Ok(if report.solved {
             ExitCode::SUCCESS
         } else {
             ExitCode::FAILURE

@@ -70,37 +70,50 @@ impl KinChains {
             Some(j) => &joint_nodes[j],
             None => &root_node,
         };
+        let mut children: Vec<Vec<usize>> = vec![Vec::new(); tree.links.len()];
         for (j, joint) in tree.joints.iter().enumerate() {
             joint_nodes[j].set_parent(node_of_link(joint.parent));
+            children[joint.parent].push(j);
         }
         let tcp_node = node_of_link(tcp_link).clone();
-        let tree_chain = k::Chain::from_root(root_node.clone());
-
+        // The node list in k's own order (depth first, parents before children, children in the
+        // order they were attached), built here: k's `Chain::from_root` copies its whole queue at
+        // every step, which is quadratic for a link with many children.
+        let mut nodes = Vec::with_capacity(tree.links.len());
         let mut link_of_node = Vec::with_capacity(tree.links.len());
-        for node in tree_chain.iter() {
-            let link = if *node == root_node {
-                tree.root
-            } else {
-                let j = joint_nodes.iter().position(|n| n == node).ok_or_else(|| {
-                    KinematicsError::invalid(&tree.source, "robot", "k lost a node of the tree")
-                })?;
-                tree.joints[j].child
-            };
+        // k's movable nodes are the list's movable nodes in list order; so are these joints.
+        let mut tree_config_index = Vec::with_capacity(tree.joints.len());
+        let mut stack = vec![tree.root];
+        while let Some(link) = stack.pop() {
+            nodes.push(node_of_link(link).clone());
             link_of_node.push(link);
+            if let Some(j) = tree.links[link].parent_joint
+                && tree.joints[j].kind.is_movable()
+            {
+                let index = config_index[j].ok_or_else(|| {
+                    KinematicsError::invalid(
+                        &tree.source,
+                        format!("joint `{}`", tree.joints[j].name),
+                        "is movable but has no configuration index",
+                    )
+                })?;
+                tree_config_index.push(index);
+            }
+            for &j in children[link].iter().rev() {
+                stack.push(tree.joints[j].child);
+            }
         }
-        let mut tree_config_index = Vec::with_capacity(tree_chain.dof());
-        for joint in tree_chain.iter_joints() {
-            let j = tree.joint_index(&joint.name).ok_or_else(|| {
-                KinematicsError::invalid(&tree.source, "robot", "k lost a joint of the tree")
-            })?;
-            let index = config_index[j].ok_or_else(|| {
-                KinematicsError::invalid(
-                    &tree.source,
-                    format!("joint `{}`", joint.name),
-                    "is movable but has no configuration index",
-                )
-            })?;
-            tree_config_index.push(index);
+        let tree_chain = k::Chain::from_nodes(nodes);
+        if tree_chain.dof() != tree_config_index.len() {
+            return Err(KinematicsError::invalid(
+                &tree.source,
+                "robot",
+                format!(
+                    "k counts {} movable joints, the URDF {}",
+                    tree_chain.dof(),
+                    tree_config_index.len()
+                ),
+            ));
         }
         let scratch = vec![0.0; tree_config_index.len()];
         Ok(Self {

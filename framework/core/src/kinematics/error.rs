@@ -22,6 +22,19 @@ pub enum KinematicsError {
         /// urdf-rs's message.
         message: String,
     },
+    /// The URDF exceeds a size limit ([`super::MAX_URDF_BYTES`], [`super::MAX_URDF_LINKS`],
+    /// [`super::MAX_URDF_JOINTS`]).
+    #[error("URDF {source_name} is too large: {actual} {what} (the limit is {limit})")]
+    TooLarge {
+        /// The file or `<string>`.
+        source_name: String,
+        /// What was counted, e.g. `bytes` or `<link> elements`.
+        what: String,
+        /// The limit.
+        limit: usize,
+        /// How many there are (or `over N` when counting stopped at the limit).
+        actual: String,
+    },
     /// The URDF parsed but describes something this framework cannot use.
     #[error("URDF {source_name}: {what}: {message}")]
     Invalid {
@@ -47,6 +60,14 @@ pub enum KinematicsError {
     NotFinite {
         /// Which argument.
         what: String,
+    },
+    /// A value is finite but unusable, e.g. an IK target farther than the arm can reach.
+    #[error("{what}: {message}")]
+    OutOfRange {
+        /// Which argument.
+        what: String,
+        /// What is wrong with it.
+        message: String,
     },
     /// A frame or link name that the model does not have.
     #[error("robot `{robot}` has no link or frame named `{name}`")]

@@ -95,6 +95,30 @@ pub enum IkError {
         /// The tolerance that was asked for, radians.
         angle_tolerance: f64,
     },
+    /// The target lies farther from the base than any configuration puts the TCP, so no attempt
+    /// was made.
+    #[error(
+        "the target is {} m from the base link `{base_link}`, beyond the arm's reach of {reach:.4} m \
+         (the sum of its link offsets and prismatic travel): it is out of reach",
+        metres(*distance)
+    )]
+    OutOfReach {
+        /// Distance of the target position from the base link's origin, metres.
+        distance: f64,
+        /// The model's reach ([`super::RobotModel::reach`]), metres.
+        reach: f64,
+        /// The base link.
+        base_link: String,
+    },
+}
+
+/// A distance for a message: fixed point when it is of human size, else in exponent notation.
+fn metres(x: f64) -> String {
+    if x.abs() < 1e6 {
+        format!("{x:.4}")
+    } else {
+        format!("{x:.3e}")
+    }
 }
 
 /// SplitMix64: a tiny, seedable generator so restarts need no dependency.

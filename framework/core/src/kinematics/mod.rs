@@ -32,6 +32,7 @@ mod model;
 mod report;
 mod shapes;
 mod urdf;
+mod xml_check;
 
 #[cfg(test)]
 pub(crate) mod tests;
@@ -39,6 +40,7 @@ pub(crate) mod tests;
 pub use error::KinematicsError;
 pub use ik::{IkError, IkMode, IkOptions, IkSolution};
 pub use model::{FingerLayout, Gripper, GripperLayout, ModelLayout, RobotModel};
-pub use report::{describe, fk_report, ik_report, pose_from_xyz_wxyz};
+pub use report::{IkReport, describe, fk_report, ik_report, pose_from_xyz_wxyz};
 pub use shapes::{CollisionShape, Primitive, pose_from_xyz_rpy};
 pub use urdf::{JointInfo, JointKind, JointLimits, LinkInfo, UrdfTree};
+pub use xml_check::{MAX_URDF_BYTES, MAX_URDF_JOINTS, MAX_URDF_LINKS};

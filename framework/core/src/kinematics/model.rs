@@ -13,7 +13,7 @@ use nalgebra::{DMatrix, Isometry3};
 use super::chain::KinChains;
 use super::error::{KinematicsError, check_vector};
 use super::ik::{self, IkError, IkOptions, IkSolution};
-use super::urdf::{JointInfo, JointLimits, LinkInfo, UrdfTree};
+use super::urdf::{JointInfo, JointKind, JointLimits, LinkInfo, UrdfTree};
 
 /// How one finger joint follows the gripper opening: `position = offset + per_width · width`,
 /// clamped into the joint's limits.
@@ -108,6 +108,8 @@ pub struct RobotModel {
     /// Full-configuration index of each joint (`None` for fixed joints).
     config_index: Vec<Option<usize>>,
     layout: ModelLayout,
+    /// Upper bound of the TCP's distance from the base origin, metres (see [`arm_reach`]).
+    reach: f64,
     chains: Mutex<KinChains>,
 }
 
@@ -126,6 +128,7 @@ impl Clone for RobotModel {
             movable: self.movable.clone(),
             config_index: self.config_index.clone(),
             layout: self.layout.clone(),
+            reach: self.reach,
             chains: Mutex::new(chains),
         }
     }
@@ -182,9 +185,13 @@ impl RobotModel {
             .as_ref()
             .map(|g| g.joints.clone())
             .unwrap_or_default();
+        // A mask rather than `contains`, which is quadratic for a long arm.
+        let mut grouped = vec![false; tree.joints.len()];
+        for &j in arm_joints.iter().chain(&finger_joints) {
+            grouped[j] = true;
+        }
         let hand_joints: Vec<usize> = (0..tree.joints.len())
-            .filter(|j| tree.joints[*j].kind.is_movable())
-            .filter(|j| !arm_joints.contains(j) && !finger_joints.contains(j))
+            .filter(|&j| tree.joints[j].kind.is_movable() && !grouped[j])
             .collect();
         let movable: Vec<usize> = arm_joints
             .iter()
@@ -197,6 +204,7 @@ impl RobotModel {
             config_index[j] = Some(i);
         }
         let chains = KinChains::build(&tree, &config_index, tcp_link)?;
+        let reach = arm_reach(&tree, tcp_link);
         Ok(Self {
             tree,
             tcp_link,
@@ -206,6 +214,7 @@ impl RobotModel {
             movable,
             config_index,
             layout: layout.clone(),
+            reach,
             chains: Mutex::new(chains),
         })
     }
@@ -428,8 +437,19 @@ impl RobotModel {
         Ok(self.chains().jacobian(arm_q))
     }
 
+    /// An upper bound of the TCP's distance from the base link's origin over every configuration,
+    /// metres: the sum of the joint offsets from the base to the TCP plus the travel of its
+    /// prismatic joints (infinite when a prismatic joint has no finite limit).
+    pub fn reach(&self) -> f64 {
+        self.reach
+    }
+
     /// Arm positions that put the TCP at `target`, starting from `seed` (usually the current
     /// configuration), with restarts as [`IkOptions`] says.
+    ///
+    /// A target farther from the base than [`RobotModel::reach`] (plus the position tolerance)
+    /// fails at once with [`IkError::OutOfReach`]: no configuration reaches it, and huge
+    /// coordinates would otherwise overflow inside the solver.
     pub fn solve_ik(
         &self,
         target: &Isometry3<f64>,
@@ -445,32 +465,95 @@ impl RobotModel {
             }
             .into());
         }
+        let norm = target.rotation.coords.norm();
+        if (norm - 1.0).abs() > 1e-6 {
+            return Err(KinematicsError::OutOfRange {
+                what: "IK target orientation".into(),
+                message: format!("is not a unit quaternion (its norm is {norm})"),
+            }
+            .into());
+        }
+        // Scaled so that coordinates whose squares overflow (from about 1.3e154 up) still give
+        // their distance rather than infinity.
+        let v = target.translation.vector;
+        let largest = v.amax();
+        let distance = if largest > 0.0 {
+            largest * (v / largest).norm()
+        } else {
+            0.0
+        };
+        // The relative slack keeps a target at exactly full stretch from being refused by rounding.
+        if distance > self.reach * (1.0 + 1e-9) + options.position_tolerance.max(0.0) {
+            return Err(IkError::OutOfReach {
+                distance,
+                reach: self.reach,
+                base_link: self.base_link().to_owned(),
+            });
+        }
         let limits = self.arm_limits();
         ik::solve(&mut self.chains(), &limits, target, seed, options)
     }
 }
 
+/// Links in an order where every parent comes before its children, starting at the root.
+fn root_down_order(tree: &UrdfTree) -> Vec<usize> {
+    let mut children: Vec<Vec<usize>> = vec![Vec::new(); tree.links.len()];
+    for j in &tree.joints {
+        children[j.parent].push(j.child);
+    }
+    let mut order = Vec::with_capacity(tree.links.len());
+    order.push(tree.root);
+    let mut next = 0;
+    while next < order.len() {
+        order.extend_from_slice(&children[order[next]]);
+        next += 1;
+    }
+    order
+}
+
 /// The leaf link with the most movable joints above it (ties: the first in URDF order).
+///
+/// Depths are computed root-down in one pass: walking up from every leaf is quadratic for a long
+/// chain, and so is testing every link against every joint for leafhood.
 fn default_tcp(tree: &UrdfTree) -> usize {
-    let depth = |link: usize| {
-        tree.joints_to(link)
-            .iter()
-            .filter(|&&j| tree.joints[j].kind.is_movable())
-            .count()
-    };
-    let is_leaf = |link: usize| tree.joints.iter().all(|j| j.parent != link);
+    let mut depth = vec![0usize; tree.links.len()];
+    for link in root_down_order(tree) {
+        if let Some(j) = tree.links[link].parent_joint {
+            let joint = &tree.joints[j];
+            depth[link] = depth[joint.parent] + usize::from(joint.kind.is_movable());
+        }
+    }
+    let mut is_leaf = vec![true; tree.links.len()];
+    for j in &tree.joints {
+        is_leaf[j.parent] = false;
+    }
     let mut best = tree.root;
     let mut best_depth = 0;
     for link in 0..tree.links.len() {
-        if is_leaf(link) {
-            let d = depth(link);
-            if d > best_depth {
-                best = link;
-                best_depth = d;
-            }
+        if is_leaf[link] && depth[link] > best_depth {
+            best = link;
+            best_depth = depth[link];
         }
     }
     best
+}
+
+/// An upper bound of the distance of `tcp`'s origin from the root's over every configuration: by
+/// the triangle inequality, the sum of the joint origins' offsets on the path plus the largest
+/// travel of each prismatic joint on it (rotations keep lengths).
+fn arm_reach(tree: &UrdfTree, tcp: usize) -> f64 {
+    tree.joints_to(tcp)
+        .iter()
+        .map(|&j| {
+            let joint = &tree.joints[j];
+            let travel = match (joint.kind, joint.limits) {
+                (JointKind::Prismatic, Some(l)) => l.lower.abs().max(l.upper.abs()),
+                (JointKind::Prismatic, None) => f64::INFINITY,
+                _ => 0.0,
+            };
+            joint.origin.translation.vector.norm() + travel
+        })
+        .sum()
 }
 
 fn resolve_gripper(

@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 
 use super::error::KinematicsError;
-use super::ik::{IkMode, IkOptions};
+use super::ik::{IkError, IkMode, IkOptions};
 use super::model::RobotModel;
 
 fn fmt_pose(p: &Isometry3<f64>) -> String {
@@ -156,8 +156,11 @@ pub fn pose_from_xyz_wxyz(v: &[f64]) -> Result<Isometry3<f64>, KinematicsError> 
             what: format!("pose value #{}", i + 1),
         });
     }
-    let q = Quaternion::new(v[3], v[4], v[5], v[6]);
-    if q.norm() < 1e-9 {
+    // Scaled by the largest component first so that huge values do not overflow the norm (which
+    // would normalise to a zero, directionless quaternion).
+    let scale = v[3..].iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let q = Quaternion::new(v[3], v[4], v[5], v[6]) / scale.max(f64::MIN_POSITIVE);
+    if scale < 1e-9 {
         return Err(KinematicsError::NotFinite {
             what: "pose quaternion (it is zero, so it has no direction)".into(),
         });
@@ -168,16 +171,32 @@ pub fn pose_from_xyz_wxyz(v: &[f64]) -> Result<Isometry3<f64>, KinematicsError> 
     ))
 }
 
+/// What [`ik_report`] found: the text to print and whether IK reached the full pose.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IkReport {
+    /// The report.
+    pub text: String,
+    /// Whether a solution for the full pose was found.
+    pub solved: bool,
+}
+
 /// An IK solution for `target` from `seed` (the zero configuration clamped into limits when
-/// `None`), or why there is none; tries the full pose and, when that fails, says whether the
-/// position alone is reachable.
-pub fn ik_report(model: &RobotModel, target: &Isometry3<f64>, seed: Option<&[f64]>) -> String {
+/// `None`), or why there is none; tries the full pose and, when that does not converge, says
+/// whether the position alone is reachable.
+///
+/// A malformed seed (wrong length, not finite) or target is an error, not a report of an
+/// unreachable pose.
+pub fn ik_report(
+    model: &RobotModel,
+    target: &Isometry3<f64>,
+    seed: Option<&[f64]>,
+) -> Result<IkReport, KinematicsError> {
     let zero = model.zero_configuration();
     let seed = seed.unwrap_or(&zero[..model.arm_dof()]);
     let options = IkOptions::default();
     let mut s = String::new();
     let _ = writeln!(s, "target {}", fmt_pose(target));
-    match model.solve_ik(target, seed, &options) {
+    let e = match model.solve_ik(target, seed, &options) {
         Ok(sol) => {
             let _ = writeln!(
                 s,
@@ -187,26 +206,38 @@ pub fn ik_report(model: &RobotModel, target: &Isometry3<f64>, seed: Option<&[f64
             for (name, q) in model.arm_joint_names().iter().zip(&sol.joints) {
                 let _ = writeln!(s, "  {name:<28} {q:+.6}");
             }
+            return Ok(IkReport {
+                text: s,
+                solved: true,
+            });
         }
-        Err(e) => {
-            let _ = writeln!(s, "no solution: {e}");
-            let position_only = IkOptions {
-                mode: IkMode::Position,
-                ..options
-            };
-            match model.solve_ik(target, seed, &position_only) {
-                Ok(sol) => {
-                    let _ = writeln!(
-                        s,
-                        "the position alone is reachable (orientation off by {:.3} rad), e.g. {:?}",
-                        sol.angle_error, sol.joints
-                    );
-                }
-                Err(_) => {
-                    let _ = writeln!(s, "the position alone is not reachable either");
-                }
+        Err(IkError::Input(e)) => return Err(e),
+        Err(e) => e,
+    };
+    let _ = writeln!(s, "no solution: {e}");
+    if matches!(e, IkError::OutOfReach { .. }) {
+        let _ = writeln!(s, "the position alone is not reachable either");
+    } else {
+        let position_only = IkOptions {
+            mode: IkMode::Position,
+            ..options
+        };
+        match model.solve_ik(target, seed, &position_only) {
+            Ok(sol) => {
+                let _ = writeln!(
+                    s,
+                    "the position alone is reachable (orientation off by {:.3} rad), e.g. {:?}",
+                    sol.angle_error, sol.joints
+                );
+            }
+            Err(IkError::Input(e)) => return Err(e),
+            Err(_) => {
+                let _ = writeln!(s, "the position alone is not reachable either");
             }
         }
     }
-    s
+    Ok(IkReport {
+        text: s,
+        solved: false,
+    })
 }

@@ -332,6 +332,14 @@ fn unreachable_and_malformed_ik_requests_are_errors() {
     let seed = m.zero_configuration()[..7].to_vec();
     let far = Isometry3::translation(3.0, 0.0, 0.5);
     let err = m.solve_ik(&far, &seed, &IkOptions::default()).unwrap_err();
+    assert!(matches!(err, IkError::OutOfReach { .. }), "{err}");
+    assert!(err.to_string().contains("out of reach"), "{err}");
+    // Inside the bound but beyond what the joint limits allow: the solver tries and gives up.
+    // (Straight up, just inside the bound: farther from the shoulder than its links reach.)
+    let behind = Isometry3::translation(0.0, 0.0, m.reach() - 0.01);
+    let err = m
+        .solve_ik(&behind, &seed, &IkOptions::default())
+        .unwrap_err();
     assert!(matches!(err, IkError::NotConverged { .. }), "{err}");
     assert!(err.to_string().contains("out of reach"), "{err}");
     let nan = Isometry3::translation(f64::NAN, 0.0, 0.5);
@@ -425,10 +433,14 @@ fn reports_for_the_cli() {
     let e = fk_report(&m, &[0.0; 3]).unwrap_err().to_string();
     assert!(e.contains("expected 7 joint values, got 3"), "{e}");
     let target = pose_from_xyz_wxyz(&[0.5, 0.0, 0.4, 0.0, 1.0, 0.0, 0.0]).unwrap();
-    let ik = ik_report(&m, &target, None);
+    let ik = ik_report(&m, &target, None).unwrap();
+    assert!(ik.solved);
+    let ik = ik.text;
     assert!(ik.contains("solution after"), "{ik}");
     let far = pose_from_xyz_wxyz(&[2.0, 0.0, 0.4, 1.0, 0.0, 0.0, 0.0]).unwrap();
-    let ik = ik_report(&m, &far, None);
+    let ik = ik_report(&m, &far, None).unwrap();
+    assert!(!ik.solved);
+    let ik = ik.text;
     assert!(
         ik.contains("no solution") && ik.contains("not reachable either"),
         "{ik}"
@@ -500,4 +512,166 @@ proptest! {
             prop_assert!(e.to_string().contains("damaged.urdf"), "{}", e);
         }
     }
+}
+
+/// A serial chain of `n` links joined by revolute joints, each link with an inertial, a visual and
+/// a collision box (about 600 bytes a link).
+fn chain_urdf(n: usize) -> String {
+    let mut s = String::from("<?xml version=\"1.0\"?>\n<robot name=\"chain\">\n");
+    for i in 0..n {
+        s += &format!(
+            "<link name=\"l{i}\"><inertial><mass value=\"0.1\"/><inertia ixx=\"1\" ixy=\"0\" \
+             ixz=\"0\" iyy=\"1\" iyz=\"0\" izz=\"1\"/></inertial><visual><geometry><box \
+             size=\"0.01 0.01 0.01\"/></geometry></visual><collision><origin xyz=\"0 0 0\" \
+             rpy=\"0 0 0\"/><geometry><box size=\"0.01 0.01 0.01\"/></geometry></collision></link>\n"
+        );
+    }
+    for i in 1..n {
+        s += &format!(
+            "<joint name=\"j{i}\" type=\"revolute\"><parent link=\"l{}\"/><child link=\"l{i}\"/>\
+             <origin xyz=\"0.01 0 0\" rpy=\"0 0 0\"/><axis xyz=\"0 0 1\"/><limit lower=\"-1\" \
+             upper=\"1\" velocity=\"1\" effort=\"1\"/></joint>\n",
+            i - 1
+        );
+    }
+    s += "</robot>\n";
+    s
+}
+
+/// A URDF of `n` bare links: a serial chain of revolute joints, or a star with every link a child
+/// of the first.
+fn bare_urdf(n: usize, star: bool) -> String {
+    let mut s = String::from("<robot name=\"bare\">\n");
+    for i in 0..n {
+        s += &format!("<link name=\"l{i}\"/>\n");
+    }
+    for i in 1..n {
+        let parent = if star { 0 } else { i - 1 };
+        s += &format!(
+            "<joint name=\"j{i}\" type=\"revolute\"><parent link=\"l{parent}\"/><child \
+             link=\"l{i}\"/><origin xyz=\"0.01 0 0\"/><axis xyz=\"0 0 1\"/><limit lower=\"-1\" \
+             upper=\"1\" velocity=\"1\"/></joint>\n"
+        );
+    }
+    s + "</robot>\n"
+}
+
+/// Seconds to turn a parsed URDF into a model (the tree checks, the default TCP, the k chains):
+/// the best of two runs, to damp the noise of a shared machine.
+fn model_build_seconds(robot: &urdf_rs::Robot) -> f64 {
+    (0..2)
+        .map(|_| {
+            let t = std::time::Instant::now();
+            let tree = super::urdf::build_tree(robot, "bare.urdf").unwrap();
+            let model = RobotModel::from_tree(tree, &ModelLayout::default()).unwrap();
+            let secs = t.elapsed().as_secs_f64();
+            drop(model);
+            secs
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn building_a_model_is_linear_in_the_link_count() {
+    // 8 times the links must take about 8 times as long; a quadratic step makes it 64 times.
+    let (small, large) = (5_000, 40_000);
+    for star in [false, true] {
+        let parse = |n| urdf_rs::read_from_string(&bare_urdf(n, star)).unwrap();
+        let (a, b) = (parse(small), parse(large));
+        let (ta, tb) = (model_build_seconds(&a), model_build_seconds(&b));
+        let ratio = tb / ta.max(1e-4);
+        assert!(
+            ratio < 24.0,
+            "{} links took {tb:.3} s, {small} took {ta:.3} s: {ratio:.1} times as long for 8 times \
+             the links (star: {star})",
+            large
+        );
+    }
+}
+
+#[test]
+fn a_urdf_of_twenty_thousand_links_loads_within_seconds() {
+    let text = chain_urdf(20_000);
+    let t = std::time::Instant::now();
+    let m = RobotModel::from_urdf_str(&text, "chain.urdf", &ModelLayout::default()).unwrap();
+    let secs = t.elapsed().as_secs_f64();
+    assert_eq!(m.links().len(), 20_000);
+    assert_eq!(m.arm_dof(), 19_999);
+    assert!(secs < 30.0, "{secs:.1} s");
+}
+
+#[test]
+fn urdfs_over_the_size_limits_are_refused_with_the_limit() {
+    let many = bare_urdf(MAX_URDF_LINKS + 1, true);
+    let e = UrdfTree::from_str(&many, "many.urdf").unwrap_err();
+    assert!(matches!(e, KinematicsError::TooLarge { .. }), "{e}");
+    let e = e.to_string();
+    assert!(
+        e.contains("many.urdf") && e.contains("<link> elements") && e.contains("100000"),
+        "{e}"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("huge.urdf");
+    let file = std::fs::File::create(&path).unwrap();
+    file.set_len(MAX_URDF_BYTES as u64 + 1).unwrap();
+    let e = UrdfTree::from_file(&path).unwrap_err().to_string();
+    assert!(
+        e.contains("huge.urdf") && e.contains(&format!("limit is {MAX_URDF_BYTES}")),
+        "{e}"
+    );
+}
+
+#[test]
+fn broken_xml_names_the_file_line_and_column() {
+    let text = "<robot name='x'>\n  <link name='a'>\n  <link name='b'/>\n";
+    let e = UrdfTree::from_str(text, "broken.urdf")
+        .unwrap_err()
+        .to_string();
+    assert!(e.starts_with("URDF broken.urdf is malformed"), "{e}");
+    assert!(e.contains("`<link>` opened at line 2, column 3"), "{e}");
+    assert!(!e.contains("No elements found"), "{e}");
+}
+
+#[test]
+fn ik_targets_beyond_reach_fail_at_once() {
+    let m = panda();
+    // The Panda's offsets from link 0 to the TCP add up to about 1.2 m.
+    assert!(m.reach() > 1.0 && m.reach() < 1.6, "{}", m.reach());
+    let seed = m.zero_configuration()[..7].to_vec();
+    // The solver once spun forever on coordinates whose squares overflow; run it on a thread so
+    // that a hang fails the test instead of stalling it.
+    let (tx, rx) = std::sync::mpsc::channel();
+    let model = m.clone();
+    std::thread::spawn(move || {
+        let far = pose_from_xyz_wxyz(&[5e307, 0.0, 0.4, 0.0, 1.0, 0.0, 0.0]).unwrap();
+        let t = std::time::Instant::now();
+        let r = model.solve_ik(&far, &seed, &IkOptions::default());
+        let _ = tx.send((r, t.elapsed()));
+    });
+    let (r, took) = rx
+        .recv_timeout(std::time::Duration::from_secs(20))
+        .expect("IK of a target at 5e307 m did not return within 20 s");
+    let e = r.unwrap_err();
+    assert!(matches!(e, IkError::OutOfReach { .. }), "{e}");
+    assert!(took.as_secs_f64() < 0.1, "{took:?}");
+    let e = e.to_string();
+    assert!(
+        e.contains("5.000e307 m from the base link `panda_link0`") && e.contains("out of reach"),
+        "{e}"
+    );
+    // Huge quaternion components are normalised without overflow.
+    let p = pose_from_xyz_wxyz(&[0.5, 0.0, 0.4, 0.0, 1e308, 1e308, 0.0]).unwrap();
+    assert!((p.rotation.coords.norm() - 1.0).abs() < 1e-12, "{p}");
+}
+
+#[test]
+fn ik_report_refuses_a_wrong_seed_without_calling_the_pose_unreachable() {
+    let m = panda();
+    let target = pose_from_xyz_wxyz(&[0.5, 0.0, 0.4, 0.0, 1.0, 0.0, 0.0]).unwrap();
+    let e = ik_report(&m, &target, Some(&[1.0, 2.0])).unwrap_err();
+    assert_eq!(e.to_string(), "IK seed: expected 7 joint values, got 2");
+    let far = pose_from_xyz_wxyz(&[5e307, 0.0, 0.4, 0.0, 1.0, 0.0, 0.0]).unwrap();
+    let r = ik_report(&m, &far, None).unwrap();
+    assert!(!r.solved);
+    assert!(r.text.contains("out of reach"), "{}", r.text);
 }

@@ -12,6 +12,7 @@ use nalgebra::{Isometry3, Unit, Vector3};
 
 use super::error::KinematicsError;
 use super::shapes::{CollisionShape, Primitive, pose_from_xyz_rpy};
+use super::xml_check::{check_size, check_text};
 
 /// How a joint moves.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -121,15 +122,23 @@ impl UrdfTree {
     /// Reads and validates the URDF file at `path`.
     pub fn from_file(path: &std::path::Path) -> Result<Self, KinematicsError> {
         let source = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| KinematicsError::Io {
+        let io = |e: std::io::Error| KinematicsError::Io {
             source_name: source.clone(),
             message: e.to_string(),
-        })?;
+        };
+        // The size is checked before reading so an oversized file is never loaded into memory.
+        check_size(std::fs::metadata(path).map_err(io)?.len(), &source)?;
+        let text = std::fs::read_to_string(path).map_err(io)?;
         Self::from_str(&text, &source)
     }
 
     /// Reads and validates URDF `text`; `source` names it in errors (a path, or `<string>`).
+    ///
+    /// Text over [`super::MAX_URDF_BYTES`], or with more than [`super::MAX_URDF_LINKS`] links or
+    /// [`super::MAX_URDF_JOINTS`] joints, is refused before parsing; XML that is not well-formed
+    /// is refused with the line and column of the fault.
     pub fn from_str(text: &str, source: &str) -> Result<Self, KinematicsError> {
+        check_text(text, source)?;
         // urdf-rs's reader runs xacro on files ending in .xacro; reading the text ourselves and
         // using `read_from_string` keeps loading free of external commands.
         let robot = urdf_rs::read_from_string(text).map_err(|e| KinematicsError::Parse {
@@ -372,7 +381,11 @@ fn convert_joint(
     })
 }
 
-fn build_tree(robot: &urdf_rs::Robot, source: &str) -> Result<UrdfTree, KinematicsError> {
+/// Validates a parsed URDF into a tree (`pub(super)` so the scaling test can time it alone).
+pub(super) fn build_tree(
+    robot: &urdf_rs::Robot,
+    source: &str,
+) -> Result<UrdfTree, KinematicsError> {
     if robot.links.is_empty() {
         return Err(KinematicsError::invalid(source, "robot", "has no links"));
     }
@@ -438,22 +451,30 @@ fn build_tree(robot: &urdf_rs::Robot, source: &str) -> Result<UrdfTree, Kinemati
             ));
         }
     };
-    // With one parent per link and a single root, a link that cannot reach the root by following
-    // parents sits on a loop.
-    for (i, link) in links.iter().enumerate() {
-        let mut current = i;
-        let mut steps = 0;
-        while let Some(j) = links[current].parent_joint {
-            current = joints[j].parent;
-            steps += 1;
-            if steps > links.len() {
-                return Err(KinematicsError::invalid(
-                    source,
-                    format!("link `{}`", link.name),
-                    "lies on a loop of joints",
-                ));
+    // With one parent per link and a single root, the links reached from the root by following
+    // children are exactly those not on a loop; one walk over the tree finds them (a walk up from
+    // every link would take time quadratic in the depth of a long chain).
+    let mut children: Vec<Vec<usize>> = vec![Vec::new(); links.len()];
+    for j in &joints {
+        children[j.parent].push(j.child);
+    }
+    let mut reached = vec![false; links.len()];
+    let mut stack = vec![root];
+    reached[root] = true;
+    while let Some(link) = stack.pop() {
+        for &c in &children[link] {
+            if !reached[c] {
+                reached[c] = true;
+                stack.push(c);
             }
         }
+    }
+    if let Some(i) = reached.iter().position(|r| !r) {
+        return Err(KinematicsError::invalid(
+            source,
+            format!("link `{}`", links[i].name),
+            "lies on a loop of joints",
+        ));
     }
     Ok(UrdfTree {
         name: robot.name.clone(),

@@ -1,6 +1,9 @@
 //! `skil describe SPEC --dataset DIR`: the descriptors of every frame of every episode, computed
 //! once and cached beside the dataset (`DIR/descriptors/<key>.safetensors`, keyed by backbone,
 //! weights and reference; see `skil_core::keypoints::cache`), where training finds them.
+//!
+//! Every episode file is checked against its hash in `meta.json` first, so a changed episode fails
+//! at once (as it does in `skil train`); only episodes that are new or changed are described.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -69,6 +72,13 @@ pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
             println!(
                 "described {episodes}, {total} frames in {secs:.1} s ({:.0} ms per frame)",
                 secs * 1e3 / total.max(1) as f64
+            );
+            println!("wrote {}", cache.file().display());
+        }
+        CacheStatus::Updated { recomputed, reused } => {
+            println!(
+                "described {recomputed} new or changed of {episodes} in {secs:.1} s, reused the \
+                 descriptors of the other {reused}"
             );
             println!("wrote {}", cache.file().display());
         }

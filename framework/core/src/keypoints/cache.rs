@@ -1,6 +1,11 @@
 //! The descriptor cache: the descriptors `χ` of every frame of every episode of a dataset,
 //! computed once (`skil describe`) and reused by training.
 //!
+//! Every use of a cache first hashes every episode file against the sha256 that the dataset's
+//! `meta.json` records ([`check_episode_files`]), so a truncated or altered episode is reported
+//! before any descriptor is computed or reused, as `train` reports it. Then the cache's episodes
+//! whose recorded hash is that of the dataset's episode are reused and only the others computed.
+//!
 //! A cache sits in the dataset's folder as `descriptors/<key>.safetensors`. The key is a hash of
 //! what determines the descriptors: the backbone (model and weights hash), the reference
 //! ([`Reference::fingerprint`]) and the depth settings, so a cache made with other weights or
@@ -76,6 +81,14 @@ pub enum CacheStatus {
     Reused,
     /// The descriptors were computed and written.
     Computed,
+    /// A cache with the same key existed but some episodes had changed or were new: those were
+    /// computed, the others reused, and the file rewritten.
+    Updated {
+        /// Episodes computed.
+        recomputed: usize,
+        /// Episodes reused from the cache file.
+        reused: usize,
+    },
 }
 
 /// The descriptors of one episode.
@@ -171,14 +184,52 @@ fn tensor_name(index: usize, suffix: &str) -> String {
     format!("{stem}.{suffix}")
 }
 
-/// The episodes' file hashes from the dataset's `meta.json`.
-fn dataset_episodes(dataset: &Dataset) -> Vec<(String, usize)> {
-    dataset
-        .meta()
-        .episodes
-        .iter()
-        .map(|e| (e.sha256.clone(), e.frames))
-        .collect()
+/// Checks every episode file of `dataset` against the sha256 its `meta.json` records, streaming
+/// each file once; fails naming the first file that differs and how many others do.
+pub fn check_episode_files(dataset: &Dataset) -> Result<(), CacheError> {
+    let mut changed: Vec<DatasetError> = Vec::new();
+    for e in &dataset.meta().episodes {
+        let path = dataset.dir().join(&e.file);
+        let io = |err: std::io::Error| DatasetError::Io {
+            path: path.clone(),
+            message: err.to_string(),
+        };
+        let mut file = std::fs::File::open(&path).map_err(io)?;
+        let mut h = Sha256::new();
+        std::io::copy(&mut file, &mut h).map_err(io)?;
+        let sha = hex(&h.finalize());
+        if sha != e.sha256 {
+            changed.push(DatasetError::Format {
+                path: path.clone(),
+                message: format!(
+                    "sha256 is {sha}, but meta.json says {}; the file changed",
+                    e.sha256
+                ),
+            });
+        }
+    }
+    let others = changed.len().saturating_sub(1);
+    match changed.into_iter().next() {
+        None => Ok(()),
+        Some(first) if others == 0 => Err(first.into()),
+        Some(DatasetError::Format { path, message }) => Err(DatasetError::Format {
+            path,
+            message: format!("{message} (and {others} other episode files changed too)"),
+        }
+        .into()),
+        Some(other) => Err(other.into()),
+    }
+}
+
+/// The episodes of an existing cache file, one slot per episode of the dataset: `Some` where the
+/// file holds descriptors computed from the episode's current file.
+type Reusable = Vec<Option<EpisodeDescriptors>>;
+
+/// What an existing cache file offers: the reusable episodes, and whether the file holds exactly
+/// the dataset's episodes (else it must be rewritten even when nothing is computed).
+struct Existing {
+    reusable: Reusable,
+    exact: bool,
 }
 
 impl DescriptorCache {
@@ -211,27 +262,58 @@ impl DescriptorCache {
 
     /// The cache of `dataset` for `backbone`, `reference` and `depth`, if one exists and was
     /// computed from the dataset's current episodes; `None` when there is none or it is stale.
-    /// A file that exists under the key but does not decode is an error.
+    /// An episode file that does not match `meta.json`, or a file that exists under the key but
+    /// does not decode, is an error.
     pub fn load(
         dataset: &Dataset,
         backbone: &BackboneId,
         reference: &Reference,
         depth: &DepthConfig,
     ) -> Result<Option<Self>, CacheError> {
+        check_episode_files(dataset)?;
         let key = Self::key(backbone, reference, depth);
         let path = Self::path(dataset.dir(), &key);
-        let bytes = match std::fs::read(&path) {
+        let Some(existing) = Self::read_existing(dataset, backbone, reference, depth, &path)?
+        else {
+            return Ok(None);
+        };
+        if !existing.exact {
+            return Ok(None);
+        }
+        let Some(episodes) = existing.reusable.into_iter().collect::<Option<Vec<_>>>() else {
+            return Ok(None);
+        };
+        Ok(Some(Self {
+            key,
+            path,
+            backbone: backbone.clone(),
+            reference_hash: reference.fingerprint(),
+            episodes,
+        }))
+    }
+
+    /// What the cache file at `path` holds for `dataset`'s episodes (`None`: no file). The
+    /// episode files are assumed checked against `meta.json`.
+    fn read_existing(
+        dataset: &Dataset,
+        backbone: &BackboneId,
+        reference: &Reference,
+        depth: &DepthConfig,
+        path: &Path,
+    ) -> Result<Option<Existing>, CacheError> {
+        let key = Self::key(backbone, reference, depth);
+        let bytes = match std::fs::read(path) {
             Ok(b) => b,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
             Err(e) => {
                 return Err(CacheError::Format {
-                    path,
+                    path: path.to_path_buf(),
                     message: format!("cannot read: {e}"),
                 });
             }
         };
         let format = |message: String| CacheError::Format {
-            path: path.clone(),
+            path: path.to_path_buf(),
             message,
         };
         let (_, header) = safetensors::SafeTensors::read_metadata(&bytes)
@@ -272,21 +354,21 @@ impl DescriptorCache {
                 "its metadata (key, backbone, reference, depth settings) is not that of key {key}"
             )));
         }
-        let recorded: Vec<(String, usize)> = meta
-            .episodes
-            .iter()
-            .map(|e| (e.sha256.clone(), e.frames))
-            .collect();
-        if recorded != dataset_episodes(dataset)
-            || meta.episodes.iter().enumerate().any(|(i, e)| e.index != i)
-        {
-            return Ok(None);
+        let mut reusable: Reusable = vec![None; dataset.len()];
+        // Entries out of order mean a file this code did not write: reuse nothing from it.
+        if meta.episodes.iter().enumerate().any(|(i, e)| e.index != i) {
+            return Ok(Some(Existing {
+                reusable,
+                exact: false,
+            }));
         }
         let st = safetensors::SafeTensors::deserialize(&bytes)
             .map_err(|e| format(format!("not a safetensors file: {e}")))?;
         let n = meta.count;
-        let mut episodes = Vec::with_capacity(meta.episodes.len());
-        for e in &meta.episodes {
+        for (e, current) in meta.episodes.iter().zip(&dataset.meta().episodes) {
+            if e.sha256 != current.sha256 || e.frames != current.frames {
+                continue;
+            }
             let t = e.frames;
             let get = |suffix: &str, dtype: Dtype, shape: Vec<usize>| {
                 let name = tensor_name(e.index, suffix);
@@ -313,7 +395,7 @@ impl DescriptorCache {
                 .into_iter()
                 .map(u32::from_le_bytes)
                 .collect();
-            episodes.push(EpisodeDescriptors {
+            reusable[e.index] = Some(EpisodeDescriptors {
                 frames: t,
                 count: n,
                 descriptors,
@@ -328,13 +410,8 @@ impl DescriptorCache {
                 },
             });
         }
-        Ok(Some(Self {
-            key,
-            path,
-            backbone: backbone.clone(),
-            reference_hash: meta.reference_hash,
-            episodes,
-        }))
+        let exact = meta.episodes.len() == dataset.len() && reusable.iter().all(Option::is_some);
+        Ok(Some(Existing { reusable, exact }))
     }
 
     /// Computes the descriptors of every frame of every episode of `dataset` with `extractor`
@@ -350,6 +427,22 @@ impl DescriptorCache {
         reference: &Reference,
         depth: &DepthConfig,
         dt: f64,
+        progress: &mut dyn FnMut(usize, usize),
+    ) -> Result<Self, CacheError> {
+        check_episode_files(dataset)?;
+        let none = vec![None; dataset.len()];
+        Self::compute_missing(dataset, extractor, reference, depth, dt, none, progress)
+    }
+
+    /// Computes the episodes that `reusable` has no descriptors for, keeps the others, and writes
+    /// the cache file; `progress(done, total)` counts the computed frames only.
+    fn compute_missing(
+        dataset: &Dataset,
+        extractor: &mut dyn FeatureExtractor,
+        reference: &Reference,
+        depth: &DepthConfig,
+        dt: f64,
+        reusable: Reusable,
         progress: &mut dyn FnMut(usize, usize),
     ) -> Result<Self, CacheError> {
         let backbone = extractor.backbone_id();
@@ -370,13 +463,24 @@ impl DescriptorCache {
         }
         let key = Self::key(&backbone, reference, depth);
         let path = Self::path(dataset.dir(), &key);
-        let total = dataset.meta().total_frames();
+        let total: usize = dataset
+            .meta()
+            .episodes
+            .iter()
+            .zip(&reusable)
+            .filter(|(_, r)| r.is_none())
+            .map(|(e, _)| e.frames)
+            .sum();
         let n = reference.count();
         let mut matcher = Matcher::new();
         let mut describer = Describer::new(*depth);
         let mut done = 0;
         let mut episodes = Vec::with_capacity(dataset.len());
-        for index in 0..dataset.len() {
+        for (index, reused) in reusable.into_iter().enumerate() {
+            if let Some(e) = reused {
+                episodes.push(e);
+                continue;
+            }
             let data = dataset.load_episode(index)?;
             describer.reset();
             let frames = data.frames();
@@ -451,11 +555,37 @@ impl DescriptorCache {
                 context: String::new(),
                 source,
             })?;
-        if let Some(cache) = Self::load(dataset, &backbone, reference, depth)? {
+        // Every file is checked before anything is computed, so a changed episode is reported
+        // at once rather than after the episodes before it.
+        check_episode_files(dataset)?;
+        let key = Self::key(&backbone, reference, depth);
+        let path = Self::path(dataset.dir(), &key);
+        let (reusable, exact) =
+            match Self::read_existing(dataset, &backbone, reference, depth, &path)? {
+                Some(e) => (e.reusable, e.exact),
+                None => (vec![None; dataset.len()], false),
+            };
+        let reused = reusable.iter().filter(|e| e.is_some()).count();
+        let recomputed = reusable.len() - reused;
+        if exact {
+            let episodes = reusable.into_iter().flatten().collect();
+            let cache = Self {
+                key,
+                path,
+                backbone,
+                reference_hash: reference.fingerprint(),
+                episodes,
+            };
             return Ok((cache, CacheStatus::Reused));
         }
-        let cache = Self::compute(dataset, extractor, reference, depth, dt, progress)?;
-        Ok((cache, CacheStatus::Computed))
+        let cache =
+            Self::compute_missing(dataset, extractor, reference, depth, dt, reusable, progress)?;
+        let status = if reused == 0 {
+            CacheStatus::Computed
+        } else {
+            CacheStatus::Updated { recomputed, reused }
+        };
+        Ok((cache, status))
     }
 
     fn write(&self, dataset: &Dataset, depth: &DepthConfig, n: usize) -> Result<(), CacheError> {

@@ -44,7 +44,9 @@ mod store_tests;
 mod tests;
 
 pub use bilinear::{AxisTap, axis_taps};
-pub use cache::{CacheError, CacheStatus, DescriptorCache, EpisodeDescriptors};
+pub use cache::{
+    CacheError, CacheStatus, DescriptorCache, EpisodeDescriptors, check_episode_files,
+};
 pub use depth::{DepthConfig, DepthEvents, DepthSource, Described, Describer};
 pub use error::KeypointError;
 pub use file::{REFERENCE_FILE, ReferenceFileError};

@@ -309,3 +309,112 @@ fn descriptor_cache_refuses_a_reference_of_another_backbone_before_any_work() {
     assert_eq!(calls.load(Ordering::SeqCst), 0);
     assert!(!dir.path().join(cache::CACHE_DIR).exists());
 }
+
+/// Overwrites the end of episode `index`'s file with zeros, as a disk or copy error would.
+fn damage_episode(dir: &Path, index: usize) -> std::path::PathBuf {
+    let path = dir.join(crate::dataset::episode_file_name(index));
+    let len = std::fs::metadata(&path).unwrap().len();
+    let file = std::fs::OpenOptions::new().write(true).open(&path).unwrap();
+    file.set_len(len / 2).unwrap();
+    path
+}
+
+#[test]
+fn a_changed_episode_file_is_refused_even_when_the_cache_is_fresh() {
+    let dir = tempfile::tempdir().unwrap();
+    write_dataset(dir.path(), 3, 0);
+    let data = Dataset::open(dir.path()).unwrap();
+    let depth = DepthConfig::default();
+    let (mut ex, calls) = extractor("w1");
+    let reference = reference_for(&mut ex, vec![Pixel::new(1, 3)]);
+    DescriptorCache::load_or_compute(&data, &mut ex, &reference, &depth, 0.1, &mut |_, _| {})
+        .unwrap();
+    let damaged = damage_episode(dir.path(), 2);
+    calls.store(0, Ordering::SeqCst);
+    let e =
+        DescriptorCache::load_or_compute(&data, &mut ex, &reference, &depth, 0.1, &mut |_, _| {})
+            .unwrap_err()
+            .to_string();
+    assert!(
+        e.contains(&damaged.display().to_string()) && e.contains("sha256"),
+        "{e}"
+    );
+    let e = DescriptorCache::load(&data, &ex.backbone_id(), &reference, &depth).unwrap_err();
+    assert!(e.to_string().contains("the file changed"), "{e}");
+    assert_eq!(calls.load(Ordering::SeqCst), 0);
+}
+
+#[test]
+fn every_file_is_checked_before_any_frame_is_described() {
+    let dir = tempfile::tempdir().unwrap();
+    write_dataset(dir.path(), 3, 0);
+    let data = Dataset::open(dir.path()).unwrap();
+    let (mut ex, calls) = extractor("w1");
+    let reference = reference_for(&mut ex, vec![Pixel::new(1, 3)]);
+    calls.store(0, Ordering::SeqCst);
+    damage_episode(dir.path(), 1);
+    damage_episode(dir.path(), 2);
+    let e = DescriptorCache::load_or_compute(
+        &data,
+        &mut ex,
+        &reference,
+        &DepthConfig::default(),
+        0.1,
+        &mut |_, _| {},
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("episode_00001") && e.contains("1 other episode files changed too"),
+        "{e}"
+    );
+    // Episode 0 is intact, but nothing was described before the damage was found.
+    assert_eq!(calls.load(Ordering::SeqCst), 0);
+    assert!(!dir.path().join(cache::CACHE_DIR).exists());
+}
+
+#[test]
+fn only_new_or_changed_episodes_are_described_again() {
+    let dir = tempfile::tempdir().unwrap();
+    write_dataset(dir.path(), 2, 0);
+    let data = Dataset::open(dir.path()).unwrap();
+    let depth = DepthConfig::default();
+    let (mut ex, calls) = extractor("w1");
+    let reference = reference_for(&mut ex, vec![Pixel::new(1, 3), Pixel::new(6, 6)]);
+    DescriptorCache::load_or_compute(&data, &mut ex, &reference, &depth, 0.1, &mut |_, _| {})
+        .unwrap();
+    // The same two episodes and a third: only the third's 3 frames are described.
+    write_dataset(dir.path(), 3, 0);
+    let data = Dataset::open(dir.path()).unwrap();
+    calls.store(0, Ordering::SeqCst);
+    let mut seen = Vec::new();
+    let (cache, status) = DescriptorCache::load_or_compute(
+        &data,
+        &mut ex,
+        &reference,
+        &depth,
+        0.1,
+        &mut |done, total| seen.push((done, total)),
+    )
+    .unwrap();
+    assert_eq!(
+        status,
+        CacheStatus::Updated {
+            recomputed: 1,
+            reused: 2
+        }
+    );
+    assert_eq!(calls.load(Ordering::SeqCst), 3);
+    assert_eq!(seen.last(), Some(&(3, 3)));
+    // The result is what describing everything gives, and it is now up to date.
+    let other = tempfile::tempdir().unwrap();
+    write_dataset(other.path(), 3, 0);
+    let fresh = Dataset::open(other.path()).unwrap();
+    let all =
+        DescriptorCache::compute(&fresh, &mut ex, &reference, &depth, 0.1, &mut |_, _| {}).unwrap();
+    assert_eq!(cache.episodes(), all.episodes());
+    let (_, status) =
+        DescriptorCache::load_or_compute(&data, &mut ex, &reference, &depth, 0.1, &mut |_, _| {})
+            .unwrap();
+    assert_eq!(status, CacheStatus::Reused);
+}

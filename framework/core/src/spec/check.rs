@@ -6,6 +6,7 @@ use std::path::Path;
 
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
+use super::limits::{self, Limit};
 use super::{CameraSection, ColourSpec, Predicate, SceneSection, SpecError, TaskSpec};
 use crate::plugin::{PluginKind, Registry, is_library_path};
 use crate::types::{CameraExtrinsics, CameraIntrinsics};
@@ -27,32 +28,65 @@ impl Errors<'_> {
         }
     }
 
-    fn positive(&mut self, value: f64, key: &str, what: &str) {
+    /// `value` at `key` must lie within `limit`.
+    fn within(&mut self, value: f64, limit: Limit, key: &str) {
         self.require(
-            value.is_finite() && value > 0.0,
+            limit.contains(value),
             key,
-            format!("{what} must be a finite number > 0, found {value}"),
+            format!("must lie in {limit}, found {value}"),
         );
     }
 
-    fn range(&mut self, r: [f64; 2], key: &str) {
-        self.require(
-            r.iter().all(|x| x.is_finite()) && r[0] <= r[1],
-            key,
-            format!(
-                "expected [min, max] with min ≤ max, found [{}, {}]",
-                r[0], r[1]
-            ),
-        );
+    /// Every component of the vector at `key` must lie within `limit` (errors name the index).
+    fn within_each(&mut self, values: &[f64], limit: Limit, key: &str) -> bool {
+        let before = self.list.len();
+        for (i, v) in values.iter().enumerate() {
+            self.within(*v, limit, &format!("{key}[{i}]"));
+        }
+        self.list.len() == before
+    }
+
+    /// A `[min, max]` range at `key`: both ends within `limit`, and min ≤ max.
+    fn range(&mut self, r: [f64; 2], limit: Limit, key: &str) {
+        if self.within_each(&r, limit, key) {
+            self.require(
+                r[0] <= r[1],
+                key,
+                format!(
+                    "expected [min, max] with min ≤ max, found [{}, {}]",
+                    r[0], r[1]
+                ),
+            );
+        }
+    }
+
+    /// An axis-aligned box of the base frame at `key`: corners within [`limits::COORDINATE`]
+    /// and min ≤ max on every axis.
+    fn boxed(&mut self, min: &[f64; 3], max: &[f64; 3], key: &str, strict: bool) {
+        let ok_min = self.within_each(min, limits::COORDINATE, &format!("{key}.min"));
+        let ok_max = self.within_each(max, limits::COORDINATE, &format!("{key}.max"));
+        if ok_min && ok_max {
+            let ordered = (0..3).all(|k| {
+                if strict {
+                    min[k] < max[k]
+                } else {
+                    min[k] <= max[k]
+                }
+            });
+            self.require(
+                ordered,
+                key,
+                format!(
+                    "min must be {} max on every axis, found min {min:?} max {max:?}",
+                    if strict { "<" } else { "≤" }
+                ),
+            );
+        }
     }
 
     fn colour(&mut self, c: &Option<ColourSpec>, key: &str) {
         if let Some(ColourSpec::Rgb(rgb)) = c {
-            self.require(
-                rgb.iter().all(|x| (0.0..=1.0).contains(x)),
-                key,
-                format!("colour components must lie in [0, 1], found {rgb:?}"),
-            );
+            self.within_each(rgb, limits::UNIT_INTERVAL, key);
         }
     }
 }
@@ -66,7 +100,7 @@ pub(super) fn structure(spec: &TaskSpec) -> Vec<SpecError> {
     let t = &spec.task;
     e.require(!t.name.trim().is_empty(), "task.name", "must not be empty");
     e.require(t.max_steps >= 1, "task.max_steps", "must be ≥ 1, found 0");
-    e.positive(t.control_hz, "task.control_hz", "control rate (Hz)");
+    e.within(t.control_hz, limits::CONTROL_RATE, "task.control_hz");
     e.require(
         !spec.robot.plugin.is_empty(),
         "robot.plugin",
@@ -127,12 +161,21 @@ pub(super) fn structure(spec: &TaskSpec) -> Vec<SpecError> {
             );
             if let Some(m) = &ph.move_to {
                 object_known(&mut e, &m.frame, &format!("{key}.move_to.frame"));
+                e.within_each(&m.offset, limits::OFFSET, &format!("{key}.move_to.offset"));
+                e.within(
+                    m.yaw_deg,
+                    limits::YAW_DEG,
+                    &format!("{key}.move_to.yaw_deg"),
+                );
+            }
+            if let Some(by) = &ph.move_by {
+                e.within_each(by, limits::OFFSET, &format!("{key}.move_by"));
             }
             if let Some(s) = ph.speed {
-                e.positive(s, &format!("{key}.speed"), "speed (m/s)");
+                e.within(s, limits::TCP_SPEED, &format!("{key}.speed"));
             }
             if let Some(tol) = ph.tolerance {
-                e.positive(tol, &format!("{key}.tolerance"), "tolerance (m)");
+                e.within(tol, limits::TOLERANCE, &format!("{key}.tolerance"));
             }
             if let Some(w) = &ph.wait {
                 e.require(
@@ -158,13 +201,7 @@ pub(super) fn structure(spec: &TaskSpec) -> Vec<SpecError> {
                 for (obj, sub) in predicate_objects(p) {
                     object_known(&mut e, obj, &format!("{key}.{sub}"));
                 }
-                if let Predicate::PartInBox { min, max, .. } = p {
-                    e.require(
-                        (0..3).all(|k| min[k] <= max[k]),
-                        &key,
-                        "box min must be ≤ max on every axis",
-                    );
-                }
+                predicate_numbers(&mut e, p, &key);
             }
         }
     }
@@ -258,16 +295,16 @@ pub(super) fn structure(spec: &TaskSpec) -> Vec<SpecError> {
                 "policy.train.checkpoint_every",
                 "must be ≥ 1",
             );
-            e.positive(tr.lr, "policy.train.lr", "learning rate");
-            e.require(
-                tr.weight_decay.is_finite() && tr.weight_decay >= 0.0,
+            e.within(tr.lr, limits::LEARNING_RATE, "policy.train.lr");
+            e.within(
+                tr.weight_decay,
+                limits::WEIGHT_DECAY,
                 "policy.train.weight_decay",
-                "must be a finite number ≥ 0",
             );
-            e.require(
-                (0.0..1.0).contains(&tr.validation_fraction),
+            e.within(
+                tr.validation_fraction,
+                limits::VALIDATION_FRACTION,
                 "policy.train.validation_fraction",
-                format!("must lie in [0, 1), found {}", tr.validation_fraction),
             );
         }
         if let Some(ev) = &p.eval {
@@ -281,42 +318,43 @@ pub(super) fn structure(spec: &TaskSpec) -> Vec<SpecError> {
     }
     if let Some(s) = &spec.safety {
         if let Some(ws) = &s.workspace {
-            e.require(
-                (0..3).all(|k| {
-                    ws.min[k].is_finite() && ws.max[k].is_finite() && ws.min[k] < ws.max[k]
-                }),
-                "safety.workspace",
-                format!(
-                    "min must be < max on every axis, found min {:?} max {:?}",
-                    ws.min, ws.max
-                ),
-            );
+            e.boxed(&ws.min, &ws.max, "safety.workspace", true);
         }
-        e.require(
-            s.margin.is_finite() && s.margin >= 0.0,
-            "safety.margin",
-            format!("must be a finite distance ≥ 0 m, found {}", s.margin),
-        );
+        e.within(s.margin, limits::SAFETY_MARGIN, "safety.margin");
         if let Some(v) = s.max_ee_speed {
-            e.positive(v, "safety.max_ee_speed", "end-effector speed limit (m/s)");
+            e.within(v, limits::TCP_SPEED, "safety.max_ee_speed");
         }
         if let Some(v) = s.max_joint_speed {
-            e.positive(v, "safety.max_joint_speed", "joint speed limit (rad/s)");
+            e.within(v, limits::JOINT_SPEED, "safety.max_joint_speed");
         }
         for (i, o) in s.obstacles.iter().enumerate() {
-            let key = format!("safety.obstacles[{i}]");
+            // The variant is the obstacle's table key: `{ box = { size = … } }`.
+            let at =
+                |variant: &str, field: &str| format!("safety.obstacles[{i}].{variant}.{field}");
             match o {
-                super::ObstacleSpec::Box { size, .. } => e.require(
-                    size.iter().all(|x| x.is_finite() && *x > 0.0),
-                    &key,
-                    "box sizes must be > 0",
-                ),
-                super::ObstacleSpec::Sphere { radius, .. } => {
-                    e.positive(*radius, &key, "sphere radius")
+                super::ObstacleSpec::Box {
+                    size,
+                    position,
+                    rpy,
+                } => {
+                    e.within_each(size, limits::SIZE, &at("box", "size"));
+                    e.within_each(position, limits::COORDINATE, &at("box", "position"));
+                    e.within_each(rpy, limits::ANGLE_RAD, &at("box", "rpy"));
                 }
-                super::ObstacleSpec::Cylinder { radius, length, .. } => {
-                    e.positive(*radius, &key, "cylinder radius");
-                    e.positive(*length, &key, "cylinder length");
+                super::ObstacleSpec::Sphere { radius, position } => {
+                    e.within(*radius, limits::SIZE, &at("sphere", "radius"));
+                    e.within_each(position, limits::COORDINATE, &at("sphere", "position"));
+                }
+                super::ObstacleSpec::Cylinder {
+                    radius,
+                    length,
+                    position,
+                    rpy,
+                } => {
+                    e.within(*radius, limits::SIZE, &at("cylinder", "radius"));
+                    e.within(*length, limits::SIZE, &at("cylinder", "length"));
+                    e.within_each(position, limits::COORDINATE, &at("cylinder", "position"));
+                    e.within_each(rpy, limits::ANGLE_RAD, &at("cylinder", "rpy"));
                 }
             }
         }
@@ -336,40 +374,44 @@ fn camera(e: &mut Errors, cam: &CameraSection) {
         "image height must be > 0 pixels",
     );
     match (&cam.fov_y_deg, &cam.intrinsics) {
-        (Some(f), None) => e.require(
-            f.is_finite() && *f > 0.0 && *f < 180.0,
-            "camera.fov_y_deg",
-            format!("field of view must lie in (0, 180) degrees, found {f}"),
-        ),
+        (Some(f), None) => e.within(*f, limits::FIELD_OF_VIEW, "camera.fov_y_deg"),
         (None, Some(k)) => {
-            e.positive(k.fx, "camera.intrinsics.fx", "focal length (px)");
-            e.positive(k.fy, "camera.intrinsics.fy", "focal length (px)");
+            e.within(k.fx, limits::FOCAL_LENGTH, "camera.intrinsics.fx");
+            e.within(k.fy, limits::FOCAL_LENGTH, "camera.intrinsics.fy");
+            // The principal point lies on the image.
+            let cx = Limit::closed(0.0, f64::from(cam.width), "px");
+            let cy = Limit::closed(0.0, f64::from(cam.height), "px");
+            e.within(k.cx, cx, "camera.intrinsics.cx");
+            e.within(k.cy, cy, "camera.intrinsics.cy");
         }
         _ => e.add("camera", "give exactly one of `fov_y_deg` or `intrinsics`"),
     }
     match (&cam.position, &cam.look_at, &cam.pose) {
-        (Some(_), Some(_), None) => e.require(
-            camera_model(cam).is_some(),
-            "camera.look_at",
-            "the camera looks at its own position, or straight along `up`",
-        ),
-        (None, None, Some(p)) => e.require(
-            p.quaternion.iter().map(|x| x * x).sum::<f64>() > 1e-12,
-            "camera.pose.quaternion",
-            "must be a non-zero quaternion [w, x, y, z]",
-        ),
+        (Some(eye), Some(at), None) => {
+            let ok = e.within_each(eye, limits::COORDINATE, "camera.position")
+                & e.within_each(at, limits::COORDINATE, "camera.look_at");
+            e.require(
+                !ok || camera_model(cam).is_some(),
+                "camera.look_at",
+                "the camera looks at its own position, or straight along `up`",
+            );
+        }
+        (None, None, Some(p)) => {
+            e.within_each(&p.position, limits::COORDINATE, "camera.pose.position");
+            e.require(
+                p.quaternion.iter().map(|x| x * x).sum::<f64>() > 1e-12,
+                "camera.pose.quaternion",
+                "must be a non-zero quaternion [w, x, y, z]",
+            );
+        }
         _ => e.add("camera", "give either `position` and `look_at`, or `pose`"),
     }
     if let Some(n) = &cam.depth_noise {
-        e.require(
-            n.std.is_finite() && n.std >= 0.0,
-            "camera.depth_noise.std",
-            "must be ≥ 0 m",
-        );
-        e.require(
-            (0.0..=1.0).contains(&n.dropout),
+        e.within(n.std, limits::DEPTH_NOISE, "camera.depth_noise.std");
+        e.within(
+            n.dropout,
+            limits::UNIT_INTERVAL,
             "camera.depth_noise.dropout",
-            format!("must lie in [0, 1], found {}", n.dropout),
         );
     }
 }
@@ -377,15 +419,14 @@ fn camera(e: &mut Errors, cam: &CameraSection) {
 fn scene(e: &mut Errors, scene: &SceneSection) {
     e.colour(&scene.background, "scene.background");
     if let Some(t) = &scene.table {
-        e.require(
-            t.size.iter().all(|x| x.is_finite() && *x > 0.0),
-            "scene.table.size",
-            "table sizes must be > 0 m",
-        );
+        e.within_each(&t.size, limits::SIZE, "scene.table.size");
+        if let Some(p) = &t.position {
+            e.within_each(p, limits::COORDINATE, "scene.table.position");
+        }
         e.colour(&t.colour, "scene.table.colour");
     }
     if let Some(p) = &scene.physics {
-        e.positive(p.dt, "scene.physics.dt", "physics step (s)");
+        e.within(p.dt, limits::PHYSICS_STEP, "scene.physics.dt");
         e.require(p.substeps >= 1, "scene.physics.substeps", "must be ≥ 1");
     }
     let mut seen = BTreeSet::new();
@@ -402,14 +443,14 @@ fn scene(e: &mut Errors, scene: &SceneSection) {
             "object names must be non-empty and contain no `.` (it separates object and part)",
         );
         if let Some(p) = &o.position {
-            e.range(p.x, &format!("{key}.position.x"));
-            e.range(p.y, &format!("{key}.position.y"));
+            e.range(p.x, limits::COORDINATE, &format!("{key}.position.x"));
+            e.range(p.y, limits::COORDINATE, &format!("{key}.position.y"));
             if let Some(z) = p.z {
-                e.range(z, &format!("{key}.position.z"));
+                e.range(z, limits::COORDINATE, &format!("{key}.position.z"));
             }
         }
         if let Some(y) = o.yaw_deg {
-            e.range(y, &format!("{key}.yaw_deg"));
+            e.range(y, limits::YAW_DEG, &format!("{key}.yaw_deg"));
         }
         let overlap: Vec<u64> = o
             .train_instances
@@ -432,6 +473,46 @@ fn scene(e: &mut Errors, scene: &SceneSection) {
         );
         e.colour(&s.table_colour, &format!("{key}.table_colour"));
         e.colour(&s.background, &format!("{key}.background"));
+    }
+}
+
+/// The numbers of a success predicate at `key` (`success.all[i]`); the variant is the key of
+/// the predicate's table.
+fn predicate_numbers(e: &mut Errors, p: &Predicate, key: &str) {
+    match p {
+        Predicate::ObjectInRegion { margin, .. } => {
+            e.within(
+                *margin,
+                limits::DISTANCE,
+                &format!("{key}.object_in_region.margin"),
+            );
+        }
+        Predicate::PartInBox { min, max, .. } => {
+            e.boxed(min, max, &format!("{key}.part_in_box"), false);
+        }
+        Predicate::JointAbove {
+            threshold,
+            normalised,
+            ..
+        } => {
+            let limit = if *normalised {
+                limits::UNIT_INTERVAL
+            } else {
+                limits::JOINT_VALUE
+            };
+            e.within(*threshold, limit, &format!("{key}.joint_above.threshold"));
+        }
+        Predicate::JointAtLimit { tolerance, .. } => {
+            e.within(
+                *tolerance,
+                limits::DISTANCE,
+                &format!("{key}.joint_at_limit.tolerance"),
+            );
+        }
+        Predicate::Lifted { height, .. } => {
+            e.within(*height, limits::SIZE, &format!("{key}.lifted.height"));
+        }
+        Predicate::Grasped(_) | Predicate::NotGrasped(_) => {}
     }
 }
 

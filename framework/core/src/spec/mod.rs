@@ -8,6 +8,9 @@
 //! # Ok::<(), skil_core::spec::SpecErrors>(())
 //! ```
 //!
+//! Every number is checked where the spec is read: floats must be finite (anywhere, plugin
+//! `params` included) and the typed keys must lie within the documented [`limits`].
+//!
 //! Relative paths inside a spec (`extends`, `keypoints.reference.image`, library plugins) are
 //! resolved against the directory of the file that names them; a library plugin path that does
 //! not exist there is tried against the current directory, so `plugin =
@@ -15,6 +18,8 @@
 
 mod check;
 mod error;
+mod finite;
+pub mod limits;
 mod load;
 mod sections;
 mod source;
@@ -106,6 +111,13 @@ impl TaskSpec {
     }
 
     fn finish(merged: load::Merged) -> Result<Self, SpecErrors> {
+        // A non-finite number would make later checks fail at the wrong key (a NaN camera
+        // position reads as a camera that sees nothing), so nothing else is checked until every
+        // number is finite.
+        let non_finite = finite::non_finite(&merged.table, &merged.files);
+        if !non_finite.is_empty() {
+            return Err(SpecErrors(non_finite));
+        }
         let (mut spec, files) = load::deserialize(merged)?;
         spec.sources = Sources(Arc::new(files));
         let errors = check::structure(&spec);

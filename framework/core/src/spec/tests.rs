@@ -129,3 +129,168 @@ fn unknown_plugins_are_reported_with_their_key() {
         e.message
     );
 }
+
+const CAMERA: &str = "[camera]\nwidth = 64\nheight = 48\nfov_y_deg = 50.0\nposition = [1.0, 0.0, 1.0]\nlook_at = [0.0, 0.0, 0.0]\n";
+
+/// The (key, line) of every error of `text`.
+fn located(text: &str) -> Vec<(String, Option<usize>, String)> {
+    parse(text)
+        .unwrap_err()
+        .0
+        .into_iter()
+        .map(|e| (e.key.unwrap_or_default(), e.line, e.message))
+        .collect()
+}
+
+#[test]
+fn non_finite_numbers_are_named_at_their_element() {
+    // MINIMAL is 4 lines; the camera starts on line 5.
+    let text = format!(
+        "{MINIMAL}{}",
+        CAMERA.replace("[1.0, 0.0, 1.0]", "[0.5, nan, 0.6]")
+    );
+    let errs = located(&text);
+    assert_eq!(errs.len(), 1, "{errs:?}");
+    assert_eq!(errs[0].0, "camera.position[1]");
+    assert_eq!(errs[0].1, Some(9));
+    assert_eq!(errs[0].2, "expected a finite number, found NaN");
+
+    let text = format!(
+        "{MINIMAL}{}",
+        CAMERA.replace("[0.0, 0.0, 0.0]", "[0, inf, 0.1]")
+    );
+    let errs = located(&text);
+    assert_eq!(errs[0].0, "camera.look_at[1]");
+    assert_eq!(errs[0].1, Some(10));
+    assert_eq!(errs[0].2, "expected a finite number, found inf");
+}
+
+#[test]
+fn non_finite_numbers_in_plugin_params_are_refused() {
+    let text =
+        "[task]\nname = \"t\"\n[robot]\nplugin = \"franka\"\nparams = { home = [0.0, -inf] }\n";
+    let errs = located(text);
+    assert_eq!(
+        errs,
+        [(
+            "robot.params.home[1]".to_string(),
+            Some(5),
+            "expected a finite number, found -inf".to_string()
+        )]
+    );
+}
+
+#[test]
+fn every_non_finite_number_is_reported_in_file_order() {
+    let text = format!(
+        "{MINIMAL}{CAMERA}[policy]\nplugin = \"skil\"\nobs_horizon = 2\nprediction_horizon = 4\naction_horizon = 2\n[policy.train]\nlr = nan\n[safety]\nmax_ee_speed = inf\n"
+    )
+    .replace("fov_y_deg = 50.0", "fov_y_deg = -nan");
+    let keys: Vec<_> = located(&text).into_iter().map(|(k, l, _)| (k, l)).collect();
+    assert_eq!(
+        keys,
+        [
+            ("camera.fov_y_deg".to_string(), Some(8)),
+            ("policy.train.lr".to_string(), Some(17)),
+            ("safety.max_ee_speed".to_string(), Some(19)),
+        ]
+    );
+}
+
+#[test]
+fn non_finite_numbers_in_a_base_point_into_the_base() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("base.toml"),
+        "[task]\nname = \"b\"\n[robot]\nplugin = \"franka\"\n[safety]\nmargin = 0.01\nmax_joint_speed = nan\n",
+    )
+    .unwrap();
+    let child = dir.path().join("child.toml");
+    std::fs::write(&child, "extends = \"base.toml\"\n[task]\nname = \"c\"\n").unwrap();
+    let e = &TaskSpec::load(&child).unwrap_err().0[0];
+    assert!(e.file.ends_with("base.toml"), "{e}");
+    assert_eq!(e.key.as_deref(), Some("safety.max_joint_speed"));
+    assert_eq!(e.line, Some(7));
+}
+
+#[test]
+fn numbers_outside_their_limits_are_refused_with_the_limit() {
+    let cases = [
+        (
+            "[scene]\ntable = { size = [1e9, 1.0, 0.04] }\n",
+            "scene.table.size[0]",
+            Some(6),
+            "must lie in (0, 10] m, found 1000000000",
+        ),
+        (
+            "[scene]\ntable = { size = [1.0, 1.0, 0.04], position = [0.5, 0.0, -1e4] }\n",
+            "scene.table.position[2]",
+            Some(6),
+            "must lie in [-100, 100] m, found -10000",
+        ),
+        (
+            "[scene]\n[[scene.objects]]\nname = \"a\"\ncategory = \"cup\"\nyaw_deg = [0.0, 1e5]\n",
+            "scene.objects[0].yaw_deg[1]",
+            Some(9),
+            "must lie in [-360, 360] degrees, found 100000",
+        ),
+        (
+            "[scene]\n[[scene.objects]]\nname = \"a\"\ncategory = \"cup\"\n[[expert.phase]]\nname = \"p\"\nmove_to = { frame = \"a\", offset = [0.0, 0.0, 50.0] }\n",
+            "expert.phase[0].move_to.offset[2]",
+            Some(11),
+            "must lie in [-10, 10] m, found 50",
+        ),
+        (
+            "[[expert.phase]]\nname = \"p\"\nmove_by = [0.0, 0.0, 0.1]\nspeed = 100.0\n",
+            "expert.phase[0].speed",
+            Some(8),
+            "must lie in (0, 10] m/s, found 100",
+        ),
+        (
+            "[success]\nall = [{ lifted = { object = \"a\", height = 0.0 } }]\n",
+            "success.all[0].lifted.height",
+            Some(6),
+            "must lie in (0, 10] m, found 0",
+        ),
+        (
+            "[safety]\nobstacles = [{ sphere = { radius = 0.1, position = [0.0, 1e3, 0.0] } }]\n",
+            "safety.obstacles[0].sphere.position[1]",
+            Some(6),
+            "must lie in [-100, 100] m, found 1000",
+        ),
+    ];
+    let rate = (
+        MINIMAL.replace("name = \"t\"\n", "name = \"t\"\ncontrol_hz = 1e6\n"),
+        "task.control_hz",
+        Some(3),
+        "must lie in (0, 1000] Hz, found 1000000",
+    );
+    let cases = cases
+        .map(|(extra, key, line, message)| (format!("{MINIMAL}{extra}"), key, line, message))
+        .into_iter()
+        .chain([rate]);
+    for (text, key, line, message) in cases {
+        let errs = located(&text);
+        assert!(
+            errs.iter()
+                .any(|(k, l, m)| k == key && *l == line && m == message),
+            "{key}: {errs:?}"
+        );
+    }
+}
+
+#[test]
+fn every_task_spec_of_the_repository_is_within_the_limits() {
+    let tasks = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tasks");
+    let mut n = 0;
+    for group in std::fs::read_dir(&tasks).unwrap() {
+        for f in std::fs::read_dir(group.unwrap().path()).unwrap() {
+            let f = f.unwrap().path();
+            if f.extension().is_some_and(|e| e == "toml") {
+                TaskSpec::load(&f).unwrap_or_else(|e| panic!("{e}"));
+                n += 1;
+            }
+        }
+    }
+    assert!(n >= 6);
+}

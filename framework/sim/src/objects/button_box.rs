@@ -13,8 +13,11 @@ use rand_chacha::ChaCha8Rng;
 use super::params::{ParamReader, Range};
 use super::{BodyKind, Category, JointBlueprint, JointKind, ObjectBlueprint, Spring};
 use crate::colour::Rgb;
-use crate::error::SimResult;
+use crate::error::{SimError, SimResult};
 use crate::shape::PartShape;
+
+/// Clearance kept between the button's rim and the housing's edges, metres.
+const BUTTON_MARGIN: f64 = 0.005;
 
 /// The button-box category's ranges.
 #[derive(Debug, Clone)]
@@ -31,7 +34,7 @@ pub struct ButtonBox {
 
 impl ButtonBox {
     pub(super) fn read(p: &mut ParamReader) -> SimResult<Self> {
-        Ok(Self {
+        let b = Self {
             width: p.range("width", [0.12, 0.14], 0.05, 0.4)?,
             depth: p.range("depth", [0.08, 0.10], 0.04, 0.3)?,
             height: p.range("height", [0.15, 0.18], 0.05, 0.4)?,
@@ -40,7 +43,20 @@ impl ButtonBox {
             protrusion: p.range("protrusion", [0.028, 0.034], 0.01, 0.08)?,
             stiffness: p.range("stiffness", [80.0, 120.0], 1.0, 5000.0)?,
             colour: p.colour("colour")?,
-        })
+        };
+        // Every draw must fit the largest button in the smallest housing, with the margin
+        // `draw` keeps from the housing's edges.
+        let (r, w, h) = (b.button_radius.1, b.width.0, b.height.0);
+        if 2.0 * (r + BUTTON_MARGIN) > h || 2.0 * (r + BUTTON_MARGIN) > w {
+            return Err(SimError::spec(
+                p.key_of("button_radius"),
+                format!(
+                    "a button of radius up to {r} m does not fit a housing of width down to {w} m \
+                     and height down to {h} m (both must be at least 2 × (radius + {BUTTON_MARGIN}) m)"
+                ),
+            ));
+        }
+        Ok(b)
     }
 }
 
@@ -56,10 +72,12 @@ impl Category for ButtonBox {
             self.height.draw(rng),
         );
         let br = self.button_radius.draw(rng);
+        // `read` guarantees low ≤ high; max/min (unlike clamp) cannot panic if it did not.
         let bh = self
             .button_height
             .draw(rng)
-            .clamp(br + 0.005, bz - br - 0.005);
+            .max(br + BUTTON_MARGIN)
+            .min(bz - br - BUTTON_MARGIN);
         let pr = self.protrusion.draw(rng);
         let k = self.stiffness.draw(rng);
         let housing = match self.colour {

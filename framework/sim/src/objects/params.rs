@@ -40,7 +40,8 @@ impl<'a> ParamReader<'a> {
         }
     }
 
-    fn key_of(&self, name: &str) -> String {
+    /// The spec key of parameter `name`, for messages about how parameters combine.
+    pub fn key_of(&self, name: &str) -> String {
         format!("{}.{name}", self.key)
     }
 

@@ -95,3 +95,68 @@ fn bad_categories_and_params_are_named() {
         "{err}"
     );
 }
+
+
+#[test]
+fn every_draw_of_in_range_parameters_builds_or_is_refused_up_front() {
+    // Each parameter at the full width of its own limits: the categories must either refuse the
+    // combination when they read it (naming a key) or build every instance, never panic.
+    let full = [
+        (
+            "cup",
+            "radius = [0.015, 0.15]\nheight = [0.03, 0.3]\nwall = [0.002, 0.02]\nhandle_radius = [0.01, 0.08]\nhandle_thickness = [0.003, 0.03]\nhandle_height = [0.2, 0.8]",
+        ),
+        (
+            "mouse",
+            "length = [0.05, 0.2]\nwidth = [0.03, 0.075]\nheight = [0.015, 0.07]\nhump = [0.0, 0.6]",
+        ),
+        (
+            "laptop",
+            "depth = [0.08, 0.5]\nwidth = [0.1, 0.6]\nbase_thickness = [0.005, 0.05]\nlid_thickness = [0.003, 0.03]\nopen_limit = [0.5, 3.1]\nstart_angle = [0.0, 1.5]",
+        ),
+        (
+            "button_box",
+            "width = [0.05, 0.4]\ndepth = [0.04, 0.3]\nheight = [0.05, 0.4]\nbutton_radius = [0.005, 0.05]\nbutton_height = [0.02, 0.35]\nprotrusion = [0.01, 0.08]\nstiffness = [1.0, 5000.0]",
+        ),
+        (
+            "button_box",
+            "width = [0.05, 0.4]\ndepth = [0.04, 0.3]\nheight = [0.05, 0.4]\nbutton_radius = [0.005, 0.02]\nbutton_height = [0.02, 0.35]\nprotrusion = [0.01, 0.08]\nstiffness = [1.0, 5000.0]",
+        ),
+        (
+            "mouse_mat",
+            "length = [0.08, 0.5]\nwidth = [0.08, 0.5]\nthickness = [0.001, 0.02]",
+        ),
+    ];
+    for (name, params) in full {
+        let t: Table = params.parse().unwrap();
+        let c = match category(name, &t, "scene.objects[0].params") {
+            Ok(c) => c,
+            Err(e) => {
+                assert!(e.to_string().starts_with("`scene.objects[0].params."), "{e}");
+                continue;
+            }
+        };
+        for seed in 0..300 {
+            let built = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| c.generate(seed)));
+            assert!(
+                matches!(built, Ok(Ok(_))),
+                "{name} instance {seed} of parameters read as valid did not build"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_button_that_does_not_fit_its_housing_is_refused_at_its_key() {
+    let t: Table = "height = [0.05, 0.1]\nbutton_radius = 0.04".parse().unwrap();
+    let err = category("button_box", &t, "scene.objects[1].params").unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "`scene.objects[1].params.button_radius`: a button of radius up to 0.04 m does not fit \
+         a housing of width down to 0.12 m and height down to 0.05 m (both must be at least \
+         2 × (radius + 0.005) m)"
+    );
+    // The largest default button in the smallest allowed housing still fits.
+    let t: Table = "width = 0.06\nheight = 0.06".parse().unwrap();
+    assert!(category("button_box", &t, "p").is_ok());
+}

@@ -1,10 +1,16 @@
-//! `skil validate SPEC…`
+//! `skil validate SPEC…`: every check the other commands make before they start, so that a spec
+//! which validates is not refused later for a reason found here. A spec the simulator runs (one
+//! with a `[scene]`, or `task.environment = "sim"`) is also built as `render` and `collect` build
+//! it: its objects and their parameters, the robot, the safety guard, every frame, part and
+//! joint the expert and the success predicates name, and a first camera frame that must see the
+//! scene.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use skil_core::plugin::Registry;
-use skil_core::spec::TaskSpec;
+use skil_core::spec::{SpecErrors, TaskSpec};
+use skil_sim::SimTask;
 
 /// Arguments of `skil validate`.
 #[derive(clap::Args, Debug)]
@@ -17,11 +23,25 @@ pub struct Args {
     quiet: bool,
 }
 
+/// The spec at `path` with the checks of every command that reads it.
+fn check(path: &std::path::Path, registry: &Registry) -> Result<TaskSpec, SpecErrors> {
+    let spec = TaskSpec::validate(path, registry)?;
+    if simulated(&spec) {
+        SimTask::from_spec(&spec, registry)?;
+    }
+    Ok(spec)
+}
+
+/// Whether `render` and `collect` would build the simulator of `spec`.
+fn simulated(spec: &TaskSpec) -> bool {
+    spec.scene.is_some() || spec.task.environment.as_deref() == Some(skil_sim::PLUGIN_NAME)
+}
+
 /// Validates every spec, printing each error; fails if any spec is invalid.
 pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
     let mut invalid = 0usize;
     for path in &args.specs {
-        match TaskSpec::validate(path, registry) {
+        match check(path, registry) {
             Ok(spec) => {
                 if !args.quiet {
                     println!("ok      {} ({})", path.display(), spec.task.name);

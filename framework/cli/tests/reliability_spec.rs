@@ -163,7 +163,11 @@ fn validate_runs_the_simulator_checks_of_render() {
     let out = refused(&part);
     let message = message_at(&out, &part, 4, "expert.phase[0].move_to.frame");
     assert!(message.is_some_and(|m| m.contains("cup.spout")), "{out}");
-    let away = child_of_task(dir.path(), "away.toml", "[camera]\nlook_at = [3.0, 0.0, 2.0]\n");
+    let away = child_of_task(
+        dir.path(),
+        "away.toml",
+        "[camera]\nlook_at = [3.0, 0.0, 2.0]\n",
+    );
     let out = refused(&away);
     let message = message_at(&out, &away, 3, "camera.look_at");
     assert!(message.is_some_and(|m| m.contains("sees nothing")), "{out}");
@@ -183,7 +187,11 @@ fn validate_runs_the_simulator_checks_of_render() {
 fn a_spec_that_validates_renders() {
     let dir = tempfile::tempdir().unwrap();
     // A small camera keeps the render quick.
-    let spec = child_of_task(dir.path(), "small.toml", "[camera]\nwidth = 48\nheight = 48\n");
+    let spec = child_of_task(
+        dir.path(),
+        "small.toml",
+        "[camera]\nwidth = 48\nheight = 48\n",
+    );
     let out = skil(&["validate", &spec.display().to_string()]);
     assert!(out.status.success(), "{}", text(&out));
     let render = dir.path().join("render");

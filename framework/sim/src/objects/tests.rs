@@ -96,7 +96,6 @@ fn bad_categories_and_params_are_named() {
     );
 }
 
-
 #[test]
 fn every_draw_of_in_range_parameters_builds_or_is_refused_up_front() {
     // Each parameter at the full width of its own limits: the categories must either refuse the
@@ -132,7 +131,10 @@ fn every_draw_of_in_range_parameters_builds_or_is_refused_up_front() {
         let c = match category(name, &t, "scene.objects[0].params") {
             Ok(c) => c,
             Err(e) => {
-                assert!(e.to_string().starts_with("`scene.objects[0].params."), "{e}");
+                assert!(
+                    e.to_string().starts_with("`scene.objects[0].params."),
+                    "{e}"
+                );
                 continue;
             }
         };
@@ -148,7 +150,9 @@ fn every_draw_of_in_range_parameters_builds_or_is_refused_up_front() {
 
 #[test]
 fn a_button_that_does_not_fit_its_housing_is_refused_at_its_key() {
-    let t: Table = "height = [0.05, 0.1]\nbutton_radius = 0.04".parse().unwrap();
+    let t: Table = "height = [0.05, 0.1]\nbutton_radius = 0.04"
+        .parse()
+        .unwrap();
     let err = category("button_box", &t, "scene.objects[1].params").unwrap_err();
     assert_eq!(
         err.to_string(),

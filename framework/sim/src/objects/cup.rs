@@ -13,13 +13,15 @@ use rand_chacha::ChaCha8Rng;
 use super::params::{ParamReader, Range};
 use super::{BodyKind, Category, ObjectBlueprint};
 use crate::colour::Rgb;
-use crate::error::SimResult;
+use crate::error::{SimError, SimResult};
 use crate::shape::PartShape;
 
 /// Number of wall segments: enough that the polygon's flats are under 1 mm deep at 5 cm radius.
 const WALL_SEGMENTS: usize = 24;
 /// Number of capsules of the handle arc.
 const HANDLE_SEGMENTS: usize = 8;
+/// Room kept between the handle and the cup's rim and bottom, metres.
+const HANDLE_CLEARANCE: f64 = 0.005;
 /// Radial depth of the handle strap relative to its thickness (mug handles are flat straps).
 const HANDLE_DEPTH: f64 = 1.8;
 
@@ -37,7 +39,7 @@ pub struct Cup {
 
 impl Cup {
     pub(super) fn read(p: &mut ParamReader) -> SimResult<Self> {
-        Ok(Self {
+        let c = Self {
             radius: p.range("radius", [0.035, 0.045], 0.015, 0.15)?,
             height: p.range("height", [0.08, 0.11], 0.03, 0.3)?,
             wall: p.range("wall", [0.004, 0.007], 0.002, 0.02)?,
@@ -45,7 +47,22 @@ impl Cup {
             handle_thickness: p.range("handle_thickness", [0.007, 0.010], 0.003, 0.03)?,
             handle_height: p.range("handle_height", [0.45, 0.6], 0.2, 0.8)?,
             colour: p.colour("colour")?,
-        })
+        };
+        // `draw` shrinks the handle's radius to fit below the rim; in the smallest cup with
+        // the thickest handle it must still have the smallest radius asked for (else it turns
+        // inside out).
+        let room = 0.5 * c.height.0 - c.handle_thickness.1 - HANDLE_CLEARANCE;
+        if room < c.handle_radius.0 {
+            return Err(SimError::spec(
+                p.key_of("handle_radius"),
+                format!(
+                    "a handle of radius {} m and thickness up to {} m does not fit a cup of \
+                     height down to {} m (needs height ≥ 2 × (radius + thickness + {HANDLE_CLEARANCE}) m)",
+                    c.handle_radius.0, c.handle_thickness.1, c.height.0
+                ),
+            ));
+        }
+        Ok(c)
     }
 }
 
@@ -64,7 +81,10 @@ impl Category for Cup {
         let wall = self.wall.draw(rng);
         // The handle must fit below the rim and above the bottom.
         let ht = self.handle_thickness.draw(rng);
-        let hr = self.handle_radius.draw(rng).min(0.5 * h - ht - 0.005);
+        let hr = self
+            .handle_radius
+            .draw(rng)
+            .min(0.5 * h - ht - HANDLE_CLEARANCE);
         let hz = (self.handle_height.draw(rng) * h).clamp(hr + ht, h - hr - ht);
         let colour = match self.colour {
             Some(c) => Rgb::from_f64(c),

@@ -106,6 +106,10 @@ fn every_draw_of_in_range_parameters_builds_or_is_refused_up_front() {
             "radius = [0.015, 0.15]\nheight = [0.03, 0.3]\nwall = [0.002, 0.02]\nhandle_radius = [0.01, 0.08]\nhandle_thickness = [0.003, 0.03]\nhandle_height = [0.2, 0.8]",
         ),
         (
+            "cup",
+            "radius = [0.015, 0.15]\nheight = [0.08, 0.3]\nwall = [0.002, 0.02]\nhandle_radius = [0.01, 0.08]\nhandle_thickness = [0.003, 0.03]\nhandle_height = [0.2, 0.8]",
+        ),
+        (
             "mouse",
             "length = [0.05, 0.2]\nwidth = [0.03, 0.075]\nheight = [0.015, 0.07]\nhump = [0.0, 0.6]",
         ),
@@ -163,4 +167,21 @@ fn a_button_that_does_not_fit_its_housing_is_refused_at_its_key() {
     // The largest default button in the smallest allowed housing still fits.
     let t: Table = "width = 0.06\nheight = 0.06".parse().unwrap();
     assert!(category("button_box", &t, "p").is_ok());
+}
+
+#[test]
+fn a_handle_that_does_not_fit_its_cup_is_refused_at_its_key() {
+    let t: Table = "height = [0.03, 0.1]\nhandle_thickness = 0.02"
+        .parse()
+        .unwrap();
+    let err = category("cup", &t, "scene.objects[0].params").unwrap_err();
+    assert!(
+        err.to_string().starts_with(
+            "`scene.objects[0].params.handle_radius`: a handle of radius 0.022 m and thickness \
+             up to 0.02 m does not fit a cup of height down to 0.03 m"
+        ),
+        "{err}"
+    );
+    // Today's task cups (the default ranges) fit.
+    assert!(category("cup", &Table::new(), "p").is_ok());
 }

@@ -252,6 +252,22 @@ impl Checkpoint {
         }
     }
 
+    /// Fails naming the first field in which the checkpoint's configuration differs from the
+    /// one a spec describes (`expected`, as `skil train` would build it for that spec), the
+    /// dimensions and horizons first. The [`EVAL_OVERRIDES`](crate::EVAL_OVERRIDES) are left
+    /// out: evaluation sets them over the checkpoint's.
+    pub fn expect_compatible(&self, expected: &SkilPolicyConfig) -> Result<(), PolicyError> {
+        match expected.first_incompatibility(&self.meta.config) {
+            None => Ok(()),
+            Some((field, ours, theirs)) => Err(PolicyError::Mismatch {
+                path: self.path.clone(),
+                field,
+                expected: ours,
+                found: theirs,
+            }),
+        }
+    }
+
     /// Fails when the checkpoint records another spec hash than `expected` (or none).
     pub fn expect_spec_hash(&self, expected: &str) -> Result<(), PolicyError> {
         match &self.meta.spec_hash {

@@ -7,6 +7,23 @@ use toml::Table;
 
 use crate::PolicyError;
 
+/// Configuration fields a checkpoint may differ in from the spec it is evaluated with: the
+/// test-time ensemble size and the DDIM step count, which `[policy.params]` `ensemble` and
+/// `inference_steps` set over the checkpoint's at evaluation. Every other field fixes the
+/// network or what it was trained to predict.
+pub const EVAL_OVERRIDES: [&str; 2] = ["ensemble", "inference_steps"];
+
+/// The dimensions and horizons of a configuration: what the task (keypoint count, robot state
+/// and action) and `[policy]` horizons fix, in the order comparisons report them.
+pub const DIMENSIONS: [&str; 6] = [
+    "num_keypoints",
+    "state_dim",
+    "action_dim",
+    "obs_horizon",
+    "prediction_horizon",
+    "action_horizon",
+];
+
 /// Everything that fixes the SKIL policy network and its sampling (saved in every checkpoint).
 ///
 /// Build one with [`SkilPolicyConfig::paper`] or [`SkilPolicyConfig::cpu`] and adjust it with
@@ -316,13 +333,39 @@ impl SkilPolicyConfig {
 
     /// The first field in which `other` differs from `self`, as `(name, ours, theirs)`.
     pub fn first_difference(&self, other: &Self) -> Option<(String, String, String)> {
+        self.first_difference_except(other, &[])
+    }
+
+    /// The first field in which a checkpoint's configuration `other` differs from `self` (the
+    /// configuration a spec describes), leaving out the [`EVAL_OVERRIDES`], as
+    /// `(name, ours, theirs)`. The [`DIMENSIONS`] are compared first, so a checkpoint of
+    /// another task is reported by its dimension, not by a width that differs as well.
+    pub fn first_incompatibility(&self, other: &Self) -> Option<(String, String, String)> {
+        self.first_difference_except(other, &EVAL_OVERRIDES)
+    }
+
+    fn first_difference_except(
+        &self,
+        other: &Self,
+        skip: &[&str],
+    ) -> Option<(String, String, String)> {
         let a = serde_json::to_value(self).ok()?;
         let b = serde_json::to_value(other).ok()?;
         let (a, b) = (a.as_object()?, b.as_object()?);
-        a.iter().find(|(k, v)| b.get(*k) != Some(v)).map(|(k, v)| {
-            let theirs = b.get(k).map_or("missing".to_string(), |x| x.to_string());
-            (k.clone(), v.to_string(), theirs)
-        })
+        let rest = a.keys().filter(|k| !DIMENSIONS.contains(&k.as_str()));
+        DIMENSIONS
+            .iter()
+            .map(|k| k.to_string())
+            .chain(rest.cloned())
+            .filter(|k| !skip.contains(&k.as_str()))
+            .find_map(|k| {
+                let ours = a.get(&k)?;
+                let theirs = b.get(&k);
+                (theirs != Some(ours)).then(|| {
+                    let theirs = theirs.map_or("missing".to_string(), |x| x.to_string());
+                    (k, ours.to_string(), theirs)
+                })
+            })
     }
 }
 
@@ -361,5 +404,39 @@ mod tests {
             .expect("differs");
         assert_eq!(diff.0, "num_keypoints");
         assert_eq!(SkilPolicyConfig::cpu(20, 3, 2).dropped_tokens(), 4);
+    }
+
+    #[test]
+    fn incompatibility_names_a_dimension_first_and_skips_the_eval_overrides() {
+        let spec = SkilPolicyConfig::cpu(20, 8, 8).with_horizons(4, 16, 8);
+        let name = |d: Option<(String, String, String)>| d.map(|d| d.0);
+        // Another task: another action dimension, and the paper's widths besides.
+        let other = SkilPolicyConfig::paper(20, 8, 4).with_horizons(4, 16, 8);
+        assert_eq!(
+            spec.first_incompatibility(&other),
+            Some(("action_dim".into(), "8".into(), "4".into()))
+        );
+        let fewer = SkilPolicyConfig::paper(10, 8, 8).with_horizons(2, 16, 8);
+        assert_eq!(
+            name(spec.first_incompatibility(&fewer)).as_deref(),
+            Some("num_keypoints")
+        );
+        let obs = spec.clone().with_obs_horizon(2);
+        assert_eq!(
+            spec.first_incompatibility(&obs),
+            Some(("obs_horizon".into(), "4".into(), "2".into()))
+        );
+        // Evaluation sets the ensemble and DDIM steps over the checkpoint's.
+        let eval = spec.clone().with_ensemble(3).with_inference_steps(2);
+        assert_eq!(spec.first_incompatibility(&eval), None);
+        assert_eq!(
+            name(spec.first_difference(&eval)).as_deref(),
+            Some("ensemble")
+        );
+        let width = spec.clone().with_d_model(32);
+        assert_eq!(
+            name(spec.first_incompatibility(&width)).as_deref(),
+            Some("d_model")
+        );
     }
 }

@@ -24,7 +24,7 @@ mod policy;
 mod train;
 
 pub use checkpoint::{CHECKPOINT_FORMAT, CHECKPOINT_VERSION, Checkpoint, CheckpointMeta};
-pub use config::SkilPolicyConfig;
+pub use config::{DIMENSIONS, EVAL_OVERRIDES, SkilPolicyConfig};
 pub use data::{PolicyNormalizer, TrainEpisode};
 pub use error::PolicyError;
 pub use model::SkilModel;

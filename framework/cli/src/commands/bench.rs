@@ -13,6 +13,7 @@ use skil_core::runtime::{LatencyStats, Observations, SkilSet};
 use skil_core::types::ObsWindow;
 use skil_policy_skil::{BEST_CHECKPOINT, Checkpoint, SkilPolicy};
 
+use super::checkpoint_compat::CheckedCheckpoint;
 use super::eval::{STAGES, StageLatency, policy_runtime, stage_latency};
 use super::reference::{load_spec, run_dir};
 
@@ -41,6 +42,13 @@ pub struct Args {
     /// Also write the figures as JSON to this file.
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
+    /// Replace the `--json` file when it exists.
+    #[arg(long)]
+    overwrite: bool,
+    /// Time a checkpoint trained with an earlier version of this spec whose dimensions and
+    /// network settings still match (as `skil eval --allow-spec-change`).
+    #[arg(long)]
+    allow_spec_change: bool,
 }
 
 /// Latency of policy inference alone for one ensemble size.
@@ -88,6 +96,11 @@ pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
             args.spec.display()
         );
     }
+    if let Some(path) = args.json.as_ref().filter(|_| !args.overwrite) {
+        super::outputs::refuse_existing(std::slice::from_ref(path), "--overwrite to replace it")?;
+    }
+    let checkpoint =
+        super::checkpoint_compat::check(&spec, registry, &checkpoint, args.allow_spec_change)?;
     let reference = args
         .reference
         .clone()
@@ -105,7 +118,7 @@ pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
 fn bench(
     spec: &skil_core::spec::TaskSpec,
     registry: &Registry,
-    checkpoint: &Path,
+    checkpoint: &CheckedCheckpoint,
     reference: &Path,
     args: &Args,
 ) -> anyhow::Result<BenchReport> {
@@ -147,12 +160,19 @@ fn bench(
     let stages = stage_latency(m, &STAGES);
 
     // Read once; each ensemble size gets its own policy (and generator) from it.
-    let ckpt = Checkpoint::read(checkpoint)?;
+    let read;
+    let ckpt = match &checkpoint.checkpoint {
+        Some(c) => c,
+        None => {
+            read = Checkpoint::read(&checkpoint.path)?;
+            &read
+        }
+    };
     let ensemble = ckpt.meta.config.ensemble;
     let steps = ckpt.meta.config.inference_steps;
     let mut inference = Vec::new();
     for samples in [1, ensemble] {
-        let mut policy = SkilPolicy::from_checkpoint(&ckpt)?.with_ensemble(samples)?;
+        let mut policy = SkilPolicy::from_checkpoint(ckpt)?.with_ensemble(samples)?;
         let mut stats = LatencyStats::default();
         for i in 0..args.iters + 2 {
             policy.reset();
@@ -175,7 +195,7 @@ fn bench(
     }
     Ok(BenchReport {
         task: spec.task.name.clone(),
-        checkpoint: checkpoint.display().to_string(),
+        checkpoint: checkpoint.path.display().to_string(),
         threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
         tick: StageLatency::new("tick", tick.summary()),
         sets,

@@ -18,8 +18,8 @@ pub struct Args {
     /// Task spec (TOML).
     #[arg(value_name = "SPEC")]
     spec: PathBuf,
-    /// Successful episodes to write.
-    #[arg(long, default_value_t = 10)]
+    /// Successful episodes to write (≥ 1).
+    #[arg(long, default_value_t = 10, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     episodes: usize,
     /// Object instances: the task's training or unseen test instances.
     #[arg(long, value_enum, default_value_t = SplitArg::Train)]

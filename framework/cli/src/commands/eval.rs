@@ -14,6 +14,7 @@ use skil_core::runtime::{EpisodeEnd, LatencySummary, LatestFrame, Metrics, Runti
 use skil_core::spec::TaskSpec;
 use skil_core::types::RgbImage;
 
+use super::checkpoint_compat::CheckedCheckpoint;
 use super::reference::{extractor, load_reference, load_spec, reference_path};
 use super::render::write_gif;
 use super::sim_args::SplitArg;
@@ -31,17 +32,18 @@ pub struct Args {
     /// `CKPT/../../reference.safetensors`).
     #[arg(long, value_name = "FILE")]
     reference: Option<PathBuf>,
-    /// Episodes per split and situation. Episode k uses instance ⌊k / E⌋ of the split's list
-    /// (E = `[policy.eval] episodes_per_instance`), so 50 episodes over 10 test cups with E = 5
-    /// run each cup 5 times.
-    #[arg(long, default_value_t = 10)]
+    /// Episodes per split and situation (≥ 1). Episode k uses instance ⌊k / E⌋ of the split's
+    /// list (E = `[policy.eval] episodes_per_instance`), so 50 episodes over 10 test cups with
+    /// E = 5 run each cup 5 times.
+    #[arg(long, default_value_t = 10, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     episodes: usize,
     /// Episodes per object instance before the next one (default: `[policy.eval]
     /// episodes_per_instance`); 1 runs every instance once in turn.
     #[arg(long, value_name = "E", value_parser = clap::value_parser!(u64).range(1..))]
     episodes_per_instance: Option<u64>,
-    /// Index of the instance (in the split's list) the first episode uses; with `--seed` it
-    /// reruns one episode of a report: `--seed 10011 --episodes 1 --first-instance 2`.
+    /// Index of the instance (in the split's list, below its length) the first episode uses;
+    /// with `--seed` it reruns one episode of a report: `--seed 10011 --episodes 1
+    /// --first-instance 2`.
     #[arg(long, value_name = "INDEX", default_value_t = 0)]
     first_instance: usize,
     /// Only this split (default: both).
@@ -62,6 +64,14 @@ pub struct Args {
     /// Write a GIF of every episode.
     #[arg(long)]
     gifs: bool,
+    /// Replace an existing report (and GIFs) in the report folder.
+    #[arg(long)]
+    overwrite: bool,
+    /// Evaluate a checkpoint trained with an earlier version of this spec (its spec hash
+    /// differs) whose dimensions and network settings still match; it warns instead of
+    /// refusing. A checkpoint of other dimensions is always refused.
+    #[arg(long)]
+    allow_spec_change: bool,
 }
 
 /// One evaluated episode.
@@ -195,10 +205,25 @@ pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
             .parent()
             .map_or_else(|| PathBuf::from("."), |d| d.join("eval"))
     });
+    check_first_instance(&spec, &splits, args.first_instance)?;
+    let mut outputs = vec![out.join(REPORT_JSON), out.join(REPORT_MD)];
+    if args.gifs {
+        for &split in &splits {
+            outputs.extend(
+                (0..args.episodes)
+                    .map(|k| out.join(gif_name(split, args.situation, args.seed + k as u64))),
+            );
+        }
+    }
+    if !args.overwrite {
+        super::outputs::refuse_existing(&outputs, "--overwrite to replace it")?;
+    }
+    let checkpoint =
+        super::checkpoint_compat::check(&spec, registry, &args.checkpoint, args.allow_spec_change)?;
     let report = evaluate(
         &spec,
         registry,
-        &args.checkpoint,
+        &checkpoint,
         reference.as_deref(),
         &splits,
         args.situation,
@@ -215,6 +240,47 @@ pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// File names of the report in its folder.
+const REPORT_JSON: &str = "report.json";
+const REPORT_MD: &str = "report.md";
+
+/// The GIF of one episode in the report folder.
+fn gif_name(split: Split, situation: u8, seed: u64) -> String {
+    let split = skil_sim::collect::split_name(split);
+    format!("{split}_s{situation}_seed{seed}.gif")
+}
+
+/// The number of object instances `split` cycles through: the longest instance list of the
+/// spec's objects (1 when none has several).
+pub fn split_instance_count(spec: &TaskSpec, split: Split) -> usize {
+    spec.scene
+        .iter()
+        .flat_map(|s| &s.objects)
+        .map(|o| o.instances(split).len())
+        .max()
+        .unwrap_or(1)
+        .max(1)
+}
+
+/// Fails when `first` is no instance index of every split in `splits`: later episodes wrap
+/// around the list, but a first index past its end names an instance that does not exist.
+fn check_first_instance(spec: &TaskSpec, splits: &[Split], first: usize) -> anyhow::Result<()> {
+    for &split in splits {
+        let count = split_instance_count(spec, split);
+        if first >= count {
+            anyhow::bail!(
+                "--first-instance {first}: the {} split of {} has {count} object instance{} \
+                 (indices 0..={})",
+                skil_sim::collect::split_name(split),
+                spec.path().display(),
+                if count == 1 { "" } else { "s" },
+                count - 1
+            );
+        }
+    }
+    Ok(())
+}
+
 /// Which episodes an evaluation runs on each split.
 #[derive(Debug, Clone, Copy)]
 pub struct Episodes {
@@ -227,12 +293,15 @@ pub struct Episodes {
     pub first_instance: usize,
 }
 
-/// Evaluates `checkpoint` on `episodes` of each split at `situation`.
+/// Evaluates `checkpoint` (checked against `spec` with [`checkpoint_compat::check`]) on
+/// `episodes` of each split at `situation`.
+///
+/// [`checkpoint_compat::check`]: super::checkpoint_compat::check
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate(
     spec: &TaskSpec,
     registry: &Registry,
-    checkpoint: &Path,
+    checkpoint: &CheckedCheckpoint,
     reference: Option<&Path>,
     splits: &[Split],
     situation: u8,
@@ -284,7 +353,7 @@ pub fn evaluate(
             };
             let split_name = skil_sim::collect::split_name(split).to_string();
             if let Some(dir) = gifs {
-                let gif = dir.join(format!("{split_name}_s{situation}_seed{}.gif", setup.seed));
+                let gif = dir.join(gif_name(split, situation, setup.seed));
                 write_gif(&frames, dt, &gif)?;
             }
             let success = end == EpisodeEnd::Success;
@@ -328,7 +397,7 @@ pub fn evaluate(
     let latency = stage_latency(m, &STAGES);
     Ok(EvalReport {
         task: spec.task.name.clone(),
-        checkpoint: checkpoint.display().to_string(),
+        checkpoint: checkpoint.path.display().to_string(),
         cells,
         per_instance: instance_cells(&results),
         episodes: results,
@@ -415,11 +484,12 @@ pub fn stage_latency(metrics: &Metrics, stages: &[&str]) -> Vec<StageLatency> {
 pub fn policy_runtime(
     spec: &TaskSpec,
     registry: &Registry,
-    checkpoint: &Path,
+    checkpoint: &CheckedCheckpoint,
     reference: Option<&Path>,
 ) -> anyhow::Result<Runtime> {
-    // The policy plugin reads its checkpoint from `[policy.params]`; the runtime builds the
-    // simulator from `task.environment`.
+    // The policy plugin reads its checkpoint from `[policy.params]` and compares it with the
+    // dimensions (and spec hash) given there; the runtime builds the simulator from
+    // `task.environment`.
     let mut spec = spec.clone();
     let policy = spec
         .policy
@@ -427,8 +497,14 @@ pub fn policy_runtime(
         .context("the spec has no [policy] section")?;
     policy.params.insert(
         "checkpoint".into(),
-        toml::Value::String(checkpoint.display().to_string()),
+        toml::Value::String(checkpoint.path.display().to_string()),
     );
+    for (key, value) in &checkpoint.plugin_params {
+        policy
+            .params
+            .entry(key.clone())
+            .or_insert_with(|| value.clone());
+    }
     if spec.task.environment.is_none() {
         spec.task.environment = Some(skil_sim::PLUGIN_NAME.to_string());
     }
@@ -501,8 +577,8 @@ pub fn markdown(r: &EvalReport) -> String {
 /// Writes `report.json` and `report.md` into `dir` (atomically).
 pub fn write_report(r: &EvalReport, dir: &Path) -> anyhow::Result<(PathBuf, PathBuf)> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let json = dir.join("report.json");
-    let md = dir.join("report.md");
+    let json = dir.join(REPORT_JSON);
+    let md = dir.join(REPORT_MD);
     skil_core::dataset::write_atomic(&json, serde_json::to_string_pretty(r)?.as_bytes())?;
     skil_core::dataset::write_atomic(&md, markdown(r).as_bytes())?;
     Ok((json, md))

@@ -24,17 +24,23 @@ pub struct Args {
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     /// Demonstrations to collect (default: `[policy.train] demos`).
-    #[arg(long)]
+    #[arg(long, value_parser = positive())]
     demos: Option<usize>,
-    /// Stop training after this many steps (a quick run).
-    #[arg(long)]
+    /// Train this many steps at most (a quick run, as `skil train --max-steps`: its
+    /// learning-rate schedule is fitted to the shortened run).
+    #[arg(long, value_parser = positive())]
     max_steps: Option<usize>,
     /// Evaluation episodes on the unseen test instances.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, value_parser = positive())]
     eval_episodes: usize,
     /// Cap evaluation episodes at this many ticks (default: `[task] max_steps`).
-    #[arg(long, value_name = "TICKS")]
+    #[arg(long, value_name = "TICKS", value_parser = clap::value_parser!(u32).range(1..))]
     eval_max_steps: Option<u32>,
+}
+
+/// A count of at least 1 (0 demonstrations, steps or episodes is a usage error).
+fn positive() -> clap::builder::RangedU64ValueParser<usize> {
+    clap::builder::RangedU64ValueParser::<usize>::new().range(1..)
 }
 
 /// One command line of a stage, parsed like the user's own.
@@ -156,8 +162,12 @@ pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
         if let Some(n) = args.max_steps {
             words.extend(["--max-steps".into(), n.to_string()]);
         }
+        // Continue an interrupted training of the current dataset; anything else in the
+        // folder was trained on other data or another spec and is replaced.
         if policy_dir.join(skil_policy_skil::LAST_CHECKPOINT).exists() && ref_current && current {
             words.push("--resume".into());
+        } else {
+            words.push("--overwrite".into());
         }
         super::train::run(&parse::<super::train::Args>(&words)?, registry)?;
         log.push(format!("train      {}", best.display()));
@@ -177,6 +187,8 @@ pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
         "test".into(),
         "--out".into(),
         path(&eval_dir),
+        // The evaluation always reruns: its report is rewritten.
+        "--overwrite".into(),
     ];
     if let Some(n) = args.eval_max_steps {
         words.extend(["--max-steps".into(), n.to_string()]);

@@ -12,7 +12,8 @@ use skil_core::keypoints::{DepthConfig, DescriptorCache};
 use skil_core::plugin::Registry;
 use skil_core::spec::TaskSpec;
 use skil_policy_skil::{
-    SkilPolicyConfig, TrainEpisode, TrainOptions, TrainReport, TrainSettings, train,
+    BEST_CHECKPOINT, LAST_CHECKPOINT, LOSS_CURVE, SkilPolicyConfig, TrainEpisode, TrainOptions,
+    TrainReport, TrainSettings, train,
 };
 
 use super::keypoints::progress;
@@ -34,10 +35,16 @@ pub struct Args {
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     /// Continue from `OUT/last.safetensors`.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "overwrite")]
     resume: bool,
-    /// Stop after this many optimiser steps (a short run; the schedule is the full run's).
+    /// Replace the checkpoints and loss curve of an earlier run in the output folder (they are
+    /// removed before training starts).
     #[arg(long)]
+    overwrite: bool,
+    /// Train this many optimiser steps at most (a quick run). The run is shortened, not cut:
+    /// its learning-rate schedule is fitted to these steps (warm-up, then cosine decay to the
+    /// end), and `--resume` needs the same value.
+    #[arg(long, value_name = "STEPS", value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     max_steps: Option<usize>,
 }
 
@@ -48,6 +55,12 @@ pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
         .out
         .clone()
         .unwrap_or_else(|| args.dataset.join("policy"));
+    if !args.resume && !args.overwrite {
+        super::outputs::refuse_existing(
+            &outputs(&out),
+            "--resume to continue that run from last.safetensors, --overwrite to replace it",
+        )?;
+    }
     let report = train_from_dataset(
         &spec,
         registry,
@@ -103,7 +116,15 @@ pub fn policy_config(
     Ok(config)
 }
 
-/// Descriptors (cached beside the dataset), then training into `out`.
+/// The files a training run writes into its output folder.
+fn outputs(out: &Path) -> [PathBuf; 3] {
+    [BEST_CHECKPOINT, LAST_CHECKPOINT, LOSS_CURVE].map(|f| out.join(f))
+}
+
+/// Descriptors (cached beside the dataset), then training into `out`. Without `resume`, the
+/// checkpoints and loss curve of an earlier run in `out` are replaced: they are removed once
+/// the descriptors are ready, just before training starts, so that a run killed early never
+/// leaves them beside its own (`skil train` refuses them first unless `--overwrite`).
 pub fn train_from_dataset(
     spec: &TaskSpec,
     registry: &Registry,
@@ -176,6 +197,9 @@ pub fn train_from_dataset(
                 .unwrap_or_default()
         ));
     };
+    if !resume {
+        super::outputs::remove_existing(&outputs(out))?;
+    }
     let mut options = TrainOptions::new(out);
     options.resume = resume;
     options.spec_hash = Some(spec_hash(spec)?);

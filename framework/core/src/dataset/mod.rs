@@ -10,8 +10,9 @@
 //!
 //! An episode may carry no actions and another embodiment (a human video for SKIL-H), and may
 //! have no segmentation (real cameras); `meta.json` says so per episode. Every file is written to
-//! a temporary name in the same folder and renamed, so a killed run never leaves half a file, and
-//! `meta.json` is rewritten after each episode, so it always lists exactly the complete episodes.
+//! a temporary name in the same folder and renamed, so a killed run never leaves half a file (the
+//! next writer removes the temporaries of dead writers; see [`atomic`]), and `meta.json` is
+//! rewritten after each episode, so it always lists exactly the complete episodes.
 //!
 //! Files are byte-identical for identical input: `meta.json` has its keys in sorted order and no
 //! timestamps, and the episode files hold their tensors in safetensors' canonical order.
@@ -33,7 +34,7 @@
 //! # Ok::<(), skil_core::dataset::DatasetError>(())
 //! ```
 
-mod atomic;
+pub mod atomic;
 mod episode;
 mod error;
 mod meta;
@@ -43,7 +44,7 @@ mod writer;
 #[cfg(test)]
 mod tests;
 
-pub use atomic::write_atomic;
+pub use atomic::{is_temporary, remove_stale_temporaries, write_atomic};
 pub use episode::EpisodeData;
 pub use error::DatasetError;
 pub use meta::{

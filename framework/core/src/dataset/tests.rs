@@ -175,6 +175,51 @@ fn refuses_a_non_empty_folder_unless_asked() {
     assert!(Dataset::open(dir.path()).unwrap().is_empty());
 }
 
+/// The id of a process that has exited (and been reaped).
+#[cfg(unix)]
+fn dead_pid() -> u32 {
+    let mut child = std::process::Command::new("true").spawn().unwrap();
+    let pid = child.id();
+    child.wait().unwrap();
+    pid
+}
+
+#[cfg(unix)]
+#[test]
+fn a_new_writer_removes_what_killed_writers_left() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // A collect killed while writing meta.json before its first episode: only the temporary.
+    let dead = dead_pid();
+    let meta_tmp = d.join(format!(".meta.json.tmp-{dead}"));
+    std::fs::write(&meta_tmp, b"{\"format\": \"skil-data").unwrap();
+    let w = DatasetWriter::create(d, header(), false).expect("only a dead writer's temporary");
+    drop(w);
+    assert!(!meta_tmp.exists());
+
+    // One killed while writing its second episode, then collect --overwrite.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write(d);
+    let ep_tmp = d.join(format!(".episode_00002.safetensors.tmp-{dead}"));
+    std::fs::write(&ep_tmp, b"partial").unwrap();
+    // A writer that is alive (pid 1 always is) keeps its temporary.
+    let live_tmp = d.join(".episode_00009.safetensors.tmp-1");
+    std::fs::write(&live_tmp, b"being written").unwrap();
+    let mut w = DatasetWriter::create(d, header(), true).unwrap();
+    assert!(!ep_tmp.exists());
+    assert!(live_tmp.exists());
+    std::fs::remove_file(&live_tmp).unwrap();
+    w.write_episode(&episode(2, true), EpisodeInfo::demo("franka"))
+        .unwrap();
+    let mut names: Vec<_> = std::fs::read_dir(d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["episode_00000.safetensors", "meta.json"]);
+}
+
 #[test]
 fn a_changed_episode_file_is_detected() {
     let dir = tempfile::tempdir().unwrap();

@@ -6,7 +6,7 @@ use sha2::{Digest, Sha256};
 
 use super::episode::EpisodeData;
 use super::meta::{DatasetHeader, DatasetMeta, EpisodeInfo, EpisodeMeta, episode_file_name};
-use super::{DatasetError, META_FILE, write_atomic};
+use super::{DatasetError, META_FILE, remove_stale_temporaries, write_atomic};
 use crate::spec::TaskSpec;
 
 /// Hex sha256 of the text of a spec and every file it `extends`, most derived first (each file's
@@ -35,15 +35,16 @@ pub struct DatasetWriter {
 }
 
 impl DatasetWriter {
-    /// Creates `dir` (and its parents) for a new dataset. A folder that already holds files is
-    /// refused unless `overwrite`; then the previous dataset's `meta.json` and episode files are
-    /// removed (other files are left alone).
+    /// Creates `dir` (and its parents) for a new dataset. The temporaries of killed writers are
+    /// removed first; a folder that still holds files is refused unless `overwrite`; then the
+    /// previous dataset's `meta.json` and episode files are removed (other files are left alone).
     pub fn create(
         dir: &Path,
         header: DatasetHeader,
         overwrite: bool,
     ) -> Result<Self, DatasetError> {
         std::fs::create_dir_all(dir).map_err(|e| DatasetError::io(dir, e))?;
+        remove_stale_temporaries(dir)?;
         let entries: Vec<PathBuf> = std::fs::read_dir(dir)
             .map_err(|e| DatasetError::io(dir, e))?
             .filter_map(|e| e.ok().map(|e| e.path()))

@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use super::{DepthConfig, DepthEvents, Describer, KeypointError, Matcher, Reference};
-use crate::dataset::{Dataset, DatasetError, write_atomic};
+use crate::dataset::{Dataset, DatasetError, remove_stale_temporaries, write_atomic};
 use crate::plugin::{BackboneId, FeatureExtractor, PluginError};
 use crate::types::{DescriptorFrame, Pixel, ShapeError};
 
@@ -435,7 +435,8 @@ impl DescriptorCache {
         Ok(cache)
     }
 
-    /// [`DescriptorCache::load`], else [`DescriptorCache::compute`]; says which happened.
+    /// [`DescriptorCache::load`], else [`DescriptorCache::compute`]; says which happened. First
+    /// removes the temporaries that killed runs left in the cache folder.
     pub fn load_or_compute(
         dataset: &Dataset,
         extractor: &mut dyn FeatureExtractor,
@@ -444,6 +445,9 @@ impl DescriptorCache {
         dt: f64,
         progress: &mut dyn FnMut(usize, usize),
     ) -> Result<(Self, CacheStatus), CacheError> {
+        // A describe killed while writing a cache file left its temporary; even when the cache
+        // is reused, this run cleans it up.
+        remove_stale_temporaries(&dataset.dir().join(CACHE_DIR))?;
         let backbone = extractor.backbone_id();
         reference
             .check_backbone(&backbone)

@@ -57,9 +57,7 @@ fn settings() -> TrainSettings {
 
 /// The id of a process that has exited (and been reaped).
 fn dead_pid() -> u32 {
-    let mut child = std::process::Command::new("true")
-        .spawn()
-        .expect("spawn");
+    let mut child = std::process::Command::new("true").spawn().expect("spawn");
     let pid = child.id();
     child.wait().expect("wait");
     pid

@@ -316,7 +316,10 @@ mod tests {
         std::fs::create_dir(&folder).unwrap();
         std::fs::write(folder.join("wheel.whl"), b"partial").unwrap();
         // A temporary with this process's id that it is not writing: a previous process's.
-        let mine = d.join(format!(".episode_00003.safetensors.tmp-{}", std::process::id()));
+        let mine = d.join(format!(
+            ".episode_00003.safetensors.tmp-{}",
+            std::process::id()
+        ));
         std::fs::write(&mine, b"partial").unwrap();
 
         let mut removed = remove_stale_temporaries(d).unwrap();
@@ -349,7 +352,10 @@ mod tests {
         std::fs::write(&stale, b"partial").unwrap();
         write_atomic(&d.join("last.safetensors"), b"complete").unwrap();
         assert!(!stale.exists());
-        assert_eq!(std::fs::read(d.join("last.safetensors")).unwrap(), b"complete");
+        assert_eq!(
+            std::fs::read(d.join("last.safetensors")).unwrap(),
+            b"complete"
+        );
         let names: Vec<_> = std::fs::read_dir(&d)
             .unwrap()
             .map(|e| e.unwrap().file_name())
@@ -378,7 +384,11 @@ mod tests {
         let name = t.path().file_name().unwrap().to_str().unwrap().to_owned();
         assert_eq!(temporary_owner(&name), Some(std::process::id()));
         std::fs::write(t.path().join("a"), b"1").unwrap();
-        assert!(remove_stale_temporaries(&dir.path().join("home")).unwrap().is_empty());
+        assert!(
+            remove_stale_temporaries(&dir.path().join("home"))
+                .unwrap()
+                .is_empty()
+        );
         let path = t.path().to_path_buf();
         drop(t);
         assert!(!path.exists());

@@ -61,6 +61,17 @@ fn run(args: &[String]) -> (Output, Duration) {
     (o, t0.elapsed())
 }
 
+/// [`run`] with the clean-up's decisions (which temporaries it removed or kept) logged, for the
+/// assertion messages.
+fn follow_up(args: &[String]) -> (Output, Duration) {
+    let t0 = Instant::now();
+    let o = skil_cmd(args)
+        .env("SKIL_LOG", "skil_core::dataset::atomic=debug,warn")
+        .output()
+        .expect("skil runs");
+    (o, t0.elapsed())
+}
+
 fn run_ok(args: &[String]) -> Duration {
     let (o, t) = run(args);
     assert!(o.status.success(), "skil {}\n{}", args.join(" "), text(&o));
@@ -110,9 +121,29 @@ fn temporaries(dir: &Path) -> Vec<PathBuf> {
     found
 }
 
-fn assert_no_temporaries(dir: &Path, after: &str) {
+fn assert_no_temporaries(dir: &Path, after: &str, o: &Output) {
     let t = temporaries(dir);
-    assert!(t.is_empty(), "{after} left temporaries: {t:?}");
+    let owners: Vec<String> = t
+        .iter()
+        .filter_map(|p| {
+            p.file_name()?
+                .to_str()?
+                .rsplit('-')
+                .next()
+                .map(str::to_owned)
+        })
+        .map(|pid| {
+            let status = std::fs::read_to_string(format!("/proc/{pid}/status"))
+                .map(|s| s.lines().take(3).collect::<Vec<_>>().join(", "))
+                .unwrap_or_else(|_| "not running".into());
+            format!("{pid}: {status}")
+        })
+        .collect();
+    assert!(
+        t.is_empty(),
+        "{after} left temporaries: {t:?} (writers {owners:?})\n{}",
+        text(o)
+    );
 }
 
 /// The files directly in `dir`, by name, with their bytes.
@@ -276,8 +307,9 @@ fn kill_rounds(rounds: u64) {
         plant_partial(&out, "episode_00001.safetensors");
         let mut again = collect(&out);
         again.push(s("--overwrite"));
-        run_ok(&again);
-        assert_no_temporaries(&out, "collect --overwrite");
+        let (o, _) = follow_up(&again);
+        assert!(o.status.success(), "{}\n{}", again.join(" "), text(&o));
+        assert_no_temporaries(&out, "collect --overwrite", &o);
         assert!(
             files(&out) == want,
             "round {round}: collect --overwrite after a kill differs from an uninterrupted run"
@@ -300,9 +332,9 @@ fn kill_rounds(rounds: u64) {
         let killed = kill_after(&describe(dataset), d);
         eprintln!("describe round {round}: killed {killed} after {d:?}");
         plant_partial(&dataset.join("descriptors"), &cache_name);
-        let (o, _) = run(&describe(dataset));
+        let (o, _) = follow_up(&describe(dataset));
         assert!(o.status.success(), "describe after a kill\n{}", text(&o));
-        assert_no_temporaries(dataset, "describe");
+        assert_no_temporaries(dataset, "describe", &o);
         assert!(
             descriptor_files(dataset) == want,
             "round {round}: describe after a kill differs from an uninterrupted run\n{}",
@@ -348,9 +380,9 @@ fn kill_rounds(rounds: u64) {
         } else if had_files && train_overwrite {
             again.push(s("--overwrite"));
         }
-        let (o, _) = run(&again);
+        let (o, _) = follow_up(&again);
         assert!(o.status.success(), "{}\n{}", again.join(" "), text(&o));
-        assert_no_temporaries(&out, "train");
+        assert_no_temporaries(&out, "train", &o);
         let last = Checkpoint::read(out.join(LAST_CHECKPOINT)).expect("last");
         let best = Checkpoint::read(out.join(BEST_CHECKPOINT)).expect("best");
         assert_eq!(last.meta.step, want_last.meta.step);
@@ -404,9 +436,9 @@ fn kill_rounds(rounds: u64) {
         if had_files && eval_overwrite {
             again.push(s("--overwrite"));
         }
-        let (o, _) = run(&again);
+        let (o, _) = follow_up(&again);
         assert!(o.status.success(), "{}\n{}", again.join(" "), text(&o));
-        assert_no_temporaries(&out, "eval");
+        assert_no_temporaries(&out, "eval", &o);
         let got = json(&out.join("report.json"));
         for key in ["cells", "episodes"] {
             assert_eq!(got[key], want[key], "round {round}: eval's {key}");

@@ -131,7 +131,14 @@ pub fn remove_stale_temporaries(dir: &Path) -> Result<Vec<PathBuf>, DatasetError
     for entry in entries {
         let entry = entry.map_err(|e| DatasetError::io(dir, e))?;
         let name = entry.file_name();
-        if !name.to_str().is_some_and(|n| is_stale(&canonical_dir, n)) {
+        let Some(name) = name.to_str().filter(|n| is_temporary(n)) else {
+            continue;
+        };
+        if !is_stale(&canonical_dir, name) {
+            tracing::debug!(
+                temporary = %entry.path().display(),
+                "kept: its writer is alive"
+            );
             continue;
         }
         let path = entry.path();
@@ -142,7 +149,10 @@ pub fn remove_stale_temporaries(dir: &Path) -> Result<Vec<PathBuf>, DatasetError
             std::fs::remove_file(&path)
         };
         match result {
-            Ok(()) => removed.push(path),
+            Ok(()) => {
+                tracing::debug!(temporary = %path.display(), "removed: its writer is gone");
+                removed.push(path);
+            }
             // Another process swept it first.
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
             Err(e) => {

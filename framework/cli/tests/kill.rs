@@ -162,12 +162,8 @@ fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
         .unwrap_or_default()
 }
 
-/// The id of a process that has exited (and been reaped).
 fn dead_pid() -> u32 {
-    let mut child = Command::new("true").spawn().expect("spawn");
-    let pid = child.id();
-    child.wait().expect("wait");
-    pid
+    skil_core::dataset::unheld_pid()
 }
 
 /// Leaves in `dir` what a writer killed while writing `name` leaves: its partial temporary.

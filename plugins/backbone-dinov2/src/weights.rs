@@ -886,9 +886,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let home = dir.path().join("cache");
         std::fs::create_dir(&home).unwrap();
-        let mut child = Command::new("true").spawn().unwrap();
-        let dead = child.id();
-        child.wait().unwrap();
+        let dead = skil_core::dataset::unheld_pid();
         // A fetch killed mid-download, and one killed while writing the converted file.
         let download = home.join(format!(".fetch-dinov2-small.tmp-{dead}"));
         std::fs::create_dir(&download).unwrap();

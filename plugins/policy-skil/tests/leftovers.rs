@@ -55,12 +55,8 @@ fn settings() -> TrainSettings {
     }
 }
 
-/// The id of a process that has exited (and been reaped).
 fn dead_pid() -> u32 {
-    let mut child = std::process::Command::new("true").spawn().expect("spawn");
-    let pid = child.id();
-    child.wait().expect("wait");
-    pid
+    skil_core::dataset::unheld_pid()
 }
 
 fn names(dir: &std::path::Path) -> Vec<String> {

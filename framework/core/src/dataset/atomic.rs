@@ -70,6 +70,16 @@ pub fn is_temporary(file_name: &str) -> bool {
     temporary_owner(file_name).is_some()
 }
 
+/// A process id that no process can hold: one past the kernel's `pid_max` (Linux). Tests plant a
+/// dead writer's temporary under it; the id of an exited child would do only until the kernel
+/// hands it out again (thread ids included), which on a busy machine happens within a test run.
+pub fn unheld_pid() -> u32 {
+    std::fs::read_to_string("/proc/sys/kernel/pid_max")
+        .ok()
+        .and_then(|s| s.trim().parse::<u32>().ok())
+        .map_or(libc::pid_t::MAX as u32, |max| max + 1)
+}
+
 /// Whether process `pid` exists on this machine. Where that cannot be asked, every process
 /// counts as alive (so nothing is removed).
 fn process_alive(pid: u32) -> bool {
@@ -272,10 +282,7 @@ mod tests {
 
     /// The id of a process that has exited (and been reaped).
     fn dead_pid() -> u32 {
-        let mut child = std::process::Command::new("true").spawn().unwrap();
-        let pid = child.id();
-        child.wait().unwrap();
-        pid
+        unheld_pid()
     }
 
     #[test]

@@ -45,7 +45,7 @@ mod writer;
 #[cfg(test)]
 mod tests;
 
-pub use atomic::{is_temporary, remove_stale_temporaries, write_atomic};
+pub use atomic::{is_temporary, remove_stale_temporaries, unheld_pid, write_atomic};
 pub use episode::EpisodeData;
 pub use error::DatasetError;
 pub use meta::{

@@ -175,13 +175,9 @@ fn refuses_a_non_empty_folder_unless_asked() {
     assert!(Dataset::open(dir.path()).unwrap().is_empty());
 }
 
-/// The id of a process that has exited (and been reaped).
 #[cfg(unix)]
 fn dead_pid() -> u32 {
-    let mut child = std::process::Command::new("true").spawn().unwrap();
-    let pid = child.id();
-    child.wait().unwrap();
-    pid
+    crate::dataset::unheld_pid()
 }
 
 #[cfg(unix)]

@@ -109,6 +109,32 @@ impl fmt::Display for LoadError {
 
 impl std::error::Error for LoadError {}
 
+/// The dynamic loader's own reason for `error` (libloading's message is only "dlopen failed";
+/// the system's text is its source), without the path the loader puts in front, which
+/// [`LoadError`] prints already.
+#[cfg(feature = "host")]
+fn loader_reason(error: &libloading::Error, path: &Path, target: &Path) -> String {
+    use std::error::Error as _;
+    let mut parts = vec![error.to_string()];
+    let mut source = error.source();
+    while let Some(e) = source {
+        parts.push(e.to_string());
+        source = e.source();
+    }
+    // The innermost text is the system's; the outer ones only say which call failed.
+    let reason = parts.last().cloned().unwrap_or_default();
+    let reason = [target, path]
+        .iter()
+        .find_map(|p| reason.strip_prefix(&format!("{}: ", p.display())))
+        .unwrap_or(&reason)
+        .to_string();
+    if parts.len() > 1 {
+        format!("{reason} ({})", parts[0])
+    } else {
+        reason
+    }
+}
+
 /// What kind of failure a [`CallError`] is.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum CallErrorKind {
@@ -403,16 +429,34 @@ impl Library {
     /// Opens the shared library at `path`, looks up [`DECLARATION_SYMBOL`] and checks the ABI
     /// version and layout hash. The library is leaked: never unloaded, even when refused after
     /// its declaration was read.
+    ///
+    /// A path without a folder (`libfoo.so`) means the file in the working directory, not a
+    /// search of the system's library path. A missing, empty or non-library file is refused
+    /// with the reason the file system or the dynamic loader gives.
     #[cfg(feature = "host")]
     pub fn open(path: impl AsRef<Path>) -> Result<Self, LoadError> {
         type Entry = unsafe extern "C" fn() -> *const PluginDeclaration;
         let path = path.as_ref();
+        let open_error = |message: String| LoadError::Open {
+            path: path.to_path_buf(),
+            message,
+        };
+        let meta = std::fs::metadata(path).map_err(|e| open_error(e.to_string()))?;
+        if meta.is_dir() {
+            return Err(open_error("it is a folder, not a shared library".into()));
+        }
+        if meta.len() == 0 {
+            return Err(open_error(
+                "the file is empty (0 bytes), not a shared library".into(),
+            ));
+        }
+        // dlopen searches the system's library path for a bare file name; an absolute path
+        // makes it open exactly this file.
+        let target = std::path::absolute(path).map_err(|e| open_error(e.to_string()))?;
         // SAFETY: loading a library runs its initialisers; naming a plugin library in a spec is
         // trusting its code, as with any native plugin system.
-        let lib = unsafe { libloading::Library::new(path) }.map_err(|e| LoadError::Open {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
+        let lib = unsafe { libloading::Library::new(&target) }
+            .map_err(|e| open_error(loader_reason(&e, path, &target)))?;
         // SAFETY: the symbol, when present, is the `extern "C" fn` `export_plugin!` defines
         // with exactly this signature; the fn pointer is copied out of the `Symbol`.
         let entry: Entry = match unsafe { lib.get::<Entry>(DECLARATION_SYMBOL) } {
@@ -421,7 +465,7 @@ impl Library {
                 return Err(LoadError::MissingSymbol {
                     path: path.to_path_buf(),
                     symbol: DECLARATION_SYMBOL,
-                    message: e.to_string(),
+                    message: loader_reason(&e, path, &target),
                 });
             }
         };
@@ -906,5 +950,58 @@ impl Drop for PolicyInstance {
     fn drop(&mut self) {
         // SAFETY: the handle was made by this vtable's `create` and is destroyed once.
         unsafe { (self.vtable.destroy)(self.handle.as_ptr()) }
+    }
+}
+
+#[cfg(all(test, feature = "host"))]
+mod tests {
+    use super::*;
+
+    /// The reason `Library::open` gives for `path`, checking it names the path once.
+    fn open_reason(path: &Path) -> String {
+        let err = Library::open(path).unwrap_err();
+        assert!(matches!(err, LoadError::Open { .. }), "{err:?}");
+        assert_eq!(err.path(), path);
+        let text = err.to_string();
+        assert_eq!(
+            text.matches(&path.display().to_string()).count(),
+            1,
+            "the path once: {text}"
+        );
+        assert!(text.contains("cannot open the library: "), "{text}");
+        err.reason()
+    }
+
+    #[test]
+    fn a_missing_file_says_so() {
+        let dir = tempfile::tempdir().unwrap();
+        let reason = open_reason(&dir.path().join("missing.so"));
+        assert!(reason.contains("No such file or directory"), "{reason}");
+    }
+
+    #[test]
+    fn an_empty_file_or_a_folder_says_what_it_is() {
+        let dir = tempfile::tempdir().unwrap();
+        let empty = dir.path().join("empty.so");
+        std::fs::write(&empty, b"").unwrap();
+        let reason = open_reason(&empty);
+        assert!(reason.contains("empty (0 bytes)"), "{reason}");
+        let reason = open_reason(dir.path());
+        assert!(reason.contains("folder"), "{reason}");
+    }
+
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn a_file_that_is_not_a_library_gives_the_loaders_reason() {
+        let dir = tempfile::tempdir().unwrap();
+        let text = dir.path().join("text.so");
+        std::fs::write(&text, "not an ELF file, just text\n".repeat(40)).unwrap();
+        let reason = open_reason(&text);
+        assert!(reason.contains("invalid ELF header"), "{reason}");
+        // A few bytes are "too short" for the loader, which says so.
+        let short = dir.path().join("short.so");
+        std::fs::write(&short, b"\x7fELF").unwrap();
+        let reason = open_reason(&short);
+        assert!(reason.contains("too short"), "{reason}");
     }
 }

@@ -4,7 +4,7 @@
 use std::process::ExitCode;
 use std::time::Instant;
 
-use skil_backbone_dinov2::weights;
+use skil_backbone_dinov2::weights::{self, Integrity};
 use skil_core::plugin::Registry;
 
 /// Arguments of `skil weights`.
@@ -26,8 +26,13 @@ enum Action {
         #[arg(value_name = "NAME")]
         name: String,
     },
-    /// Show the cached weights and the names `fetch` knows.
-    List,
+    /// Show the cached weights, each hashed against its recorded sha256 ("ok" or "MISMATCH"),
+    /// and the names `fetch` knows. Exit status 1 when a file does not match its hash.
+    List {
+        /// Do not hash the files (about a second per 100 MB); show them as "unverified".
+        #[arg(long)]
+        no_verify: bool,
+    },
 }
 
 /// Runs `skil weights`.
@@ -47,18 +52,25 @@ pub fn run(args: &Args, _registry: &Registry) -> anyhow::Result<ExitCode> {
             let path = weights::fetch(name, &home)?;
             let entry = weights::list(&home)?.into_iter().find(|e| e.path == path);
             match entry {
-                Some(e) => println!("{e}"),
+                Some(mut e) => {
+                    e.verify()?;
+                    println!("{e}");
+                }
                 None => println!("{name}: {}", path.display()),
             }
             println!("{} ({:.1} s)", path.display(), t.elapsed().as_secs_f64());
         }
-        Action::List => {
+        Action::List { no_verify } => {
             println!("cache {}", home.display());
-            let cached = weights::list(&home)?;
+            let mut cached = weights::list(&home)?;
             if cached.is_empty() {
                 println!("  (empty)");
             }
-            for e in &cached {
+            let mut mismatched = Vec::new();
+            for e in &mut cached {
+                if !no_verify && matches!(e.verify()?, Integrity::Mismatch { .. }) {
+                    mismatched.push(e.name.clone());
+                }
                 println!("  {e}");
             }
             for s in weights::SOURCES {
@@ -68,6 +80,14 @@ pub fn run(args: &Args, _registry: &Registry) -> anyhow::Result<ExitCode> {
                         s.name, s.name, s.description
                     );
                 }
+            }
+            if !mismatched.is_empty() {
+                eprintln!(
+                    "error: cached weights that do not match their recorded sha256 (loads \
+                     refuse them): {}; `skil weights fetch NAME` replaces them",
+                    mismatched.join(", ")
+                );
+                return Ok(ExitCode::FAILURE);
             }
         }
     }

@@ -79,6 +79,24 @@ pub struct SkilPolicyConfig {
     pub normalize_positions: bool,
 }
 
+/// Largest keypoint count, state and action size [`SkilPolicyConfig::validate`] accepts.
+pub const MAX_DIM: usize = 4096;
+/// Largest observation, prediction and action horizon.
+pub const MAX_HORIZON: usize = 1024;
+/// Largest test-time ensemble.
+pub const MAX_ENSEMBLE: usize = 1024;
+/// Most encoder layers.
+pub const MAX_LAYERS: usize = 64;
+/// Most DDPM train steps.
+pub const MAX_TRAIN_TIMESTEPS: usize = 10_000;
+/// Largest layer width (`d_model`, `d_ff`, `fusion_hidden`, `cond_dim`, the diffusion-step
+/// embedding, each of `down_dims`).
+pub const MAX_WIDTH: usize = 8192;
+/// Largest U-Net convolution kernel.
+pub const MAX_KERNEL: usize = 64;
+/// Most U-Net levels (`down_dims` entries).
+pub const MAX_LEVELS: usize = 8;
+
 impl SkilPolicyConfig {
     /// The paper's sizes: encoder hidden 128, 8 heads, FF 512; U-Net down_dims
     /// [256, 512, 1024], step embedding 256; fusion MLP 256 → 256; the simulation horizons
@@ -236,6 +254,53 @@ impl SkilPolicyConfig {
                 return fail(field, "must be ≥ 1".into());
             }
         }
+        // Upper bounds, so that a configuration read from a checkpoint or a spec cannot make
+        // the network's or the schedule's allocation overflow or exhaust memory.
+        let widths = [
+            ("d_model", self.d_model),
+            ("d_ff", self.d_ff),
+            ("fusion_hidden", self.fusion_hidden),
+            ("cond_dim", self.cond_dim),
+            ("diffusion_step_embed_dim", self.diffusion_step_embed_dim),
+        ];
+        let down_dims = self.down_dims.iter().map(|&d| ("down_dims", d));
+        for (field, v, max) in [
+            ("num_keypoints", self.num_keypoints, MAX_DIM),
+            ("state_dim", self.state_dim, MAX_DIM),
+            ("action_dim", self.action_dim, MAX_DIM),
+            ("obs_horizon", self.obs_horizon, MAX_HORIZON),
+            ("prediction_horizon", self.prediction_horizon, MAX_HORIZON),
+            ("action_horizon", self.action_horizon, MAX_HORIZON),
+            ("ensemble", self.ensemble, MAX_ENSEMBLE),
+            ("encoder_layers", self.encoder_layers, MAX_LAYERS),
+            ("train_timesteps", self.train_timesteps, MAX_TRAIN_TIMESTEPS),
+            ("kernel_size", self.kernel_size, MAX_KERNEL),
+            ("n_heads", self.n_heads, MAX_WIDTH),
+            ("n_groups", self.n_groups, MAX_WIDTH),
+        ]
+        .into_iter()
+        .chain(
+            widths
+                .into_iter()
+                .chain(down_dims)
+                .map(|(f, v)| (f, v, MAX_WIDTH)),
+        ) {
+            if v > max {
+                return fail(
+                    field,
+                    format!("{v} exceeds the largest accepted value {max}"),
+                );
+            }
+        }
+        if self.down_dims.len() > MAX_LEVELS {
+            return fail(
+                "down_dims",
+                format!(
+                    "{} levels exceed the largest accepted {MAX_LEVELS}",
+                    self.down_dims.len()
+                ),
+            );
+        }
         if self.obs_horizon - 1 + self.action_horizon > self.prediction_horizon {
             return fail(
                 "action_horizon",
@@ -329,6 +394,34 @@ impl SkilPolicyConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sizes_that_overflow_or_exhaust_memory_are_refused() {
+        // Found by fuzzing checkpoints: a huge `train_timesteps` made the schedule's
+        // allocation panic ("capacity overflow") after the checkpoint had validated.
+        let base = || SkilPolicyConfig::cpu(5, 3, 2);
+        let cases = [
+            ("train_timesteps", base().with_train_timesteps(usize::MAX)),
+            ("action_horizon", base().with_action_horizon(usize::MAX)),
+            ("d_model", base().with_d_model(1 << 40)),
+            ("down_dims", base().with_down_dims(vec![8; 70])),
+            ("down_dims", base().with_down_dims(vec![8, usize::MAX])),
+            ("ensemble", base().with_ensemble(1 << 30)),
+            // A kernel this size overflowed the convolution's fan-in product.
+            ("kernel_size", base().with_kernel_size(usize::MAX / 2)),
+        ];
+        for (field, config) in cases {
+            let err = config.validate().expect_err(field);
+            assert!(
+                matches!(&err, PolicyError::Config { field: f, .. } if f == field),
+                "{field}: {err}"
+            );
+        }
+        SkilPolicyConfig::paper(20, 7, 4)
+            .with_train_timesteps(MAX_TRAIN_TIMESTEPS)
+            .validate()
+            .expect("the bound itself is accepted");
+    }
 
     #[test]
     fn presets_validate_and_params_apply() {

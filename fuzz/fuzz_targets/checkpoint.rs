@@ -9,7 +9,10 @@ use libfuzzer_sys::fuzz_target;
 use skil_tests::fuzz::readers;
 
 static PATH: LazyLock<PathBuf> = LazyLock::new(|| {
-    std::env::temp_dir().join(format!("skil-fuzz-checkpoint-{}.safetensors", std::process::id()))
+    std::env::temp_dir().join(format!(
+        "skil-fuzz-checkpoint-{}.safetensors",
+        std::process::id()
+    ))
 });
 
 fuzz_target!(|data: &[u8]| {

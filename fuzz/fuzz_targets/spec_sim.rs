@@ -13,6 +13,9 @@ use skil_tests::fuzz::readers;
 static REGISTRY: LazyLock<Registry> = LazyLock::new(readers::registry);
 
 fuzz_target!(|data: &[u8]| {
-    let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../tasks/real/fuzz.toml"));
+    let path = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../tasks/real/fuzz.toml"
+    ));
     readers::spec(data, path, &REGISTRY);
 });

@@ -399,6 +399,34 @@ fn eval_and_bench_refuse_to_replace_a_report() {
 }
 
 #[test]
+fn reference_refuses_to_replace_a_reference_without_overwrite() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let env = no_backbone(&dir.path().join("home"));
+    let out = dir.path().join("ref");
+    std::fs::create_dir_all(&out).expect("mkdir");
+    let file = out.join("reference.safetensors");
+    std::fs::write(&file, b"the reference the policy was trained on").expect("write");
+    let args = ["reference", CUP, "--seed", "5", "--out", &s(&out)];
+    let o = run_env(&args, &env);
+    assert!(!o.status.success(), "{}", text(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains(&file.display().to_string()) && err.contains("--overwrite"),
+        "{}",
+        text(&o)
+    );
+    assert_eq!(
+        std::fs::read(&file).expect("kept"),
+        b"the reference the policy was trained on"
+    );
+    // With --overwrite it goes on, to the backbone this environment lacks.
+    let mut again = args.to_vec();
+    again.push("--overwrite");
+    let o = run_env(&again, &env);
+    assert!(!stderr(&o).contains("would be replaced"), "{}", text(&o));
+}
+
+#[test]
 fn zero_counts_are_usage_errors_and_touch_nothing() {
     let dir = tempfile::tempdir().expect("tempdir");
     let env = no_backbone(&dir.path().join("home"));

@@ -46,6 +46,9 @@ pub struct Args {
     /// Output folder (default: the dataset's folder when one is given, else `runs/<task>/`).
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
+    /// Replace an existing `reference.safetensors` / `reference.png` in the output folder.
+    #[arg(long)]
+    overwrite: bool,
 }
 
 /// `runs/<task name>`: where outputs of a task go when no dataset folder is involved.
@@ -272,6 +275,17 @@ pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
     let spec = load_spec(&args.spec, registry)?;
     let k = keypoints_section(&spec)?.clone();
     let spec_ref = k.reference.clone().unwrap_or_default();
+    let out = match (&args.out, &args.dataset) {
+        (Some(o), _) => o.clone(),
+        (None, Some(d)) => d.clone(),
+        (None, None) => run_dir(&spec),
+    };
+    let file = out.join(REFERENCE_FILE);
+    let png = out.join("reference.png");
+    if !args.overwrite {
+        // Before any work: descriptors and policies were built on the reference already there.
+        super::outputs::refuse_existing(&[file.clone(), png.clone()], "--overwrite to replace it")?;
+    }
 
     // The reference image.
     let t0 = Instant::now();
@@ -383,14 +397,8 @@ pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
     )?;
 
     // Outputs.
-    let out = match (&args.out, &args.dataset) {
-        (Some(o), _) => o.clone(),
-        (None, Some(d)) => d.clone(),
-        (None, None) => run_dir(&spec),
-    };
     std::fs::create_dir_all(&out)
         .with_context(|| format!("cannot create the output folder {}", out.display()))?;
-    let file = out.join(REFERENCE_FILE);
     reference.save(&file)?;
     // The whole image, and a zoom on the mask with the keypoints numbered.
     let full = overlay::View::full(w, h, 448);
@@ -401,7 +409,6 @@ pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
     let mut close = overlay::canvas(&frame.rgb, zoom);
     overlay::mask_outline(&mut close, &mask, zoom, [255, 255, 0]);
     overlay::keypoints(&mut close, reference.pixels(), zoom, true);
-    let png = out.join("reference.png");
     overlay::write_file(&png, &overlay::png(&overlay::strip(&[whole, close], 4))?)?;
 
     println!("reference of {} from the {source}", spec.task.name);

@@ -138,7 +138,13 @@ pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
         ));
     } else {
         let a =
-            parse::<super::reference::Args>(&[spec_s.clone(), "--dataset".into(), path(&data)])?;
+            // A reference that is there but stale (other weights, other spec) is replaced.
+            parse::<super::reference::Args>(&[
+                spec_s.clone(),
+                "--dataset".into(),
+                path(&data),
+                "--overwrite".into(),
+            ])?;
         super::reference::run(&a, registry)?;
         log.push(format!("reference  {}", reference.display()));
     }

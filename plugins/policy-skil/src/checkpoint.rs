@@ -241,15 +241,7 @@ impl Checkpoint {
     /// Fails naming the first field in which the checkpoint's configuration differs from
     /// `expected`.
     pub fn expect_config(&self, expected: &SkilPolicyConfig) -> Result<(), PolicyError> {
-        match expected.first_difference(&self.meta.config) {
-            None => Ok(()),
-            Some((field, ours, theirs)) => Err(PolicyError::Mismatch {
-                path: self.path.clone(),
-                field,
-                expected: ours,
-                found: theirs,
-            }),
-        }
+        self.refuse_difference(expected.first_difference(&self.meta.config))
     }
 
     /// Fails naming the first field in which the checkpoint's configuration differs from the
@@ -257,13 +249,21 @@ impl Checkpoint {
     /// dimensions and horizons first. The [`EVAL_OVERRIDES`](crate::EVAL_OVERRIDES) are left
     /// out: evaluation sets them over the checkpoint's.
     pub fn expect_compatible(&self, expected: &SkilPolicyConfig) -> Result<(), PolicyError> {
-        match expected.first_incompatibility(&self.meta.config) {
+        self.refuse_difference(expected.first_incompatibility(&self.meta.config))
+    }
+
+    /// A configuration difference `(field, expected, found)`, if any, as this file's mismatch.
+    fn refuse_difference(
+        &self,
+        difference: Option<(String, String, String)>,
+    ) -> Result<(), PolicyError> {
+        match difference {
             None => Ok(()),
-            Some((field, ours, theirs)) => Err(PolicyError::Mismatch {
+            Some((field, expected, found)) => Err(PolicyError::Mismatch {
                 path: self.path.clone(),
                 field,
-                expected: ours,
-                found: theirs,
+                expected,
+                found,
             }),
         }
     }

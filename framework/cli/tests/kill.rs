@@ -12,7 +12,7 @@
 
 mod common;
 
-use common::{root, text};
+use common::{ensure_weights, root, text};
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -229,16 +229,6 @@ fn max_difference(a: &Checkpoint, b: &Checkpoint) -> f32 {
         }
     }
     m
-}
-
-fn ensure_weights() {
-    let home = skil_backbone_dinov2::weights::default_home();
-    if let Err(e) = skil_backbone_dinov2::weights::fetch("dinov2-small", &home) {
-        panic!(
-            "this test needs the dinov2-small weights in {} and could not fetch them: {e}",
-            home.display()
-        );
-    }
 }
 
 /// Delays spread over a run of `baseline`, a third of them near its end (where the results are

@@ -4,22 +4,11 @@
 
 mod common;
 
-use common::{skil, text};
+use common::{ensure_weights, skil, text};
 
 use std::path::Path;
 
 use serde_json::Value;
-
-/// The DINOv2 weights in the cache the `skil` processes read, fetched when missing.
-fn ensure_weights() {
-    let home = skil_backbone_dinov2::weights::default_home();
-    if let Err(e) = skil_backbone_dinov2::weights::fetch("dinov2-small", &home) {
-        panic!(
-            "this test needs the dinov2-small weights in {} and could not fetch them: {e}",
-            home.display()
-        );
-    }
-}
 
 fn json(path: &Path) -> Value {
     let s = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));

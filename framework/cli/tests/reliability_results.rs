@@ -8,7 +8,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use common::{skil, skil_env, stderr, stdout, text};
+use common::{ensure_weights, skil, skil_env, stderr, stdout, text};
 use skil_core::plugin::{Registry, kind};
 use skil_core::spec::TaskSpec;
 use skil_policy_skil::{SkilPolicyConfig, TrainEpisode, TrainOptions, TrainSettings, train};
@@ -544,17 +544,6 @@ fn max_steps_help_says_the_schedule_is_fitted_to_the_shortened_run() {
             "{cmd}: {help}"
         );
         assert!(help.contains("schedule is fitted to"), "{cmd}: {help}");
-    }
-}
-
-/// The DINOv2 weights in the cache the `skil` processes read, fetched when missing.
-fn ensure_weights() {
-    let home = skil_backbone_dinov2::weights::default_home();
-    if let Err(e) = skil_backbone_dinov2::weights::fetch("dinov2-small", &home) {
-        panic!(
-            "this test needs the dinov2-small weights in {} and could not fetch them: {e}",
-            home.display()
-        );
     }
 }
 

@@ -45,3 +45,14 @@ pub fn stdout(o: &Output) -> String {
 pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
+
+/// The DINOv2 weights in the cache the `skil` processes read, fetched when missing.
+pub fn ensure_weights() {
+    let home = skil_backbone_dinov2::weights::default_home();
+    if let Err(e) = skil_backbone_dinov2::weights::fetch("dinov2-small", &home) {
+        panic!(
+            "this test needs the dinov2-small weights in {} and could not fetch them: {e}",
+            home.display()
+        );
+    }
+}

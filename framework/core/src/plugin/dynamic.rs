@@ -22,7 +22,7 @@ use skil_abi::host::{
 use toml::{Table, Value};
 
 use super::{
-    AnyFactory, BackboneId, FeatureExtractor, KeypointProposer, ParamDoc, PluginError, PluginInfo,
+    AnyFactory, BackboneId, PluginContext, FeatureExtractor, KeypointProposer, ParamDoc, PluginError, PluginInfo,
     PluginKind, PluginOrigin, PluginResult, Policy, PolicyInfo,
 };
 use crate::types::{ActionChunk, FeatureMap, Mask, ObsWindow, Pixel, RgbImage, ShapeError};
@@ -54,10 +54,10 @@ fn exports(library: &Library) -> Vec<(PluginInfo, AnyFactory)> {
     if let Some(factory) = library.feature_extractor() {
         let info = plugin_info(PluginKind::FeatureExtractor, factory.info(), library.path());
         let name = info.name.clone();
-        let make = Arc::new(move |params: &Table| {
+        let make = Arc::new(move |context: &PluginContext<'_>| {
             let kind = PluginKind::FeatureExtractor;
             let instance = factory
-                .create(&host_params(params, kind)?)
+                .create(&host_params(context.params(), kind)?)
                 .map_err(|e| call_error(&name, kind, e))?;
             Ok(Box::new(DynFeatureExtractor {
                 name: name.clone(),
@@ -69,10 +69,10 @@ fn exports(library: &Library) -> Vec<(PluginInfo, AnyFactory)> {
     if let Some(factory) = library.keypoint_proposer() {
         let info = plugin_info(PluginKind::KeypointProposer, factory.info(), library.path());
         let name = info.name.clone();
-        let make = Arc::new(move |params: &Table| {
+        let make = Arc::new(move |context: &PluginContext<'_>| {
             let kind = PluginKind::KeypointProposer;
             let instance = factory
-                .create(&host_params(params, kind)?)
+                .create(&host_params(context.params(), kind)?)
                 .map_err(|e| call_error(&name, kind, e))?;
             Ok(Box::new(DynKeypointProposer {
                 name: name.clone(),
@@ -84,10 +84,10 @@ fn exports(library: &Library) -> Vec<(PluginInfo, AnyFactory)> {
     if let Some(factory) = library.policy() {
         let info = plugin_info(PluginKind::Policy, factory.info(), library.path());
         let name = info.name.clone();
-        let make = Arc::new(move |params: &Table| {
+        let make = Arc::new(move |context: &PluginContext<'_>| {
             let kind = PluginKind::Policy;
             let instance = factory
-                .create(&host_params(params, kind)?)
+                .create(&host_params(context.params(), kind)?)
                 .map_err(|e| call_error(&name, kind, e))?;
             let i = instance.info();
             Ok(Box::new(DynPolicy {

@@ -19,8 +19,9 @@
 //!     "corners",
 //!     "the first masked pixels after a margin",
 //!     vec![ParamDoc::new("margin", "integer ≥ 0", "0", "pixels to skip")],
-//!     |params| {
-//!         let mut p = ParamReader::new(params, "keypoints.params");
+//!     |ctx| {
+//!         // The context holds the params table (and, from a spec, the parsed spec).
+//!         let mut p = ParamReader::new(ctx, "keypoints.params");
 //!         let margin = p.usize("margin", 0)?;
 //!         p.finish()?;
 //!         Ok(Box::new(Corners { margin }))
@@ -31,12 +32,14 @@
 //! # Ok::<(), skil_core::plugin::PluginError>(())
 //! ```
 
+mod context;
 mod dynamic;
 mod error;
 mod kinds;
 mod params;
 mod registry;
 
+pub use context::PluginContext;
 pub use error::{PluginError, PluginResult};
 pub use kinds::{
     BackboneId, Environment, EpisodeSetup, FeatureExtractor, KeypointProposer, Lifecycle,

@@ -8,8 +8,8 @@ use std::sync::{Arc, RwLock};
 use toml::Table;
 
 use super::{
-    Environment, FeatureExtractor, KeypointProposer, MaskSource, ParamDoc, PluginError,
-    PluginResult, Policy, Robot,
+    Environment, FeatureExtractor, KeypointProposer, MaskSource, ParamDoc, PluginContext,
+    PluginError, PluginResult, Policy, Robot,
 };
 
 /// The kinds of plugin a task spec can name.
@@ -87,8 +87,9 @@ pub struct PluginInfo {
     pub origin: PluginOrigin,
 }
 
-/// A factory: builds a plugin from its `params` table, validating it.
-pub type Factory<T> = Arc<dyn Fn(&Table) -> PluginResult<Box<T>> + Send + Sync>;
+/// A factory: builds a plugin from its context (its `params` table, validated, and the typed
+/// values of the run such as the task spec).
+pub type Factory<T> = Arc<dyn Fn(&PluginContext<'_>) -> PluginResult<Box<T>> + Send + Sync>;
 
 /// A factory of any kind, as a shared library exports them.
 #[derive(Clone)]
@@ -237,7 +238,7 @@ impl Registry {
         name: &str,
         description: &str,
         params: Vec<ParamDoc>,
-        factory: impl Fn(&Table) -> PluginResult<Box<K::Object>> + Send + Sync + 'static,
+        factory: impl Fn(&PluginContext<'_>) -> PluginResult<Box<K::Object>> + Send + Sync + 'static,
     ) -> PluginResult<()> {
         let info = PluginInfo {
             kind: K::KIND,
@@ -325,8 +326,18 @@ impl Registry {
         }
     }
 
-    /// Builds the plugin of kind `K` named (or at the library path) `name` from its `params`.
+    /// Builds the plugin of kind `K` named (or at the library path) `name` from its `params`
+    /// alone (a context with no spec and no checkpoint).
     pub fn create<K: Kind>(&self, name: &str, params: &Table) -> PluginResult<Box<K::Object>> {
+        self.create_in::<K>(name, &PluginContext::new(params))
+    }
+
+    /// Builds the plugin of kind `K` named (or at the library path) `name` from `context`.
+    pub fn create_in<K: Kind>(
+        &self,
+        name: &str,
+        context: &PluginContext<'_>,
+    ) -> PluginResult<Box<K::Object>> {
         self.resolve(K::KIND, name)?;
         let key = if is_library_path(name) {
             library_key(Path::new(name))
@@ -340,7 +351,7 @@ impl Registry {
                 .and_then(|e| K::unwrap(&e.factory))
         };
         match factory {
-            Some(f) => f(params),
+            Some(f) => f(context),
             None => Err(PluginError::failed(name, "registered under the wrong kind")),
         }
     }

@@ -10,6 +10,7 @@
 //!   `Sense`), and reads [`ActuatorCommand`] (after `Guard`). See `examples/embed-host`.
 
 mod metrics;
+mod recorder;
 mod sets;
 mod state;
 mod systems;
@@ -20,11 +21,14 @@ use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{ScheduleLabel, SingleThreadedExecutor};
 
 pub use metrics::{LatencyStats, LatencySummary, Metrics};
+pub use recorder::{EpisodeRecorder, RecordLayout};
 pub use sets::{SkilSet, configure_sets};
 pub use state::*;
 
+use crate::dataset::EpisodeData;
 use crate::plugin::{
-    Environment, EpisodeSetup, Lifecycle, PluginError, Policy, Registry, Robot, kind,
+    Environment, EpisodeSetup, Lifecycle, PluginContext, PluginError, Policy, Registry, Robot,
+    kind,
 };
 use crate::safety::{BasicGuard, CommandGuard, SafetyConfig, SafetyGuard};
 use crate::spec::{SpecError, TaskSpec};
@@ -89,6 +93,9 @@ pub fn add_to_schedule(schedule: &mut Schedule) {
         systems::guard.in_set(SkilSet::Guard),
         systems::act.in_set(SkilSet::Act),
         systems::step_environment.in_set(SkilSet::Step),
+        recorder::record
+            .in_set(SkilSet::Evaluate)
+            .before(systems::evaluate),
         systems::evaluate.in_set(SkilSet::Evaluate),
     ));
 }
@@ -116,6 +123,8 @@ pub fn init_world(world: &mut World, config: &RuntimeConfig) -> (Entity, Entity)
     world.insert_resource(Faults::default());
     world.insert_resource(ActionQueue::default());
     world.insert_resource(LastSafeCommand::default());
+    world.insert_resource(LastRejection::default());
+    world.insert_resource(EpisodeRecorder::default());
     world.insert_resource(Observations(ObsWindow::new(config.obs_horizon)));
     world.insert_resource(GuardStage::new(Box::new(BasicGuard)));
     let robot = world
@@ -123,6 +132,7 @@ pub fn init_world(world: &mut World, config: &RuntimeConfig) -> (Entity, Entity)
             RobotEntity,
             SensedState(RobotState::zeros(0)),
             ProposedCommand::default(),
+            DecidedAction::default(),
             ActuatorCommand::default(),
         ))
         .id();
@@ -157,9 +167,24 @@ pub fn begin_episode(world: &mut World, setup: EpisodeSetup) {
     if let Some(mut s) = world.get_resource_mut::<LastSafeCommand>() {
         s.0 = None;
     }
+    if let Some(mut r) = world.get_resource_mut::<LastRejection>() {
+        r.0 = None;
+    }
+    if let Some(mut r) = world.get_resource_mut::<EpisodeRecorder>() {
+        r.begin();
+    }
     if let Some(mut f) = world.get_resource_mut::<Faults>() {
         f.0.clear();
     }
+}
+
+/// Plugins a caller supplies to [`Runtime::from_spec_with`] instead of those the spec names.
+#[derive(Default)]
+pub struct Supplied {
+    /// Used instead of `[task] environment`'s plugin (also when the spec names none).
+    pub environment: Option<Box<dyn Environment>>,
+    /// Used instead of `[policy] plugin`'s.
+    pub policy: Option<Box<dyn Policy>>,
 }
 
 /// What one episode came to.
@@ -200,9 +225,24 @@ impl Runtime {
     }
 
     /// Builds the runtime a spec describes: its control rate and step limit, the robot, and,
-    /// where the spec names them, the environment and the policy (created through `registry`).
+    /// where the spec names them, the environment and the policy (created through `registry`,
+    /// each factory given the parsed spec in its [`PluginContext`]).
     pub fn from_spec(spec: &TaskSpec, registry: &Registry) -> Result<Self, RuntimeError> {
-        let obs_horizon = spec.policy.as_ref().map_or(1, |p| p.obs_horizon);
+        Self::from_spec_with(spec, registry, Supplied::default())
+    }
+
+    /// [`Runtime::from_spec`] with plugins the caller built itself in place of the ones the
+    /// spec names (a simulator it keeps a handle to, a policy with its checkpoint, a scripted
+    /// expert). The robot and its guard always come from the spec.
+    pub fn from_spec_with(
+        spec: &TaskSpec,
+        registry: &Registry,
+        supplied: Supplied,
+    ) -> Result<Self, RuntimeError> {
+        let obs_horizon = match &supplied.policy {
+            Some(p) => p.info().obs_horizon,
+            None => spec.policy.as_ref().map_or(1, |p| p.obs_horizon),
+        };
         let config = RuntimeConfig {
             control_hz: spec.task.control_hz,
             max_steps: u64::from(spec.task.max_steps),
@@ -210,8 +250,9 @@ impl Runtime {
             pacing: Pacing::AsFastAsPossible,
         };
         let mut rt = Self::new(config);
+        let robot_context = PluginContext::new(&spec.robot.params).with_spec(spec);
         let robot = registry
-            .create::<kind::RobotKind>(&spec.plugin_name(&spec.robot.plugin), &spec.robot.params)
+            .create_in::<kind::RobotKind>(&spec.plugin_name(&spec.robot.plugin), &robot_context)
             .map_err(|e| spec.error_at("robot.plugin", e.to_string()))?;
         // The full guard needs the robot's kinematic model; robots without one keep BasicGuard.
         if let Some(model) = robot.model() {
@@ -220,26 +261,40 @@ impl Runtime {
             rt = rt.with_guard(Box::new(guard));
         }
         let mut robot = robot;
-        if let Some(env) = &spec.task.environment {
-            // The environment factory gets the spec's file: a simulator builds its scene, camera
-            // and success predicates from the whole spec, not from a params table.
-            let mut params = toml::Table::new();
-            params.insert(
-                "spec_path".into(),
-                toml::Value::String(spec.path().display().to_string()),
-            );
-            let mut env = registry
-                .create::<kind::Env>(&spec.plugin_name(env), &params)
-                .map_err(|e| spec.error_at("task.environment", e.to_string()))?;
+        let env = match (supplied.environment, &spec.task.environment) {
+            (Some(env), _) => Some(env),
+            // An environment has no params table of its own: it reads the spec's sections
+            // (a simulator its scene, camera and success predicates) from the context.
+            (None, Some(name)) => {
+                let empty = toml::Table::new();
+                let context = PluginContext::new(&empty).with_spec(spec);
+                Some(
+                    registry
+                        .create_in::<kind::Env>(&spec.plugin_name(name), &context)
+                        .map_err(|e| spec.error_at("task.environment", e.to_string()))?,
+                )
+            }
+            (None, None) => None,
+        };
+        if let Some(mut env) = env {
             env.connect_robot(robot.as_mut())
                 .map_err(|e| spec.error_at("task.environment", e.to_string()))?;
             rt = rt.with_environment(env);
         }
         rt = rt.with_robot(robot);
-        if let Some(p) = &spec.policy {
-            let policy = registry
-                .create::<kind::PolicyKind>(&spec.plugin_name(&p.plugin), &p.params)
-                .map_err(|e| spec.error_at("policy.plugin", e.to_string()))?;
+        let policy = match (supplied.policy, &spec.policy) {
+            (Some(policy), _) => Some(policy),
+            (None, Some(p)) => {
+                let context = PluginContext::new(&p.params).with_spec(spec);
+                Some(
+                    registry
+                        .create_in::<kind::PolicyKind>(&spec.plugin_name(&p.plugin), &context)
+                        .map_err(|e| spec.error_at("policy.plugin", e.to_string()))?,
+                )
+            }
+            (None, None) => None,
+        };
+        if let Some(policy) = policy {
             rt = rt.with_policy(policy);
         }
         Ok(rt)
@@ -298,6 +353,38 @@ impl Runtime {
     /// The current episode.
     pub fn episode(&self) -> &Episode {
         self.world.resource::<Episode>()
+    }
+    /// Records every following episode (frames of `layout`'s sizes) until called with `None`;
+    /// [`Runtime::take_recording`] returns each episode's recording.
+    pub fn record_episodes(&mut self, layout: Option<RecordLayout>) {
+        self.world
+            .resource_mut::<EpisodeRecorder>()
+            .set_layout(layout);
+    }
+    /// The recording of the current episode so far (one entry per tick that executed an
+    /// action), leaving none; `None` when recording is off.
+    pub fn take_recording(&mut self) -> Option<EpisodeData> {
+        self.world.resource_mut::<EpisodeRecorder>().take()
+    }
+    /// Why the guard last refused a command in this episode.
+    pub fn last_rejection(&self) -> Option<&str> {
+        self.world.resource::<LastRejection>().0.as_deref()
+    }
+    /// Control ticks run in this episode.
+    pub fn steps(&self) -> u64 {
+        self.world.resource::<Clock>().tick
+    }
+    /// The action executed in the last tick (before it became a command).
+    pub fn last_action(&self) -> Option<&crate::types::Action> {
+        self.world
+            .get::<DecidedAction>(self.robot)
+            .and_then(|a| a.0.as_ref())
+    }
+    /// The latest camera frame (rendered in the last tick's `Sense`).
+    pub fn latest_frame(&self) -> Option<&crate::types::CameraFrame> {
+        self.world
+            .get::<LatestFrame>(self.camera)
+            .and_then(|f| f.0.as_ref())
     }
     /// The command that passed the guard in the last tick.
     pub fn last_command(&self) -> Option<&crate::types::Command> {

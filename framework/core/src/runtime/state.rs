@@ -35,6 +35,11 @@ pub struct ActuatorCommand(pub Option<Command>);
 #[derive(Component, Debug, Clone, Default, PartialEq)]
 pub struct ProposedCommand(pub Option<Command>);
 
+/// The action the policy's chunk gave for this tick (before it became a command), written in
+/// `Decide`; `None` in a tick without one.
+#[derive(Component, Debug, Clone, Default, PartialEq)]
+pub struct DecidedAction(pub Option<Action>);
+
 /// The keypoint descriptors of the latest frame, written in `Perceive`.
 #[derive(Component, Debug, Clone, Default, PartialEq)]
 pub struct LatestDescriptors(pub Option<DescriptorFrame>);
@@ -137,6 +142,10 @@ pub struct ActionQueue(pub VecDeque<Action>);
 /// The last command the guard let through, held when a command is rejected.
 #[derive(Resource, Debug, Clone, Default)]
 pub struct LastSafeCommand(pub Option<Command>);
+
+/// Why the guard last refused a command in this episode.
+#[derive(Resource, Debug, Clone, Default)]
+pub struct LastRejection(pub Option<String>);
 
 /// A plugin error raised by a system during a tick.
 #[derive(Debug, Clone, PartialEq)]

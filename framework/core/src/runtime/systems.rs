@@ -92,7 +92,10 @@ pub(super) fn perceive(
 pub(super) fn decide(
     policy: Option<ResMut<PolicyPlugin>>,
     robot: Option<ResMut<RobotPlugin>>,
-    mut robots: Query<(&SensedState, &mut ProposedCommand), With<RobotEntity>>,
+    mut robots: Query<
+        (&SensedState, &mut ProposedCommand, &mut DecidedAction),
+        With<RobotEntity>,
+    >,
     cameras: Query<&LatestDescriptors, With<CameraEntity>>,
     mut obs: ResMut<Observations>,
     mut queue: ResMut<ActionQueue>,
@@ -101,10 +104,11 @@ pub(super) fn decide(
     mut metrics: ResMut<Metrics>,
     mut faults: ResMut<Faults>,
 ) {
-    let Ok((state, mut proposed)) = robots.single_mut() else {
+    let Ok((state, mut proposed, mut decided)) = robots.single_mut() else {
         return;
     };
     proposed.0 = None;
+    decided.0 = None;
     if !running(&episode) {
         return;
     }
@@ -113,6 +117,7 @@ pub(super) fn decide(
         robot_state: state.0.vector(),
         stamp: clock.time,
     });
+    obs.0.set_latest_state(state.0.clone());
     if queue.0.is_empty()
         && let Some(mut policy) = policy
     {
@@ -126,6 +131,7 @@ pub(super) fn decide(
     let Some(action) = queue.0.pop_front() else {
         return;
     };
+    decided.0 = Some(action.clone());
     let command = match robot {
         Some(mut robot) => robot.get().action_to_command(&action, &state.0),
         // Without a robot plugin the action is read as joint position targets.
@@ -152,6 +158,7 @@ pub(super) fn guard(
     mut guard: ResMut<GuardStage>,
     mut robots: Query<(&SensedState, &ProposedCommand, &mut ActuatorCommand), With<RobotEntity>>,
     mut last_safe: ResMut<LastSafeCommand>,
+    mut last_rejection: ResMut<LastRejection>,
     mut metrics: ResMut<Metrics>,
 ) {
     let Ok((state, proposed, mut out)) = robots.single_mut() else {
@@ -174,6 +181,7 @@ pub(super) fn guard(
         Verdict::Reject { reason } => {
             metrics.count("guard_reject");
             tracing::warn!(%reason, "guard rejected a command; holding the last safe one");
+            last_rejection.0 = Some(reason.to_string());
             out.0 = Some(
                 last_safe
                     .0

@@ -289,3 +289,53 @@ fn rejected_commands_hold_the_last_safe_one() {
     assert_eq!(a, [0.1, 0.2, 0.2, 0.2, 0.2]);
     assert_eq!(rt.metrics().counter("guard_reject"), 3);
 }
+
+#[test]
+fn the_recorder_appends_each_tick_frame_state_and_action() {
+    let (rt, log, _) = runtime(None);
+    let mut rt = rt.with_environment(Box::new(ReachEnv {
+        steps: 0,
+        q_a: log.clone(),
+        camera: true,
+    }));
+    rt.record_episodes(Some(RecordLayout {
+        width: 4,
+        height: 4,
+        state_dim: 7,
+        action_dim: 2,
+        segmentation: false,
+    }));
+    let s = rt.run_episode(setup()).unwrap();
+    assert_eq!(s.end, EpisodeEnd::Success);
+    let data = rt.take_recording().expect("recording is on");
+    // One entry per executed tick, the success tick included.
+    assert_eq!(data.frames(), 5);
+    for t in 0..5 {
+        assert_eq!(data.action_at(t), Some(&[0.1f32, -0.1][..]), "tick {t}");
+    }
+    // The state is the one the tick's Sense read, before its action: joint a is not in the
+    // state vector, but the recorded TCP pose is the identity of RobotState::zeros.
+    assert_eq!(data.state_at(0), &[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
+    assert!(rt.take_recording().is_none(), "taken once");
+    // The next episode starts a fresh recording; without recording on there is none.
+    rt.reset_episode(setup()).unwrap();
+    rt.tick();
+    assert_eq!(rt.take_recording().map(|d| d.frames()), Some(1));
+    rt.record_episodes(None);
+    rt.run_episode(setup()).unwrap();
+    assert!(rt.take_recording().is_none());
+}
+
+#[test]
+fn the_last_rejection_is_kept_for_the_episode() {
+    let (rt, _, _) = runtime(None);
+    let mut rt = rt.with_guard(Box::new(LimitGuard));
+    rt.reset_episode(setup()).unwrap();
+    for _ in 0..3 {
+        rt.tick();
+    }
+    assert!(rt.last_rejection().is_some_and(|r| r.contains("±0.25")));
+    assert_eq!(rt.last_action(), Some(&vec![0.1f32, -0.1]));
+    rt.reset_episode(setup()).unwrap();
+    assert_eq!(rt.last_rejection(), None);
+}

@@ -2,7 +2,7 @@
 
 use std::collections::VecDeque;
 
-use super::DescriptorFrame;
+use super::{DescriptorFrame, RobotState};
 
 /// What the policy sees of one control tick.
 #[derive(Debug, Clone, PartialEq)]
@@ -23,6 +23,8 @@ pub struct ObsFrame {
 pub struct ObsWindow {
     horizon: usize,
     frames: VecDeque<ObsFrame>,
+    /// The full state behind the newest frame's vector.
+    latest_state: Option<RobotState>,
 }
 
 impl ObsWindow {
@@ -32,6 +34,7 @@ impl ObsWindow {
         Self {
             horizon,
             frames: VecDeque::with_capacity(horizon),
+            latest_state: None,
         }
     }
 
@@ -50,6 +53,19 @@ impl ObsWindow {
     /// Forgets every frame (episode reset).
     pub fn clear(&mut self) {
         self.frames.clear();
+        self.latest_state = None;
+    }
+
+    /// Records the full robot state the newest frame's `robot_state` vector was made from.
+    pub fn set_latest_state(&mut self, state: RobotState) {
+        self.latest_state = Some(state);
+    }
+
+    /// The full robot state (joint positions, f64 TCP pose, gripper) of the newest tick, as the
+    /// robot plugin reported it. Policies that plan in task space (scripted experts,
+    /// teleoperation) read it; learned policies use the frames' `robot_state` vectors.
+    pub fn latest_state(&self) -> Option<&RobotState> {
+        self.latest_state.as_ref()
     }
     /// The observation horizon T_o.
     pub fn horizon(&self) -> usize {

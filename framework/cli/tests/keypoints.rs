@@ -135,7 +135,7 @@ fn weights_list_shows_the_cached_file_with_its_hash() {
 fn sim_dataset(dir: &Path, frames: u64) {
     let registry = skil_registry();
     let spec = TaskSpec::validate(&root().join(CUP), &registry).unwrap();
-    let mut task = skil_sim::SimTask::from_spec(&spec, &registry).unwrap();
+    let mut task = skil_sim::SimRun::from_spec(&spec, &registry).unwrap();
     let mut rendered = Vec::new();
     for seed in 0..frames {
         task.reset(&EpisodeSetup {

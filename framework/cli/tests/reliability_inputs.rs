@@ -96,7 +96,7 @@ fn sim_dataset(dir: &Path, episodes: u64) {
     skil_sim::register(&r).unwrap();
     skil_policy_skil::register(&r).unwrap();
     let spec = TaskSpec::validate(&root().join(CUP), &r).unwrap();
-    let mut task = skil_sim::SimTask::from_spec(&spec, &r).unwrap();
+    let mut task = skil_sim::SimRun::from_spec(&spec, &r).unwrap();
     let mut writer = None;
     for e in 0..episodes {
         let mut frames = Vec::new();

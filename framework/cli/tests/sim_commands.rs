@@ -92,3 +92,60 @@ fn a_spec_without_an_expert_cannot_be_collected() {
     assert!(!o.status.success());
     assert!(text(&o).contains("no [[expert.phase]]"), "{}", text(&o));
 }
+
+/// One control path: the expert `skil collect` records and the same expert run by `skil eval
+/// --expert` as the runtime's policy execute the same action from the same state and camera
+/// frame at every tick.
+#[test]
+fn collected_and_evaluated_expert_episodes_are_identical_tick_by_tick() {
+    let dir = tempfile::tempdir().unwrap();
+    let demos = dir.path().join("demos");
+    let o = skil(&[
+        "collect",
+        "tasks/metaworld/button_press.toml",
+        "--episodes",
+        "1",
+        "--seed",
+        "3",
+        "--out",
+        demos.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let demos = skil_core::dataset::Dataset::open(&demos).unwrap();
+    let seed = demos.meta().episodes[0].seed.unwrap().to_string();
+
+    let rollouts = dir.path().join("rollouts");
+    let report = dir.path().join("report");
+    let o = skil(&[
+        "eval",
+        "tasks/metaworld/button_press.toml",
+        "--expert",
+        "--split",
+        "train",
+        "--episodes",
+        "1",
+        "--seed",
+        &seed,
+        "--record",
+        rollouts.to_str().unwrap(),
+        "--out",
+        report.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("1/1 = 100 %"), "{}", text(&o));
+    let rollouts = skil_core::dataset::Dataset::open(&rollouts).unwrap();
+
+    let (a, b) = (
+        demos.load_episode(0).unwrap(),
+        rollouts.load_episode(0).unwrap(),
+    );
+    assert!(a.frames() > 10, "{} ticks", a.frames());
+    assert_eq!(a.frames(), b.frames(), "episode lengths");
+    for t in 0..a.frames() {
+        assert_eq!(a.action_at(t), b.action_at(t), "action of tick {t}");
+        assert_eq!(a.state_at(t), b.state_at(t), "state of tick {t}");
+    }
+    assert!(a.rgb() == b.rgb() && a.depth() == b.depth() && a.seg() == b.seg());
+    let (ma, mb) = (&demos.meta().episodes[0], &rollouts.meta().episodes[0]);
+    assert_eq!((ma.seed, ma.success, &ma.labels), (mb.seed, mb.success, &mb.labels));
+}

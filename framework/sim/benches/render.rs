@@ -85,17 +85,18 @@ fn bench(c: &mut Criterion) {
             situation: 0,
             instance: None,
         };
-        let mut state = task.reset(&setup).expect("reset");
+        task.reset(&setup).expect("reset");
         g.bench_function(format!("expert_tick_{size}"), |b| {
             b.iter(|| {
-                let frame = task.render();
-                let (_, status) = task.expert_tick(&state).expect("tick");
-                state = if matches!(status, skil_sim::ExpertStatus::Running { .. }) {
-                    task.state().expect("state")
-                } else {
-                    task.reset(&setup).expect("reset")
-                };
-                frame
+                let end = task.runtime_mut().tick();
+                let running = matches!(
+                    task.expert().map(skil_sim::ExpertProgress::status),
+                    Some(skil_sim::ExpertStatus::Running { .. })
+                );
+                if end.is_some() || !running {
+                    task.reset(&setup).expect("reset");
+                }
+                end
             })
         });
     }
@@ -103,17 +104,19 @@ fn bench(c: &mut Criterion) {
 }
 
 /// The pick-mouse task with its Franka, camera resized to `size`².
-fn expert_task(size: u32) -> skil_sim::SimTask {
+fn expert_task(size: u32) -> skil_sim::SimRun {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let spec = TaskSpec::load(&root.join("tasks/real/pick_mouse.toml")).expect("pick_mouse spec");
     let registry = skil_core::plugin::Registry::new();
     skil_robot_franka::register(&registry).expect("franka");
-    let mut task = skil_sim::SimTask::from_spec(&spec, &registry).expect("pick_mouse task");
-    let e = *task.env().camera().extrinsics();
-    task.env_mut().set_camera(RayCamera::new(
+    let task = skil_sim::SimRun::from_spec(&spec, &registry).expect("pick_mouse task");
+    let mut env = task.env();
+    let e = *env.camera().extrinsics();
+    env.set_camera(RayCamera::new(
         CameraIntrinsics::from_fov_y(size, size, 55.0),
         e,
     ));
+    drop(env);
     task
 }
 

@@ -7,11 +7,13 @@ use skil_core::dataset::{
     CameraMeta, DatasetError, DatasetHeader, DatasetMeta, DatasetWriter, EpisodeData, EpisodeInfo,
     spec_hash,
 };
-use skil_core::plugin::{EpisodeSetup, PluginError, Split};
+use skil_core::plugin::{EpisodeSetup, PluginError, RobotInfo, Split};
+use skil_core::runtime::{EpisodeEnd, RecordLayout, Runtime};
 use skil_core::spec::TaskSpec;
+use skil_core::types::SegmentLabels;
 
 use crate::expert::ExpertStatus;
-use crate::task::{GuardOutcome, SimTask};
+use crate::run::SimRun;
 
 /// Ticks an expert that finished its program may wait for the success predicate (objects
 /// settling after a release).
@@ -36,28 +38,46 @@ pub struct ExpertEpisode {
     pub last_rejection: Option<String>,
 }
 
+/// The sizes of the frames `run` records: its camera's image, its robot's state and action.
+pub fn record_layout(run: &SimRun) -> RecordLayout {
+    let k = *run.env().camera().intrinsics();
+    RecordLayout {
+        width: k.width,
+        height: k.height,
+        state_dim: run.robot_info().state_dim,
+        action_dim: run.robot_info().action_dim,
+        segmentation: true,
+    }
+}
+
 /// Runs the expert for one episode of `setup` (recording camera frames, states and actions when
 /// `record`). The episode ends at success, when a task object falls, when the expert fails a
 /// phase, or at the spec's `max_steps`.
 pub fn run_expert_episode(
-    task: &mut SimTask,
+    run: &mut SimRun,
     setup: &EpisodeSetup,
     record: bool,
 ) -> Result<ExpertEpisode, PluginError> {
-    let mut state = task.reset(setup)?;
-    let info = task.robot_info();
-    let mut data = None;
-    if record {
-        let k = task.env().camera().intrinsics();
-        let (w, h) = (k.width, k.height);
-        data = Some(EpisodeData::new(
-            w,
-            h,
-            info.state_dim,
-            Some(info.action_dim),
-            true,
-        ));
-    }
+    run_expert_episode_with(run, setup, record, |_| {})
+}
+
+/// [`run_expert_episode`], calling `on_tick` with the runtime after every tick (to read its
+/// camera frame, command or metrics).
+pub fn run_expert_episode_with(
+    run: &mut SimRun,
+    setup: &EpisodeSetup,
+    record: bool,
+    mut on_tick: impl FnMut(&Runtime),
+) -> Result<ExpertEpisode, PluginError> {
+    let progress = run.expert().cloned().ok_or_else(|| {
+        PluginError::failed("sim", "the task spec has no [[expert.phase]] program")
+    })?;
+    let layout = record.then(|| record_layout(run));
+    let rt = run.runtime_mut();
+    rt.record_episodes(layout);
+    let (clamps, rejections) = guard_counts(rt);
+    rt.reset_episode(setup.clone())
+        .map_err(|e| PluginError::failed("sim", e))?;
     let mut out = ExpertEpisode {
         data: None,
         success: false,
@@ -68,37 +88,30 @@ pub fn run_expert_episode(
         last_rejection: None,
     };
     let mut after_done = 0;
-    for _ in 0..task.max_steps() {
-        let frame = record.then(|| task.render());
-        let (tick, status) = task.expert_tick(&state)?;
+    loop {
+        let end = run.runtime_mut().tick();
         out.steps += 1;
-        match &tick.guard {
-            GuardOutcome::Accepted => {}
-            GuardOutcome::Clamped(_) => out.guard_clamps += 1,
-            GuardOutcome::Rejected(reason) => {
-                out.guard_rejections += 1;
-                out.last_rejection = Some(reason.clone());
+        on_tick(run.runtime());
+        match &end {
+            Some(EpisodeEnd::Success) => {
+                out.success = true;
+                break;
             }
+            Some(EpisodeEnd::Failed) => {
+                out.failure = Some(
+                    run.env()
+                        .object_fell()
+                        .map(|o| format!("`{o}` fell off the table"))
+                        .unwrap_or_else(|| "the task can no longer succeed".into()),
+                );
+                break;
+            }
+            // A plugin (robot, simulator, the expert's action mapping) failed: not a failed
+            // demonstration but an error of the run.
+            Some(EpisodeEnd::Fault(reason)) => return Err(PluginError::failed("sim", reason)),
+            Some(EpisodeEnd::Timeout) | None => {}
         }
-        if let (Some(d), Some(f)) = (data.as_mut(), frame.as_ref()) {
-            d.push_frame(f, &tick.state.vector(), Some(&tick.action))
-                .map_err(|e| PluginError::failed("collect", e.to_string()))?;
-        }
-        let st = task.status()?;
-        if st.success {
-            out.success = true;
-            break;
-        }
-        if st.failed {
-            out.failure = Some(
-                task.env()
-                    .object_fell()
-                    .map(|o| format!("`{o}` fell off the table"))
-                    .unwrap_or_else(|| "the task can no longer succeed".into()),
-            );
-            break;
-        }
-        match status {
+        match progress.status() {
             ExpertStatus::Failed(reason) => {
                 out.failure = Some(reason);
                 break;
@@ -106,10 +119,10 @@ pub fn run_expert_episode(
             ExpertStatus::Done => {
                 after_done += 1;
                 if after_done > SETTLE_TICKS {
-                    let unmet: Vec<String> = task
-                        .env()
+                    let env = run.env();
+                    let unmet: Vec<String> = env
                         .success()
-                        .explain(task.env().world())
+                        .explain(env.world())
                         .into_iter()
                         .filter(|(_, ok)| !ok)
                         .map(|(d, _)| d)
@@ -123,13 +136,26 @@ pub fn run_expert_episode(
             }
             ExpertStatus::Running { .. } => {}
         }
-        state = task.state()?;
+        if end.is_some() {
+            break;
+        }
     }
     if !out.success && out.failure.is_none() {
-        out.failure = Some(format!("no success within {} steps", task.max_steps()));
+        out.failure = Some(format!("no success within {} steps", run.max_steps()));
     }
-    out.data = data;
+    let rt = run.runtime_mut();
+    let (clamps_now, rejections_now) = guard_counts(rt);
+    out.guard_clamps = (clamps_now - clamps) as u32;
+    out.guard_rejections = (rejections_now - rejections) as u32;
+    out.last_rejection = rt.last_rejection().map(str::to_string);
+    out.data = rt.take_recording();
     Ok(out)
+}
+
+/// The guard's clamp and rejection counts of the runtime so far.
+fn guard_counts(rt: &Runtime) -> (u64, u64) {
+    let m = rt.metrics();
+    (m.counter("guard_clamp"), m.counter("guard_reject"))
 }
 
 /// What `collect` is asked for.
@@ -189,23 +215,12 @@ pub struct CollectSummary {
 /// the same spec and options give byte-identical datasets.
 pub fn collect(
     spec: &TaskSpec,
-    task: &mut SimTask,
+    task: &mut SimRun,
     out: &Path,
     options: &CollectOptions,
     mut progress: impl FnMut(usize, usize, &ExpertEpisode),
 ) -> Result<CollectSummary, CollectError> {
-    let info = task.robot_info();
-    let (k, e) = spec.camera_model().ok_or_else(|| {
-        CollectError::Plugin(PluginError::failed("collect", "the spec has no [camera]"))
-    })?;
-    let header = DatasetHeader::new(
-        &spec_hash(spec)?,
-        &spec.task.name,
-        task.robot_plugin(),
-        CameraMeta::new(&k, &e),
-        info.state_dim,
-        info.action_dim,
-    );
+    let header = dataset_header(spec, task.robot_plugin(), task.robot_info())?;
     let mut writer = DatasetWriter::create(out, header, options.overwrite)?;
     let max_attempts = if options.max_attempts == 0 {
         options.episodes * 3 + 10
@@ -240,17 +255,8 @@ pub fn collect(
             && let Some(data) = &ep.data
         {
             let labels = task.env().segments().labels();
-            let entry = writer.write_episode(
-                data,
-                EpisodeInfo {
-                    embodiment: task.robot_plugin().to_string(),
-                    seed: Some(seed),
-                    split: Some(split_name(options.split).into()),
-                    situation: Some(options.situation),
-                    success: Some(ep.success),
-                    labels: Some(labels),
-                },
-            )?;
+            let info = episode_info(task.robot_plugin(), &setup, ep.success, Some(labels));
+            let entry = writer.write_episode(data, info)?;
             summary.frames += entry.frames;
             summary.bytes += std::fs::metadata(out.join(&entry.file))
                 .map(|m| m.len())
@@ -274,6 +280,43 @@ pub fn collect(
         });
     }
     Ok(summary)
+}
+
+/// The header of a dataset of `spec`'s episodes by the robot plugin `robot` (named as in the
+/// spec) with `info`'s dimensions.
+pub fn dataset_header(
+    spec: &TaskSpec,
+    robot: &str,
+    info: &RobotInfo,
+) -> Result<DatasetHeader, CollectError> {
+    let (k, e) = spec.camera_model().ok_or_else(|| {
+        CollectError::Plugin(PluginError::failed("collect", "the spec has no [camera]"))
+    })?;
+    Ok(DatasetHeader::new(
+        &spec_hash(spec)?,
+        &spec.task.name,
+        robot,
+        CameraMeta::new(&k, &e),
+        info.state_dim,
+        info.action_dim,
+    ))
+}
+
+/// What a dataset records about a simulated episode of `setup` by `robot`.
+pub fn episode_info(
+    robot: &str,
+    setup: &EpisodeSetup,
+    success: bool,
+    labels: Option<SegmentLabels>,
+) -> EpisodeInfo {
+    EpisodeInfo {
+        embodiment: robot.to_string(),
+        seed: Some(setup.seed),
+        split: Some(split_name(setup.split).into()),
+        situation: Some(setup.situation),
+        success: Some(success),
+        labels,
+    }
 }
 
 /// `train` or `test`.

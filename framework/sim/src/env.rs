@@ -6,8 +6,8 @@ use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{ScheduleLabel, SingleThreadedExecutor};
 use skil_core::kinematics::RobotModel;
 use skil_core::plugin::{
-    Environment, EpisodeSetup, ParamDoc, ParamReader, PluginError, PluginResult, Registry, Robot,
-    Split, TaskStatus, kind,
+    Environment, EpisodeSetup, ParamReader, PluginError, PluginResult, Registry, Robot, Split,
+    TaskStatus, kind,
 };
 use skil_core::runtime::SkilSet;
 use skil_core::spec::{Predicate, SpecError, SpecErrors, TaskSpec};
@@ -281,31 +281,24 @@ impl SimEnvironment {
 /// Name of the simulator in the plugin registry (`task.environment = "sim"`).
 pub const PLUGIN_NAME: &str = "sim";
 
-/// Registers the simulator as the environment plugin `sim`. Its factory reads the task spec at
-/// `spec_path` (which `Runtime::from_spec` passes in) and builds [`SimEnvironment::from_spec`].
+/// Registers the simulator as the environment plugin `sim`. Its factory builds
+/// [`SimEnvironment::from_spec`] from the task spec in its context (which `Runtime::from_spec`
+/// gives every environment factory); it takes no parameters.
 pub fn register(registry: &Registry) -> PluginResult<()> {
     registry.register::<kind::Env>(
         PLUGIN_NAME,
         "the SKIL simulator: rapier3d physics, ray-cast RGB-D camera, procedural objects",
-        vec![ParamDoc::new(
-            "spec_path",
-            "string, path",
-            "set by the runtime",
-            "the task spec whose [scene], [camera] and [success] the simulator builds",
-        )],
-        |params| {
-            let mut p = ParamReader::new(params, "task.environment");
-            let path = p.str("spec_path", "")?.to_string();
-            p.finish()?;
-            if path.is_empty() {
-                return Err(PluginError::Param {
-                    key: "task.environment.spec_path".into(),
-                    message: "missing: the simulator is built from a task spec file".into(),
-                });
-            }
-            let spec = TaskSpec::load(std::path::Path::new(&path))
-                .map_err(|e| PluginError::failed(PLUGIN_NAME, e.to_string()))?;
-            let env = SimEnvironment::from_spec(&spec)
+        vec![],
+        |ctx| {
+            ParamReader::new(ctx, "task.environment").finish()?;
+            let spec = ctx.spec().ok_or_else(|| {
+                PluginError::failed(
+                    PLUGIN_NAME,
+                    "the simulator is built from a task spec ([scene], [camera], [success]); \
+                     create it with a context that holds one",
+                )
+            })?;
+            let env = SimEnvironment::from_spec(spec)
                 .map_err(|e| PluginError::failed(PLUGIN_NAME, e.to_string()))?;
             Ok(Box::new(env))
         },

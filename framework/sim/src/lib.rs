@@ -10,26 +10,31 @@ pub mod contact;
 pub mod env;
 pub mod error;
 pub mod expert;
+pub mod expert_policy;
 pub mod objects;
 pub mod physics;
 pub mod robot;
+pub mod run;
 pub mod scene;
 pub mod segment;
+pub mod shared;
 pub mod shape;
 pub mod success;
-pub mod task;
 pub mod view;
 
 pub use camera::{DepthNoise, Lighting, RayCamera, RenderItem, RenderScene};
 pub use collect::{
-    CollectError, CollectOptions, CollectSummary, ExpertEpisode, collect, run_expert_episode,
+    CollectError, CollectOptions, CollectSummary, ExpertEpisode, collect, record_layout,
+    run_expert_episode, run_expert_episode_with,
 };
 pub use env::{PLUGIN_NAME, SimEnvironment, add_sim_systems, register};
 pub use error::{SimError, SimResult};
 pub use expert::{Expert, ExpertStatus, ExpertStep};
+pub use expert_policy::{ExpertPolicy, ExpertProgress};
 pub use robot::{RobotAttachment, SimJointBackend, SimRobot};
 pub use scene::{BuiltScene, SceneConfig};
 pub use segment::{Segment, SegmentKind, SegmentTable};
 pub use success::SuccessCheck;
-pub use task::{GuardOutcome, SimTask, TickOutcome};
+pub use run::SimRun;
+pub use shared::SimHandle;
 pub use view::SceneView;

@@ -8,7 +8,7 @@ use common::{registry, task_path};
 use skil_core::dataset::Dataset;
 use skil_core::plugin::{EpisodeSetup, Split};
 use skil_core::spec::TaskSpec;
-use skil_sim::{CollectOptions, SimTask, collect, run_expert_episode};
+use skil_sim::{CollectOptions, SimRun, collect, run_expert_episode};
 
 fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
     let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
@@ -36,7 +36,7 @@ fn same_spec_and_seed_give_byte_identical_datasets_that_reload() {
     let dirs = [tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap()];
     let mut summaries = Vec::new();
     for d in &dirs {
-        let mut task = SimTask::from_spec(&spec, &registry()).unwrap();
+        let mut task = SimRun::from_spec(&spec, &registry()).unwrap();
         summaries.push(collect(&spec, &mut task, d.path(), &options, |_, _, _| {}).unwrap());
     }
     assert_eq!(summaries[0].written, 2);
@@ -56,7 +56,7 @@ fn same_spec_and_seed_give_byte_identical_datasets_that_reload() {
     assert!(seg.as_slice().iter().any(|id| ids.contains(id)));
 
     // A non-empty folder is refused unless asked.
-    let mut task = SimTask::from_spec(&spec, &registry()).unwrap();
+    let mut task = SimRun::from_spec(&spec, &registry()).unwrap();
     let err = collect(&spec, &mut task, dirs[0].path(), &options, |_, _, _| {}).unwrap_err();
     assert!(err.to_string().contains("not empty"), "{err}");
 }
@@ -74,7 +74,7 @@ fn an_unreachable_expert_target_fails_naming_the_phase() {
     let path = dir.path().join("far.toml");
     std::fs::write(&path, text).unwrap();
     let spec = TaskSpec::load(&path).unwrap();
-    let mut task = SimTask::from_spec(&spec, &registry()).unwrap();
+    let mut task = SimRun::from_spec(&spec, &registry()).unwrap();
     let setup = EpisodeSetup {
         seed: 0,
         split: Split::Train,
@@ -88,4 +88,28 @@ fn an_unreachable_expert_target_fails_naming_the_phase() {
         reason.contains("phase `above mouse`") && reason.contains("did not reach"),
         "{reason}"
     );
+}
+
+#[test]
+fn an_expert_episode_ends_in_success_through_the_runtime() {
+    let spec = TaskSpec::load(&task_path("metaworld/button_press.toml")).unwrap();
+    let mut run = SimRun::from_spec(&spec, &registry()).unwrap();
+    assert!(run.has_expert());
+    let setup = EpisodeSetup {
+        seed: 3,
+        split: Split::Train,
+        situation: 0,
+        instance: None,
+    };
+    run.reset(&setup).unwrap();
+    // Ticks of the runtime alone, with the expert as its policy: the Evaluate set ends the
+    // episode when the success predicate holds.
+    let end = loop {
+        if let Some(end) = run.runtime_mut().tick() {
+            break end;
+        }
+    };
+    assert_eq!(end, skil_core::runtime::EpisodeEnd::Success);
+    assert!(run.runtime().steps() < u64::from(run.max_steps()));
+    assert!(run.runtime().last_action().is_some());
 }

@@ -9,7 +9,7 @@ mod common;
 use common::{registry, task_path};
 use skil_core::plugin::{EpisodeSetup, Split};
 use skil_core::spec::TaskSpec;
-use skil_sim::{SimTask, run_expert_episode};
+use skil_sim::{SimRun, run_expert_episode};
 
 const TASKS: [&str; 5] = [
     "real/pick_mouse.toml",
@@ -19,9 +19,9 @@ const TASKS: [&str; 5] = [
     "dexart/laptop.toml",
 ];
 
-fn sim_task(rel: &str) -> SimTask {
+fn sim_task(rel: &str) -> SimRun {
     let spec = TaskSpec::load(&task_path(rel)).unwrap_or_else(|e| panic!("{rel}: {e}"));
-    SimTask::from_spec(&spec, &registry()).unwrap_or_else(|e| panic!("{rel}: {e}"))
+    SimRun::from_spec(&spec, &registry()).unwrap_or_else(|e| panic!("{rel}: {e}"))
 }
 
 /// Success rate of `seeds` episodes, printing each failure.

@@ -396,8 +396,8 @@ pub fn register(registry: &Registry) -> PluginResult<()> {
         ParamDoc::new(
             "checkpoint",
             "path",
-            "(required)",
-            "trained policy (.safetensors)",
+            "(required unless the caller gives one)",
+            "trained policy (.safetensors); `skil eval --checkpoint` passes its file in the plugin context instead",
         ),
         ParamDoc::new(
             "seed",
@@ -440,11 +440,14 @@ pub fn register(registry: &Registry) -> PluginResult<()> {
         PLUGIN_NAME,
         "SKIL: keypoint transformer encoder + 1D U-Net diffusion head (burn, CPU)",
         docs,
-        |params| {
+        |ctx| {
             let prefix = "policy.params";
-            let mut p = ParamReader::new(params, prefix);
-            let path = p
-                .str_opt("checkpoint")?
+            let mut p = ParamReader::new(ctx, prefix);
+            let named = p.str_opt("checkpoint")?.map(Path::new);
+            // A checkpoint the caller gives (`skil eval --checkpoint`) wins over the params'.
+            let path = ctx
+                .checkpoint()
+                .or(named)
                 .ok_or_else(|| p.invalid("checkpoint", "required: path of a trained checkpoint"))?;
             let seed = p.usize("seed", 0)? as u64;
             let spec_hash = p.str_opt("spec_hash")?;
@@ -487,7 +490,7 @@ pub fn register(registry: &Registry) -> PluginResult<()> {
                 }
             }
             // The widths in the spec, if any, must be those of the checkpoint.
-            let mut widths = params.clone();
+            let mut widths = ctx.params().clone();
             widths.retain(|k, _| {
                 WIDTH_KEYS.contains(&k) && k != "ensemble" && k != "inference_steps"
             });

@@ -10,7 +10,7 @@ use skil_core::kinematics::{ModelLayout, RobotModel, UrdfTree, describe};
 use skil_core::plugin::Registry;
 use skil_core::spec::TaskSpec;
 use skil_policy_skil::SkilPolicy;
-use skil_sim::SimTask;
+use skil_sim::SimRun;
 
 /// Camera images larger than this are not simulated: rendering time grows with the pixel
 /// count, and image size limits are the spec validation's to set, not this harness's.
@@ -59,7 +59,7 @@ pub fn spec(text: &[u8], path: &Path, registry: &Registry) {
         .as_ref()
         .map_or(0, |c| u64::from(c.width) * u64::from(c.height));
     if pixels <= MAX_SIMULATED_PIXELS {
-        match SimTask::from_spec(&spec, registry) {
+        match SimRun::from_spec(&spec, registry) {
             Ok(task) => drop(task),
             Err(errors) => {
                 let _ = errors.to_string();

@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::Context;
 use skil_core::plugin::Registry;
 use skil_core::spec::TaskSpec;
-use skil_sim::{CollectOptions, SimTask, collect};
+use skil_sim::{CollectOptions, SimRun, collect};
 
 use super::reference::load_spec;
 use super::sim_args::SplitArg;
@@ -44,7 +44,7 @@ pub struct Args {
 /// Runs the expert and writes the dataset, with a progress bar and a summary.
 pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
     let spec: TaskSpec = load_spec(&args.spec, registry)?;
-    let mut task = SimTask::from_spec(&spec, registry)
+    let mut task = SimRun::from_spec(&spec, registry)
         .map_err(|e| anyhow::anyhow!("{e}"))
         .with_context(|| format!("building the simulator of {}", args.spec.display()))?;
     if !task.has_expert() {

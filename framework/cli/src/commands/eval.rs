@@ -1,7 +1,8 @@
 //! `skil eval SPEC --checkpoint CKPT`: the trained policy in the simulator, through the runtime
 //! (camera → features → keypoints → policy → guard → robot → physics → success), and a report
 //! (Markdown + JSON): success per split and situation with a 95 % interval, mean steps, guard
-//! interventions, per-stage latency; optionally a GIF per episode.
+//! interventions, per-stage latency; optionally a GIF per episode and a dataset of the episodes.
+//! `--expert` evaluates the spec's scripted expert, as a policy under the same runtime.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -9,8 +10,11 @@ use std::process::ExitCode;
 use anyhow::Context;
 use serde::Serialize;
 use skil_core::keypoints::{DepthConfig, KeypointPerception};
-use skil_core::plugin::{EpisodeSetup, Registry, Split};
-use skil_core::runtime::{EpisodeEnd, LatencySummary, LatestFrame, Metrics, Runtime};
+use skil_core::dataset::DatasetWriter;
+use skil_core::plugin::{Environment, EpisodeSetup, PluginContext, Registry, Split, kind};
+use skil_core::runtime::{
+    EpisodeEnd, LatencySummary, LatestFrame, Metrics, RecordLayout, RobotPlugin, Runtime, Supplied,
+};
 use skil_core::spec::TaskSpec;
 use skil_core::types::RgbImage;
 
@@ -26,8 +30,16 @@ pub struct Args {
     #[arg(value_name = "SPEC")]
     spec: PathBuf,
     /// The trained policy (`best.safetensors` from `skil train`).
-    #[arg(long, value_name = "FILE")]
-    checkpoint: PathBuf,
+    #[arg(long, value_name = "FILE", required_unless_present = "expert")]
+    checkpoint: Option<PathBuf>,
+    /// Evaluate the spec's scripted expert (its `[[expert.phase]]` program run as the policy)
+    /// instead of a trained one; needs `--out`.
+    #[arg(long, conflicts_with_all = ["checkpoint", "reference", "allow_spec_change"], requires = "out")]
+    expert: bool,
+    /// Also write every evaluated episode (frames, states, actions) as a dataset into DIR, in
+    /// the format `skil collect` writes demonstrations in.
+    #[arg(long, value_name = "DIR")]
+    record: Option<PathBuf>,
     /// The reference the policy was trained with (default: beside the checkpoint's dataset,
     /// `CKPT/../../reference.safetensors`).
     #[arg(long, value_name = "FILE")]
@@ -196,13 +208,15 @@ pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
     };
     let reference = args.reference.clone().or_else(|| {
         args.checkpoint
-            .parent()
+            .as_deref()
+            .and_then(Path::parent)
             .and_then(Path::parent)
             .map(|d| d.join("reference.safetensors"))
     });
     let out = args.out.clone().unwrap_or_else(|| {
         args.checkpoint
-            .parent()
+            .as_deref()
+            .and_then(Path::parent)
             .map_or_else(|| PathBuf::from("."), |d| d.join("eval"))
     });
     check_first_instance(&spec, &splits, args.first_instance)?;
@@ -218,13 +232,19 @@ pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
     if !args.overwrite {
         super::outputs::refuse_existing(&outputs, "--overwrite to replace it")?;
     }
-    let checkpoint =
-        super::checkpoint_compat::check(&spec, registry, &args.checkpoint, args.allow_spec_change)?;
+    let (mut rt, policy) = match &args.checkpoint {
+        Some(path) if !args.expert => {
+            let checkpoint =
+                super::checkpoint_compat::check(&spec, registry, path, args.allow_spec_change)?;
+            let rt = policy_runtime(&spec, registry, &checkpoint, reference.as_deref())?;
+            (rt, checkpoint.path.display().to_string())
+        }
+        _ => (expert_runtime(&spec, registry)?, "the scripted expert".to_string()),
+    };
     let report = evaluate(
         &spec,
-        registry,
-        &checkpoint,
-        reference.as_deref(),
+        &mut rt,
+        &policy,
         &splits,
         args.situation,
         Episodes {
@@ -232,7 +252,11 @@ pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
             seed: args.seed,
             first_instance: args.first_instance,
         },
-        args.gifs.then_some(out.as_path()),
+        Outputs {
+            gifs: args.gifs.then_some(out.as_path()),
+            record: args.record.as_deref(),
+            overwrite: args.overwrite,
+        },
     )?;
     let (json, md) = write_report(&report, &out)?;
     print!("{}", markdown(&report));
@@ -293,22 +317,33 @@ pub struct Episodes {
     pub first_instance: usize,
 }
 
-/// Evaluates `checkpoint` (checked against `spec` with [`checkpoint_compat::check`]) on
+/// What an evaluation writes besides its report.
+#[derive(Debug, Clone, Copy)]
+pub struct Outputs<'a> {
+    /// A GIF per episode into this folder.
+    pub gifs: Option<&'a Path>,
+    /// Every episode as a dataset into this folder.
+    pub record: Option<&'a Path>,
+    /// Replace a dataset already in `record`.
+    pub overwrite: bool,
+}
+
+/// Evaluates the policy of `rt` (named `policy` in the report: a checkpoint, or the expert) on
 /// `episodes` of each split at `situation`.
-///
-/// [`checkpoint_compat::check`]: super::checkpoint_compat::check
-#[allow(clippy::too_many_arguments)]
 pub fn evaluate(
     spec: &TaskSpec,
-    registry: &Registry,
-    checkpoint: &CheckedCheckpoint,
-    reference: Option<&Path>,
+    rt: &mut Runtime,
+    policy: &str,
     splits: &[Split],
     situation: u8,
     episodes: Episodes,
-    gifs: Option<&Path>,
+    outputs: Outputs<'_>,
 ) -> anyhow::Result<EvalReport> {
-    let mut rt = policy_runtime(spec, registry, checkpoint, reference)?;
+    let gifs = outputs.gifs;
+    let mut recorder = match outputs.record {
+        Some(dir) => Some(EpisodeRecording::create(spec, rt, dir, outputs.overwrite)?),
+        None => None,
+    };
     if let Some(dir) = gifs {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
@@ -352,11 +387,14 @@ pub fn evaluate(
                 },
             };
             let split_name = skil_sim::collect::split_name(split).to_string();
+            let success = end == EpisodeEnd::Success;
+            if let Some(r) = recorder.as_mut() {
+                r.write(rt, &setup, success)?;
+            }
             if let Some(dir) = gifs {
                 let gif = dir.join(gif_name(split, situation, setup.seed));
                 write_gif(&frames, dt, &gif)?;
             }
-            let success = end == EpisodeEnd::Success;
             succeeded += usize::from(success);
             bar.set_message(format!("{split_name}: {succeeded}/{} succeeded", k + 1));
             bar.inc(1);
@@ -378,6 +416,9 @@ pub fn evaluate(
         }
     }
     bar.finish_and_clear();
+    if let Some(r) = recorder {
+        r.writer.finish();
+    }
     let mut cells = Vec::new();
     for &split in splits {
         let name = skil_sim::collect::split_name(split);
@@ -397,7 +438,7 @@ pub fn evaluate(
     let latency = stage_latency(m, &STAGES);
     Ok(EvalReport {
         task: spec.task.name.clone(),
-        checkpoint: checkpoint.path.display().to_string(),
+        checkpoint: policy.to_string(),
         cells,
         per_instance: instance_cells(&results),
         episodes: results,
@@ -480,41 +521,104 @@ pub fn stage_latency(metrics: &Metrics, stages: &[&str]) -> Vec<StageLatency> {
 
 /// The runtime that evaluates a checkpoint: the spec's robot and guard, the simulator (when
 /// `[task] environment` names none), keypoint perception with `reference` (default: the
-/// task's run folder) and the `skil` policy reading `checkpoint`.
+/// task's run folder) and the spec's policy plugin loading `checkpoint`, which it is given in
+/// its context (with the dimensions the check found, to compare with those it loads).
 pub fn policy_runtime(
     spec: &TaskSpec,
     registry: &Registry,
     checkpoint: &CheckedCheckpoint,
     reference: Option<&Path>,
 ) -> anyhow::Result<Runtime> {
-    // The policy plugin reads its checkpoint from `[policy.params]` and compares it with the
-    // dimensions (and spec hash) given there; the runtime builds the simulator from
-    // `task.environment`.
-    let mut spec = spec.clone();
-    let policy = spec
+    let section = spec
         .policy
-        .as_mut()
+        .as_ref()
         .context("the spec has no [policy] section")?;
-    policy.params.insert(
-        "checkpoint".into(),
-        toml::Value::String(checkpoint.path.display().to_string()),
-    );
+    let features = extractor(spec, registry)?;
+    let ref_path = reference_path(spec, reference, None);
+    let reference = load_reference(&ref_path, features.as_ref())?;
+    let perception = KeypointPerception::new(features, reference, DepthConfig::default())?;
+    let mut params = section.params.clone();
     for (key, value) in &checkpoint.plugin_params {
-        policy
-            .params
+        params
             .entry(key.clone())
             .or_insert_with(|| value.clone());
     }
-    if spec.task.environment.is_none() {
-        spec.task.environment = Some(skil_sim::PLUGIN_NAME.to_string());
-    }
-    let features = extractor(&spec, registry)?;
-    let ref_path = reference_path(&spec, reference, None);
-    let reference = load_reference(&ref_path, features.as_ref())?;
-    let perception = KeypointPerception::new(features, reference, DepthConfig::default())?;
-    Ok(Runtime::from_spec(&spec, registry)
+    let context = PluginContext::new(&params)
+        .with_spec(spec)
+        .with_checkpoint(&checkpoint.path);
+    let policy = registry
+        .create_in::<kind::PolicyKind>(&spec.plugin_name(&section.plugin), &context)
+        .map_err(|e| anyhow::anyhow!("{}", spec.error_at("policy.plugin", e.to_string())))?;
+    let environment = match &spec.task.environment {
+        Some(_) => None,
+        None => Some(Box::new(
+            skil_sim::SimEnvironment::from_spec(spec).map_err(|e| anyhow::anyhow!("{e}"))?,
+        ) as Box<dyn Environment>),
+    };
+    let supplied = Supplied {
+        environment,
+        policy: Some(policy),
+    };
+    Ok(Runtime::from_spec_with(spec, registry, supplied)
         .map_err(|e| anyhow::anyhow!("{e}"))?
         .with_perception(Box::new(perception)))
+}
+
+/// The runtime that evaluates the spec's scripted expert: the simulator, the robot and guard,
+/// and the expert as the policy, as `skil collect` runs it.
+pub fn expert_runtime(spec: &TaskSpec, registry: &Registry) -> anyhow::Result<Runtime> {
+    let run = skil_sim::SimRun::from_spec(spec, registry).map_err(|e| anyhow::anyhow!("{e}"))?;
+    if !run.has_expert() {
+        anyhow::bail!(
+            "{}: the spec has no [[expert.phase]] program to evaluate",
+            spec.path().display()
+        );
+    }
+    Ok(run.into_runtime())
+}
+
+/// The dataset `--record` writes: each evaluated episode as the runtime's recorder saw it.
+struct EpisodeRecording {
+    writer: DatasetWriter,
+    robot: String,
+}
+
+impl EpisodeRecording {
+    /// Switches recording on in `rt` and creates the dataset in `dir`.
+    fn create(spec: &TaskSpec, rt: &mut Runtime, dir: &Path, overwrite: bool) -> anyhow::Result<Self> {
+        let robot = spec.plugin_name(&spec.robot.plugin);
+        let info = rt
+            .world_mut()
+            .get_resource_mut::<RobotPlugin>()
+            .context("the runtime has no robot")?
+            .get()
+            .info();
+        let header = skil_sim::collect::dataset_header(spec, &robot, &info)?;
+        let (k, _) = spec.camera_model().context("the spec has no [camera]")?;
+        rt.record_episodes(Some(RecordLayout {
+            width: k.width,
+            height: k.height,
+            state_dim: info.state_dim,
+            action_dim: info.action_dim,
+            segmentation: true,
+        }));
+        let writer = DatasetWriter::create(dir, header, overwrite)
+            .with_context(|| format!("recording into {}", dir.display()))?;
+        Ok(Self { writer, robot })
+    }
+
+    /// Writes the episode `rt` just ran.
+    fn write(&mut self, rt: &mut Runtime, setup: &EpisodeSetup, success: bool) -> anyhow::Result<()> {
+        let labels = rt
+            .latest_frame()
+            .and_then(|f| f.labels.as_deref().cloned());
+        let Some(data) = rt.take_recording() else {
+            return Ok(());
+        };
+        let info = skil_sim::collect::episode_info(&self.robot, setup, success, labels);
+        self.writer.write_episode(&data, info)?;
+        Ok(())
+    }
 }
 
 /// The report as Markdown.

@@ -235,7 +235,7 @@ pub(crate) fn render(
     registry: &Registry,
     seed: u64,
 ) -> anyhow::Result<CameraFrame> {
-    let mut task = skil_sim::SimTask::from_spec(spec, registry).map_err(|e| {
+    let mut task = skil_sim::SimRun::from_spec(spec, registry).map_err(|e| {
         anyhow::anyhow!(
             "cannot build the simulator of {}:\n{e}",
             spec.path().display()

@@ -10,7 +10,7 @@ use image::{Delay, Frame, RgbaImage};
 use skil_core::plugin::{EpisodeSetup, Registry};
 use skil_core::types::RgbImage;
 use skil_sim::camera::{depth_colour_map, save_png, segmentation_colour_map};
-use skil_sim::{ExpertStatus, SimTask};
+use skil_sim::{SimRun, run_expert_episode_with};
 
 use super::reference::load_spec;
 use super::sim_args::SplitArg;
@@ -41,14 +41,14 @@ pub struct Args {
 /// Writes `rgb.png`, `depth.png` (colour map), `seg.png` and optionally `episode.gif`.
 pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
     let spec = load_spec(&args.spec, registry)?;
-    let mut task = SimTask::from_spec(&spec, registry).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut task = SimRun::from_spec(&spec, registry).map_err(|e| anyhow::anyhow!("{e}"))?;
     let setup = EpisodeSetup {
         seed: args.seed,
         split: args.split.into(),
         situation: args.situation,
         instance: None,
     };
-    let mut state = task.reset(&setup)?;
+    task.reset(&setup)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let frame = task.render();
@@ -65,26 +65,20 @@ pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
         written.push(write(&segmentation_colour_map(seg), "seg.png")?);
     }
     if args.episode {
-        let mut frames = vec![frame.rgb.clone()];
-        let mut outcome = String::from("reached max_steps");
-        for _ in 0..task.max_steps() {
-            let (_, status) = task.expert_tick(&state)?;
-            frames.push(task.render().rgb);
-            let st = task.status()?;
-            if st.success {
-                outcome = "success".into();
-                break;
+        // The expert's episode through the runtime: each tick's frame is the state before its
+        // action; the last frame shows where the episode ended.
+        let mut frames = Vec::new();
+        let ep = run_expert_episode_with(&mut task, &setup, false, |rt| {
+            if let Some(f) = rt.latest_frame() {
+                frames.push(f.rgb.clone());
             }
-            if st.failed {
-                outcome = "failed (an object fell)".into();
-                break;
-            }
-            if let ExpertStatus::Failed(reason) = status {
-                outcome = format!("expert failed: {reason}");
-                break;
-            }
-            state = task.state()?;
-        }
+        })?;
+        frames.push(task.render().rgb);
+        let outcome = if ep.success {
+            "success".to_string()
+        } else {
+            ep.failure.unwrap_or_default()
+        };
         let gif = args.out.join("episode.gif");
         write_gif(&frames, task.dt(), &gif)?;
         println!("expert episode: {} frames, {outcome}", frames.len());

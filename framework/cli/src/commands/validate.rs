@@ -10,7 +10,7 @@ use std::process::ExitCode;
 
 use skil_core::plugin::Registry;
 use skil_core::spec::{SpecErrors, TaskSpec};
-use skil_sim::SimTask;
+use skil_sim::SimRun;
 
 /// Arguments of `skil validate`.
 #[derive(clap::Args, Debug)]
@@ -27,7 +27,7 @@ pub struct Args {
 fn check(path: &std::path::Path, registry: &Registry) -> Result<TaskSpec, SpecErrors> {
     let spec = TaskSpec::validate(path, registry)?;
     if simulated(&spec) {
-        SimTask::from_spec(&spec, registry)?;
+        SimRun::from_spec(&spec, registry)?;
     }
     Ok(spec)
 }

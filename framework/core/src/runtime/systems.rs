@@ -93,7 +93,11 @@ pub(super) fn decide(
     policy: Option<ResMut<PolicyPlugin>>,
     robot: Option<ResMut<RobotPlugin>>,
     mut robots: Query<
-        (&SensedState, &mut ProposedCommand, &mut DecidedAction),
+        (
+            &SensedState,
+            &mut ProposedCommand,
+            Option<&mut DecidedAction>,
+        ),
         With<RobotEntity>,
     >,
     cameras: Query<&LatestDescriptors, With<CameraEntity>>,
@@ -104,11 +108,15 @@ pub(super) fn decide(
     mut metrics: ResMut<Metrics>,
     mut faults: ResMut<Faults>,
 ) {
-    let Ok((state, mut proposed, mut decided)) = robots.single_mut() else {
+    let Ok((state, mut proposed, decided)) = robots.single_mut() else {
         return;
     };
     proposed.0 = None;
-    decided.0 = None;
+    // Hosts that spawn their own robot entity may leave the decided action out.
+    let mut decided = decided.map(|d| d.into_inner());
+    if let Some(d) = decided.as_mut() {
+        d.0 = None;
+    }
     if !running(&episode) {
         return;
     }
@@ -131,7 +139,9 @@ pub(super) fn decide(
     let Some(action) = queue.0.pop_front() else {
         return;
     };
-    decided.0 = Some(action.clone());
+    if let Some(d) = decided {
+        d.0 = Some(action.clone());
+    }
     let command = match robot {
         Some(mut robot) => robot.get().action_to_command(&action, &state.0),
         // Without a robot plugin the action is read as joint position targets.

@@ -1,0 +1,107 @@
+//! [`ExpertPolicy`]: the scripted expert as a `Policy`, run in the runtime's `Decide` set like
+//! any learned policy. It reads the privileged scene through the [`SimHandle`] the simulator
+//! shares, plans a TCP target with its [`Expert`] program, and turns it into one action of the
+//! robot's action space; the runtime then maps, guards and executes that action exactly as it
+//! does a learned policy's.
+
+use std::sync::{Arc, Mutex, PoisonError};
+
+use skil_core::plugin::{PluginError, PluginResult, Policy, PolicyInfo, Robot};
+use skil_core::types::{ActionChunk, ObsWindow};
+
+use crate::expert::{Expert, ExpertStatus};
+use crate::shared::SimHandle;
+
+/// Name the expert policy reports in its errors.
+const NAME: &str = "expert";
+
+/// Where the expert's program stands, shared with whoever drives the episode (demonstration
+/// collection ends an episode when the expert failed, or finished and the task did not
+/// succeed).
+#[derive(Debug, Clone)]
+pub struct ExpertProgress(Arc<Mutex<ExpertStatus>>);
+
+impl ExpertProgress {
+    fn new() -> Self {
+        Self(Arc::new(Mutex::new(ExpertStatus::Running { index: 0 })))
+    }
+
+    /// The status after the expert's last tick.
+    pub fn status(&self) -> ExpertStatus {
+        self.0.lock().unwrap_or_else(PoisonError::into_inner).clone()
+    }
+
+    fn set(&self, status: ExpertStatus) {
+        *self.0.lock().unwrap_or_else(PoisonError::into_inner) = status;
+    }
+}
+
+/// The scripted expert of a spec's `[[expert.phase]]` program as a policy: one action per call.
+pub struct ExpertPolicy {
+    expert: Expert,
+    scene: SimHandle,
+    actions: Box<dyn Robot>,
+    action_dim: usize,
+    progress: ExpertProgress,
+}
+
+impl std::fmt::Debug for ExpertPolicy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ExpertPolicy")
+            .field("expert", &self.expert)
+            .field("action_dim", &self.action_dim)
+            .finish_non_exhaustive()
+    }
+}
+
+impl ExpertPolicy {
+    /// The policy of `expert` reading the scene of `scene`. `actions` is an instance of the
+    /// run's robot plugin used only for its action space (`Robot::action_towards`); it is never
+    /// commanded.
+    pub fn new(expert: Expert, scene: SimHandle, actions: Box<dyn Robot>) -> Self {
+        let action_dim = actions.info().action_dim;
+        Self {
+            expert,
+            scene,
+            actions,
+            action_dim,
+            progress: ExpertProgress::new(),
+        }
+    }
+
+    /// A handle to the expert's progress, updated at every call of `act`.
+    pub fn progress(&self) -> ExpertProgress {
+        self.progress.clone()
+    }
+}
+
+impl Policy for ExpertPolicy {
+    fn info(&self) -> PolicyInfo {
+        PolicyInfo {
+            obs_horizon: 1,
+            action_horizon: 1,
+            action_dim: self.action_dim,
+        }
+    }
+
+    fn reset(&mut self) {
+        self.expert.reset();
+        self.progress.set(ExpertStatus::Running { index: 0 });
+    }
+
+    fn act(&mut self, obs: &ObsWindow) -> PluginResult<ActionChunk> {
+        let state = obs.latest_state().ok_or_else(|| {
+            PluginError::failed(
+                NAME,
+                "the observation carries no robot state (the runtime's Decide set provides it)",
+            )
+        })?;
+        let step = {
+            let env = self.scene.lock();
+            self.expert.step(env.world(), state)
+        };
+        self.progress.set(step.status);
+        let action = self.actions.action_towards(state, &step.target)?;
+        ActionChunk::from_raw(action.len(), action).map_err(|e| PluginError::failed(NAME, e))
+    }
+}

@@ -147,5 +147,8 @@ fn collected_and_evaluated_expert_episodes_are_identical_tick_by_tick() {
     }
     assert!(a.rgb() == b.rgb() && a.depth() == b.depth() && a.seg() == b.seg());
     let (ma, mb) = (&demos.meta().episodes[0], &rollouts.meta().episodes[0]);
-    assert_eq!((ma.seed, ma.success, &ma.labels), (mb.seed, mb.success, &mb.labels));
+    assert_eq!(
+        (ma.seed, ma.success, &ma.labels),
+        (mb.seed, mb.success, &mb.labels)
+    );
 }

@@ -28,7 +28,10 @@ impl ExpertProgress {
 
     /// The status after the expert's last tick.
     pub fn status(&self) -> ExpertStatus {
-        self.0.lock().unwrap_or_else(PoisonError::into_inner).clone()
+        self.0
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .clone()
     }
 
     fn set(&self, status: ExpertStatus) {

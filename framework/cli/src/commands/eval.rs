@@ -9,8 +9,8 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use serde::Serialize;
-use skil_core::keypoints::{DepthConfig, KeypointPerception};
 use skil_core::dataset::DatasetWriter;
+use skil_core::keypoints::{DepthConfig, KeypointPerception};
 use skil_core::plugin::{Environment, EpisodeSetup, PluginContext, Registry, Split, kind};
 use skil_core::runtime::{
     EpisodeEnd, LatencySummary, LatestFrame, Metrics, RecordLayout, RobotPlugin, Runtime, Supplied,
@@ -239,7 +239,10 @@ pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
             let rt = policy_runtime(&spec, registry, &checkpoint, reference.as_deref())?;
             (rt, checkpoint.path.display().to_string())
         }
-        _ => (expert_runtime(&spec, registry)?, "the scripted expert".to_string()),
+        _ => (
+            expert_runtime(&spec, registry)?,
+            "the scripted expert".to_string(),
+        ),
     };
     let report = evaluate(
         &spec,
@@ -539,9 +542,7 @@ pub fn policy_runtime(
     let perception = KeypointPerception::new(features, reference, DepthConfig::default())?;
     let mut params = section.params.clone();
     for (key, value) in &checkpoint.plugin_params {
-        params
-            .entry(key.clone())
-            .or_insert_with(|| value.clone());
+        params.entry(key.clone()).or_insert_with(|| value.clone());
     }
     let context = PluginContext::new(&params)
         .with_spec(spec)
@@ -585,7 +586,12 @@ struct EpisodeRecording {
 
 impl EpisodeRecording {
     /// Switches recording on in `rt` and creates the dataset in `dir`.
-    fn create(spec: &TaskSpec, rt: &mut Runtime, dir: &Path, overwrite: bool) -> anyhow::Result<Self> {
+    fn create(
+        spec: &TaskSpec,
+        rt: &mut Runtime,
+        dir: &Path,
+        overwrite: bool,
+    ) -> anyhow::Result<Self> {
         let robot = spec.plugin_name(&spec.robot.plugin);
         let info = rt
             .world_mut()
@@ -608,10 +614,13 @@ impl EpisodeRecording {
     }
 
     /// Writes the episode `rt` just ran.
-    fn write(&mut self, rt: &mut Runtime, setup: &EpisodeSetup, success: bool) -> anyhow::Result<()> {
-        let labels = rt
-            .latest_frame()
-            .and_then(|f| f.labels.as_deref().cloned());
+    fn write(
+        &mut self,
+        rt: &mut Runtime,
+        setup: &EpisodeSetup,
+        success: bool,
+    ) -> anyhow::Result<()> {
+        let labels = rt.latest_frame().and_then(|f| f.labels.as_deref().cloned());
         let Some(data) = rt.take_recording() else {
             return Ok(());
         };

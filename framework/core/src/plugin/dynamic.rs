@@ -22,8 +22,8 @@ use skil_abi::host::{
 use toml::{Table, Value};
 
 use super::{
-    AnyFactory, BackboneId, PluginContext, FeatureExtractor, KeypointProposer, ParamDoc, PluginError, PluginInfo,
-    PluginKind, PluginOrigin, PluginResult, Policy, PolicyInfo,
+    AnyFactory, BackboneId, FeatureExtractor, KeypointProposer, ParamDoc, PluginContext,
+    PluginError, PluginInfo, PluginKind, PluginOrigin, PluginResult, Policy, PolicyInfo,
 };
 use crate::types::{ActionChunk, FeatureMap, Mask, ObsWindow, Pixel, RgbImage, ShapeError};
 

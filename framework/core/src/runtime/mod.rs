@@ -27,8 +27,7 @@ pub use state::*;
 
 use crate::dataset::EpisodeData;
 use crate::plugin::{
-    Environment, EpisodeSetup, Lifecycle, PluginContext, PluginError, Policy, Registry, Robot,
-    kind,
+    Environment, EpisodeSetup, Lifecycle, PluginContext, PluginError, Policy, Registry, Robot, kind,
 };
 use crate::safety::{BasicGuard, CommandGuard, SafetyConfig, SafetyGuard};
 use crate::spec::{SpecError, TaskSpec};

@@ -8,6 +8,7 @@
 //! their plugin uses.
 
 pub mod dataset;
+pub mod hal;
 pub mod keypoints;
 pub mod kinematics;
 pub mod plugin;

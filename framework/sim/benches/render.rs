@@ -7,8 +7,8 @@
 use std::path::Path;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use skil_core::kinematics::hal::JointBackend;
 use skil_core::kinematics::{FingerLayout, GripperLayout, ModelLayout, RobotModel};
+use skil_core::plugin::JointBackend;
 use skil_core::plugin::{Environment, EpisodeSetup, Split};
 use skil_core::spec::TaskSpec;
 use skil_core::types::CameraIntrinsics;

@@ -6,12 +6,12 @@ use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{ScheduleLabel, SingleThreadedExecutor};
 use skil_core::kinematics::RobotModel;
 use skil_core::plugin::{
-    Environment, EpisodeSetup, ParamDoc, ParamReader, PluginError, PluginResult, Registry, Robot,
-    Split, TaskStatus, kind,
+    Environment, EpisodeSetup, JointBackend, ParamDoc, ParamReader, PluginError, PluginResult,
+    Registry, Split, TaskStatus, kind,
 };
 use skil_core::runtime::SkilSet;
 use skil_core::spec::{Predicate, SpecError, SpecErrors, TaskSpec};
-use skil_core::types::CameraFrame;
+use skil_core::types::{CameraFrame, RobotDescription};
 
 use crate::camera::{RayCamera, RenderScene};
 use crate::error::{SimError, SimResult};
@@ -125,7 +125,7 @@ impl SimEnvironment {
     }
 
     /// Puts the robot of `model` into the scene, at `home` (a full configuration), and returns
-    /// the joint backend its HAL drives it through (e.g. `Franka::with_backend`). The robot is
+    /// the joint backend its HAL drives it through (`Hal::set_backend`). The robot is
     /// respawned in every episode at the positions the backend was last reset to.
     pub fn attach_robot(&mut self, model: RobotModel, home: &[f64]) -> SimResult<SimJointBackend> {
         let (attachment, backend) = RobotAttachment::new(model, home)?;
@@ -258,16 +258,12 @@ impl Environment for SimEnvironment {
         })
     }
 
-    fn connect_robot(&mut self, robot: &mut dyn Robot) -> PluginResult<()> {
-        let name = robot.info().name;
-        let model = robot.model().cloned().ok_or_else(|| {
-            PluginError::failed(&name, "the simulator needs the robot's kinematic model")
-        })?;
-        let home = robot.home_configuration().ok_or_else(|| {
-            PluginError::failed(&name, "the simulator needs the robot's home configuration")
-        })?;
-        let backend = self.attach_robot(model, &home)?;
-        robot.set_joint_backend(Box::new(backend))
+    fn connect_robot(
+        &mut self,
+        robot: &RobotDescription,
+    ) -> PluginResult<Option<Box<dyn JointBackend>>> {
+        let (model, home) = crate::robot::described_robot(robot)?;
+        Ok(Some(Box::new(self.attach_robot(model, &home)?)))
     }
 }
 

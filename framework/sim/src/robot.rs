@@ -4,9 +4,10 @@
 //! their parent link, driven by force-limited position motors, so an object is held only by
 //! contact and friction (nothing is welded to the hand).
 //!
-//! The robot plugin (the HAL) talks to it through [`SimJointBackend`], a
-//! `skil_core::kinematics::hal::JointBackend` that shares the targets and the measured joint
-//! positions with the [`SimRobot`] resource of the simulator's world.
+//! The robot's HAL talks to it through [`SimJointBackend`], a `skil_core::plugin::JointBackend`
+//! that shares the targets and the measured joint positions with the [`SimRobot`] resource of
+//! the simulator's world. The robot comes in as its plugin's [`RobotDescription`] (URDF, layout,
+//! home), from which [`described_robot`] builds the same model the HAL and the guard use.
 
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
@@ -14,9 +15,9 @@ use bevy_ecs::prelude::*;
 use nalgebra::Isometry3;
 use rapier3d::prelude::*;
 use skil_core::kinematics::convert_glam::{isometry_from_pose, isometry_to_pose, vector_to_glam};
-use skil_core::kinematics::hal::JointBackend;
 use skil_core::kinematics::{JointKind as UrdfJointKind, RobotModel};
-use skil_core::plugin::{PluginError, PluginResult};
+use skil_core::plugin::{JointBackend, PluginError, PluginResult};
+use skil_core::types::RobotDescription;
 
 use crate::colour::Rgb;
 use crate::error::{SimError, SimResult};
@@ -34,6 +35,16 @@ const FINGER_FRICTION: f32 = 1.5;
 const FINGER_STIFFNESS: f32 = 1.0e4;
 /// Finger motor force when the URDF gives no effort limit, N.
 const DEFAULT_FINGER_FORCE: f64 = 40.0;
+
+/// The kinematic model of a described robot and its full home configuration.
+pub fn described_robot(robot: &RobotDescription) -> PluginResult<(RobotModel, Vec<f64>)> {
+    let fail = |e: skil_core::kinematics::KinematicsError| {
+        PluginError::failed("sim", format!("robot `{}`: {e}", robot.urdf_source))
+    };
+    let model = RobotModel::from_description(robot).map_err(fail)?;
+    let home = model.home_configuration(&robot.home).map_err(fail)?;
+    Ok((model, home))
+}
 
 /// Joint state shared by the HAL's backend and the simulator.
 #[derive(Debug, Clone, Default)]

@@ -4,9 +4,9 @@
 //! guard → act → physics step → evaluate — so an expert's demonstration takes exactly the path
 //! a policy's actions take under `skil_core::runtime::Runtime`.
 
+use skil_core::hal::Hal;
 use skil_core::plugin::{
-    Environment, EpisodeSetup, PluginError, PluginResult, Registry, Robot, RobotInfo, TaskStatus,
-    kind,
+    Environment, EpisodeSetup, PluginError, PluginResult, Registry, RobotInfo, TaskStatus, kind,
 };
 use skil_core::safety::{CommandGuard, SafetyConfig, SafetyGuard, Verdict};
 use skil_core::spec::{SpecErrors, TaskSpec};
@@ -40,7 +40,7 @@ pub enum GuardOutcome {
 /// A simulated task: environment, robot (on the simulator's joints) and guard.
 pub struct SimTask {
     env: SimEnvironment,
-    robot: Box<dyn Robot>,
+    robot: Hal,
     guard: Box<dyn CommandGuard>,
     last_safe: Option<Command>,
     dt: f64,
@@ -65,20 +65,20 @@ impl SimTask {
     pub fn from_spec(spec: &TaskSpec, registry: &Registry) -> Result<Self, SpecErrors> {
         let mut env = SimEnvironment::from_spec(spec)?;
         let robot_plugin = spec.plugin_name(&spec.robot.plugin);
-        let mut robot = registry
+        let robot = registry
             .create::<kind::RobotKind>(&robot_plugin, &spec.robot.params)
             .map_err(|e| spec.error_at("robot.plugin", e.to_string()))?;
-        env.connect_robot(robot.as_mut())
-            .map_err(|e| spec.error_at("robot.plugin", e.to_string()))?;
-        let model = robot
-            .model()
-            .ok_or_else(|| {
-                spec.error_at(
-                    "robot.plugin",
-                    format!("`{robot_plugin}` has no kinematic model; the simulator needs one"),
-                )
-            })?
-            .clone();
+        let mut robot =
+            Hal::new(robot).map_err(|e| spec.error_at("robot.plugin", e.to_string()))?;
+        if let Some(backend) = env
+            .connect_robot(robot.description())
+            .map_err(|e| spec.error_at("robot.plugin", e.to_string()))?
+        {
+            robot
+                .set_backend(backend)
+                .map_err(|e| spec.error_at("robot.plugin", e.to_string()))?;
+        }
+        let model = robot.model().clone();
         let guard = SafetyGuard::new(model, SafetyConfig::from_spec(spec))
             .map_err(|e| spec.error_at("safety", e))?;
         let expert = spec
@@ -108,9 +108,9 @@ impl SimTask {
         &mut self.env
     }
 
-    /// The robot plugin.
-    pub fn robot(&self) -> &dyn Robot {
-        self.robot.as_ref()
+    /// The robot (its HAL).
+    pub fn robot(&self) -> &Hal {
+        &self.robot
     }
 
     /// The robot's names and dimensions.
@@ -142,7 +142,7 @@ impl SimTask {
     /// first phase. Returns the first state.
     pub fn reset(&mut self, setup: &EpisodeSetup) -> PluginResult<RobotState> {
         self.env.reset(setup)?;
-        let robot = self.robot.as_mut();
+        let robot = &mut self.robot;
         if robot.lifecycle() == skil_core::plugin::Lifecycle::Unconfigured {
             robot.configure()?;
         }

@@ -2,7 +2,7 @@
 //!
 //! A UFactory xArm6 with a 16-DoF Allegro right hand on its flange, as DexArt uses it, as a SKIL
 //! robot plugin (`[robot] plugin = "allegro-sim"`): the URDF (written from the published figures,
-//! primitive collision geometry) and a HAL with DexArt's 22-d action in [-1, 1]: six palm
+//! primitive collision geometry) and an action space with DexArt's 22-d action in [-1, 1]: six palm
 //! velocities (linear, then angular, base frame) mapped to arm joint velocities through the
 //! Jacobian, and sixteen hand joint targets scaled to the joint limits.
 

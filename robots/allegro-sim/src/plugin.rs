@@ -1,17 +1,16 @@
-//! The `allegro-sim` HAL: DexArt's 22-d action mapped to arm and hand joint targets.
+//! The `allegro-sim` action space: DexArt's 22-d action mapped to arm and hand joint targets.
 
 use nalgebra::{DMatrix, DVector};
-use skil_core::kinematics::hal::{
-    HalCore, JointBackend, KinematicBackend, LIMIT_SLACK, backend_param, common_param_docs,
-    joint_vector_param, positive_param,
+use skil_core::hal::{
+    LIMIT_SLACK, backend_param, common_param_docs, joint_vector_param, positive_param,
 };
 use skil_core::kinematics::{JointLimits, RobotModel};
 use skil_core::plugin::{
-    Lifecycle, ParamDoc, ParamReader, PluginError, PluginResult, Registry, Robot, RobotInfo, kind,
+    ParamDoc, ParamReader, PluginError, PluginResult, Registry, Robot, RobotInfo, kind,
 };
-use skil_core::types::{Command, RobotState, TcpTarget};
+use skil_core::types::{Command, RobotDescription, RobotHome, RobotState, TcpTarget};
 
-use super::{HOME, NAME};
+use super::{HOME, NAME, URDF, URDF_PATH};
 
 /// Damping of the least-squares Jacobian inverse, so a palm velocity near a singularity gives a
 /// bounded joint velocity instead of a jump.
@@ -71,11 +70,8 @@ pub(crate) fn param_docs() -> Vec<ParamDoc> {
 }
 
 impl AllegroConfig {
-    /// Reads `[robot.params]` and builds the backend it names; errors name the key.
-    pub fn from_params(
-        params: &toml::Table,
-        model: &RobotModel,
-    ) -> PluginResult<(Self, Box<dyn JointBackend>)> {
+    /// Reads `[robot.params]`, checking `home` against `model`'s limits; errors name the key.
+    pub fn from_params(params: &toml::Table, model: &RobotModel) -> PluginResult<Self> {
         let d = Self::default();
         let mut p = ParamReader::new(params, "robot.params");
         let control_period = positive_param(&mut p, "control_period", d.control_period)?;
@@ -86,58 +82,43 @@ impl AllegroConfig {
         let home: [f64; 6] = home
             .try_into()
             .map_err(|_| p.invalid("home", "expected 6 joint values"))?;
-        let backend = backend_param(&mut p, &home_configuration(model, &home)?)?;
+        backend_param(&mut p)?;
         p.finish()?;
-        let config = Self {
+        Ok(Self {
             control_period,
             max_palm_speed,
             max_palm_angular_speed,
             home,
-        };
-        Ok((config, backend))
+        })
     }
 }
 
-/// The full home configuration: the arm at `home`, the hand at zero clamped into its limits
-/// (fingers straight, thumb at its lowest abduction).
-fn home_configuration(model: &RobotModel, home: &[f64; 6]) -> PluginResult<Vec<f64>> {
-    let hand: Vec<f64> = model.hand_limits().iter().map(|l| l.clamp(0.0)).collect();
-    model.full_configuration(home, None, &hand).map_err(fail)
-}
-
-/// The xArm6 + Allegro HAL with DexArt's action semantics.
+/// The xArm6 + Allegro action space with DexArt's semantics (the HAL around it is
+/// [`skil_core::hal::Hal`]).
 #[derive(Debug)]
 pub struct Allegro {
-    hal: HalCore,
+    model: RobotModel,
     config: AllegroConfig,
     hand_limits: Vec<JointLimits>,
     arm_limits: Vec<JointLimits>,
 }
 
 impl Allegro {
-    /// An xArm6 + Allegro on the kinematic backend, Unconfigured.
+    /// An xArm6 + Allegro with `config`.
     pub fn new(config: AllegroConfig) -> PluginResult<Self> {
-        let model = super::model().map_err(fail)?;
-        let full = home_configuration(&model, &config.home)?;
-        Self::with_backend(model, config, Box::new(KinematicBackend::new(full)))
+        Ok(Self::with_model(super::model().map_err(fail)?, config))
     }
 
-    /// An xArm6 + Allegro of `model` on `backend`, Unconfigured.
-    pub fn with_backend(
-        model: RobotModel,
-        config: AllegroConfig,
-        backend: Box<dyn JointBackend>,
-    ) -> PluginResult<Self> {
-        let full = home_configuration(&model, &config.home)?;
+    /// An xArm6 + Allegro of `model` (its URDF, already loaded) with `config`.
+    pub fn with_model(model: RobotModel, config: AllegroConfig) -> Self {
         let hand_limits = model.hand_limits();
         let arm_limits = model.arm_limits();
-        let hal = HalCore::new(NAME, model, backend, full, config.control_period)?;
-        Ok(Self {
-            hal,
+        Self {
+            model,
             config,
             hand_limits,
             arm_limits,
-        })
+        }
     }
 
     /// The parameters in use.
@@ -148,7 +129,7 @@ impl Allegro {
     /// Arm joint velocities for palm twist `twist` (linear, then angular; base frame) at arm
     /// configuration `q`, by damped least squares: q̇ = Jᵀ (J Jᵀ + λ² I)⁻¹ v.
     pub fn joint_velocities(&self, q: &[f64], twist: &[f64; 6]) -> PluginResult<Vec<f64>> {
-        let j: DMatrix<f64> = self.hal.model().jacobian(q).map_err(fail)?;
+        let j: DMatrix<f64> = self.model.jacobian(q).map_err(fail)?;
         let v = DVector::from_column_slice(twist);
         let jjt = &j * j.transpose() + DMatrix::identity(6, 6) * (DAMPING * DAMPING);
         let y = jjt
@@ -163,31 +144,26 @@ impl Robot for Allegro {
     fn info(&self) -> RobotInfo {
         RobotInfo {
             name: NAME.into(),
-            joint_names: self.hal.model().arm_joint_names(),
             // Palm position (3) + quaternion (4) + 16 hand joints.
             state_dim: 7 + self.hand_limits.len(),
             action_dim: 6 + self.hand_limits.len(),
         }
     }
 
-    fn lifecycle(&self) -> Lifecycle {
-        self.hal.lifecycle()
-    }
-
-    fn configure(&mut self) -> PluginResult<()> {
-        self.hal.configure()
-    }
-
-    fn activate(&mut self) -> PluginResult<()> {
-        self.hal.activate()
-    }
-
-    fn deactivate(&mut self) -> PluginResult<()> {
-        self.hal.deactivate()
-    }
-
-    fn state(&mut self) -> PluginResult<RobotState> {
-        self.hal.state()
+    /// The arm at `home`, the hand at zero clamped into its limits (fingers straight, thumb at
+    /// its lowest abduction).
+    fn description(&self) -> RobotDescription {
+        RobotDescription {
+            urdf: URDF.into(),
+            urdf_source: URDF_PATH.into(),
+            layout: super::layout(),
+            home: RobotHome {
+                arm: self.config.home.to_vec(),
+                gripper_width: None,
+                hand: self.hand_limits.iter().map(|l| l.clamp(0.0)).collect(),
+            },
+            control_period: self.config.control_period,
+        }
     }
 
     /// DexArt's step: `a[..3] × max_palm_speed` and `a[3..6] × max_palm_angular_speed` are the
@@ -248,24 +224,6 @@ impl Robot for Allegro {
         })
     }
 
-    fn command(&mut self, command: &Command) -> PluginResult<()> {
-        self.hal.command(command)
-    }
-
-    fn reset(&mut self) -> PluginResult<()> {
-        self.hal.reset()
-    }
-
-    fn model(&self) -> Option<&RobotModel> {
-        Some(self.hal.model())
-    }
-    fn set_joint_backend(&mut self, backend: Box<dyn JointBackend>) -> PluginResult<()> {
-        self.hal.set_backend(backend)
-    }
-    fn home_configuration(&self) -> Option<Vec<f64>> {
-        Some(self.hal.home().to_vec())
-    }
-
     /// The palm twist that reaches the target in one control period, as a fraction of the
     /// largest palm speeds (clipped to [-1, 1]), and every hand joint at `2·grip − 1` (open at
     /// the lower limits, curled at the upper ones).
@@ -290,8 +248,8 @@ pub(crate) fn register(registry: &Registry) -> PluginResult<()> {
         param_docs(),
         |params| {
             let model = super::model().map_err(fail)?;
-            let (config, backend) = AllegroConfig::from_params(params, &model)?;
-            Ok(Box::new(Allegro::with_backend(model, config, backend)?))
+            let config = AllegroConfig::from_params(params, &model)?;
+            Ok(Box::new(Allegro::with_model(model, config)))
         },
     )
 }

@@ -1,15 +1,16 @@
-//! The allegro-sim plugin against its kinematic backend.
+//! The allegro-sim plugin in the HAL, against its kinematic backend.
 
 use nalgebra::Vector3;
 use proptest::prelude::*;
-use skil_core::plugin::{Registry, Robot, kind};
+use skil_core::hal::Hal;
+use skil_core::plugin::{Registry, kind};
 use skil_core::safety::{CommandGuard, SafetyConfig, SafetyGuard, Verdict};
 use skil_core::types::Command;
 
 use super::*;
 
-fn active() -> Allegro {
-    let mut a = Allegro::new(AllegroConfig::default()).unwrap();
+fn active() -> Hal {
+    let mut a = Hal::new(Box::new(Allegro::new(AllegroConfig::default()).unwrap())).unwrap();
     a.configure().unwrap();
     a.activate().unwrap();
     a
@@ -33,7 +34,7 @@ fn home_puts_the_palm_above_the_table_pointing_down() {
     let info = a.info();
     assert_eq!((info.state_dim, info.action_dim), (23, 22));
     assert_eq!(info.state_dim, s.vector().len());
-    assert_eq!(info.joint_names.len(), 6);
+    assert_eq!(a.joint_names().len(), 6);
 }
 
 #[test]
@@ -69,7 +70,7 @@ fn palm_velocities_move_the_palm_through_the_jacobian() {
 fn hand_actions_span_the_joint_limits() {
     let mut a = active();
     let s = a.state().unwrap();
-    let limits = a.model().unwrap().hand_limits();
+    let limits = a.model().hand_limits();
     let c = a.action_to_command(&action([0.0; 6], -1.0), &s).unwrap();
     assert!(
         c.hand_targets
@@ -165,12 +166,11 @@ fn bad_actions_commands_and_params_are_errors() {
 #[test]
 fn guard_accepts_small_palm_motions() {
     let mut a = active();
-    let mut guard = SafetyGuard::new(a.model().unwrap().clone(), SafetyConfig::default()).unwrap();
+    let mut guard = SafetyGuard::new(a.model().clone(), SafetyConfig::default()).unwrap();
     // Hand actions that hold the home hand (fingers straight): the thumb runs alongside the
     // palm, so other hand poses may legitimately come within the margin of it.
     let hand: Vec<f32> = a
         .model()
-        .unwrap()
         .hand_limits()
         .iter()
         .map(|l| (2.0 * (l.clamp(0.0) - l.lower) / (l.upper - l.lower) - 1.0) as f32)
@@ -195,7 +195,7 @@ proptest! {
         let mut r = active();
         let s = r.state().unwrap();
         let c = r.action_to_command(&a, &s).unwrap();
-        let m = r.model().unwrap();
+        let m = r.model();
         prop_assert!(c.joint_targets.iter().zip(m.arm_limits()).all(|(q, l)| l.contains(*q)));
         prop_assert!(c.hand_targets.iter().zip(m.hand_limits()).all(|(q, l)| l.contains(*q)));
         prop_assert!(r.command(&c).is_ok());

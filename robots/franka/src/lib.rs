@@ -2,12 +2,13 @@
 //!
 //! The Franka Emika Panda with the Franka Hand as a SKIL robot plugin (`[robot] plugin =
 //! "franka"`): the URDF (written from the published kinematic figures, primitive collision
-//! geometry), its [`ModelLayout`] (TCP between the fingertips, a symmetric two-finger gripper), and
-//! a HAL with the paper's real-robot action: an absolute TCP pose plus gripper width, or a delta
-//! mode.
+//! geometry), its [`ModelLayout`] (TCP between the fingertips, a symmetric two-finger gripper), its
+//! defaults, and the paper's real-robot action space: an absolute TCP pose plus gripper width, or
+//! a delta mode.
 //!
-//! The backend is kinematic (commands are applied exactly); physics and a real driver plug in
-//! behind [`skil_core::kinematics::hal::JointBackend`].
+//! Lifecycle, state and commands are skil-core's one HAL (`skil_core::hal::Hal`), built from
+//! this plugin's description; physics and a real driver plug in behind its
+//! [`skil_core::plugin::JointBackend`].
 
 mod plugin;
 

@@ -1,17 +1,18 @@
-//! The `franka` HAL: lifecycle and state from [`HalCore`], actions mapped to commands through IK.
+//! The `franka` action space: absolute or delta TCP poses mapped to joint targets through IK.
 
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
-use skil_core::kinematics::hal::{
-    HalCore, JointBackend, KinematicBackend, LIMIT_SLACK, backend_param, common_param_docs,
-    joint_vector_param, positive_param,
+use skil_core::hal::{
+    LIMIT_SLACK, backend_param, common_param_docs, joint_vector_param, positive_param,
 };
 use skil_core::kinematics::{IkOptions, RobotModel};
 use skil_core::plugin::{
-    Lifecycle, ParamDoc, ParamReader, PluginError, PluginResult, Registry, Robot, RobotInfo, kind,
+    ParamDoc, ParamReader, PluginError, PluginResult, Registry, Robot, RobotInfo, kind,
 };
-use skil_core::types::{Command, GripperCommand, RobotState, TcpTarget};
+use skil_core::types::{
+    Command, GripperCommand, RobotDescription, RobotHome, RobotState, TcpTarget,
+};
 
-use super::{HOME, MAX_WIDTH, NAME};
+use super::{HOME, MAX_WIDTH, NAME, URDF, URDF_PATH};
 
 /// How an action is read.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -95,12 +96,8 @@ pub(crate) fn param_docs() -> Vec<ParamDoc> {
 }
 
 impl FrankaConfig {
-    /// Reads `[robot.params]` (checking `home` against `model`'s limits) and builds the backend
-    /// it names; errors name the key.
-    pub fn from_params(
-        params: &toml::Table,
-        model: &RobotModel,
-    ) -> PluginResult<(Self, Box<dyn JointBackend>)> {
+    /// Reads `[robot.params]`, checking `home` against `model`'s limits; errors name the key.
+    pub fn from_params(params: &toml::Table, model: &RobotModel) -> PluginResult<Self> {
         let d = Self::default();
         let mut p = ParamReader::new(params, "robot.params");
         let mode = match p.str("mode", "absolute")? {
@@ -127,27 +124,23 @@ impl FrankaConfig {
                 format!("must lie in [0, {MAX_WIDTH}] m, got {home_width}"),
             ));
         }
-        let full = model
-            .full_configuration(&home, Some(home_width), &[])
-            .map_err(fail)?;
-        let backend = backend_param(&mut p, &full)?;
+        backend_param(&mut p)?;
         p.finish()?;
-        let config = Self {
+        Ok(Self {
             mode,
             control_period,
             delta_translation,
             delta_rotation,
             home,
             home_width,
-        };
-        Ok((config, backend))
+        })
     }
 }
 
-/// The Panda HAL.
+/// The Panda's action space (the HAL around it is [`skil_core::hal::Hal`]).
 #[derive(Debug)]
 pub struct Franka {
-    hal: HalCore,
+    model: RobotModel,
     config: FrankaConfig,
     ik: IkOptions,
 }
@@ -183,22 +176,13 @@ fn check_action(
 }
 
 impl Franka {
-    /// A Panda on the kinematic backend, Unconfigured.
+    /// A Panda with `config`; its home must lie within the joint limits.
     pub fn new(config: FrankaConfig) -> PluginResult<Self> {
-        let model = super::model().map_err(fail)?;
-        let full = model
-            .full_configuration(&config.home, Some(config.home_width), &[])
-            .map_err(fail)?;
-        let backend = Box::new(KinematicBackend::new(full));
-        Self::with_backend(model, config, backend)
+        Self::with_model(super::model().map_err(fail)?, config)
     }
 
-    /// A Panda of `model` on `backend`, Unconfigured.
-    pub fn with_backend(
-        model: RobotModel,
-        config: FrankaConfig,
-        backend: Box<dyn JointBackend>,
-    ) -> PluginResult<Self> {
+    /// A Panda of `model` (its URDF, already loaded) with `config`.
+    pub fn with_model(model: RobotModel, config: FrankaConfig) -> PluginResult<Self> {
         for (i, (q, l)) in config.home.iter().zip(model.arm_limits()).enumerate() {
             if !l.contains(*q) {
                 return Err(PluginError::Param {
@@ -207,12 +191,8 @@ impl Franka {
                 });
             }
         }
-        let full = model
-            .full_configuration(&config.home, Some(config.home_width), &[])
-            .map_err(fail)?;
-        let hal = HalCore::new(NAME, model, backend, full, config.control_period)?;
         Ok(Self {
-            hal,
+            model,
             config,
             ik: IkOptions::default(),
         })
@@ -281,38 +261,31 @@ impl Robot for Franka {
     fn info(&self) -> RobotInfo {
         RobotInfo {
             name: NAME.into(),
-            joint_names: self.hal.model().arm_joint_names(),
             // TCP position (3) + quaternion (4) + gripper width (1).
             state_dim: 8,
             action_dim: self.action_dim(),
         }
     }
 
-    fn lifecycle(&self) -> Lifecycle {
-        self.hal.lifecycle()
-    }
-
-    fn configure(&mut self) -> PluginResult<()> {
-        self.hal.configure()
-    }
-
-    fn activate(&mut self) -> PluginResult<()> {
-        self.hal.activate()
-    }
-
-    fn deactivate(&mut self) -> PluginResult<()> {
-        self.hal.deactivate()
-    }
-
-    fn state(&mut self) -> PluginResult<RobotState> {
-        self.hal.state()
+    fn description(&self) -> RobotDescription {
+        RobotDescription {
+            urdf: URDF.into(),
+            urdf_source: URDF_PATH.into(),
+            layout: super::layout(),
+            home: RobotHome {
+                arm: self.config.home.to_vec(),
+                gripper_width: Some(self.config.home_width),
+                hand: Vec::new(),
+            },
+            control_period: self.config.control_period,
+        }
     }
 
     /// Solves IK from the current configuration. When IK fails the command holds the joints but
     /// keeps the requested `ee_target`, so the safety guard rejects it as an IK failure (and the
     /// robot stays put) instead of the run stopping on an error.
     fn action_to_command(&mut self, action: &[f32], state: &RobotState) -> PluginResult<Command> {
-        let model = self.hal.model();
+        let model = &self.model;
         if state.joint_positions.len() != model.arm_dof() {
             return Err(fail(format!(
                 "state has {} joint positions, the arm has {}",
@@ -331,24 +304,6 @@ impl Robot for Franka {
             ee_target: Some(target),
             gripper: Some(gripper),
         })
-    }
-
-    fn command(&mut self, command: &Command) -> PluginResult<()> {
-        self.hal.command(command)
-    }
-
-    fn reset(&mut self) -> PluginResult<()> {
-        self.hal.reset()
-    }
-
-    fn model(&self) -> Option<&RobotModel> {
-        Some(self.hal.model())
-    }
-    fn set_joint_backend(&mut self, backend: Box<dyn JointBackend>) -> PluginResult<()> {
-        self.hal.set_backend(backend)
-    }
-    fn home_configuration(&self) -> Option<Vec<f64>> {
-        Some(self.hal.home().to_vec())
     }
 
     /// Absolute mode: the target pose and `width = (1 − grip) × 0.08 m`. Delta mode: the
@@ -392,8 +347,8 @@ pub(crate) fn register(registry: &Registry) -> PluginResult<()> {
         param_docs(),
         |params| {
             let model = super::model().map_err(fail)?;
-            let (config, backend) = FrankaConfig::from_params(params, &model)?;
-            Ok(Box::new(Franka::with_backend(model, config, backend)?))
+            let config = FrankaConfig::from_params(params, &model)?;
+            Ok(Box::new(Franka::with_model(model, config)?))
         },
     )
 }

@@ -1,19 +1,23 @@
-//! The franka plugin against its kinematic backend.
+//! The franka plugin in the HAL, against its kinematic backend.
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use proptest::prelude::*;
-use skil_core::plugin::{Lifecycle, Registry, Robot, kind};
+use skil_core::hal::Hal;
+use skil_core::plugin::{Lifecycle, Registry, kind};
 use skil_core::safety::{CommandGuard, SafetyConfig, SafetyGuard, Verdict};
 use skil_core::types::{Command, GripperCommand};
 
 use super::*;
 
-fn active(mode: ActionMode) -> Franka {
-    let mut f = Franka::new(FrankaConfig {
+fn hal(config: FrankaConfig) -> Hal {
+    Hal::new(Box::new(Franka::new(config).unwrap())).unwrap()
+}
+
+fn active(mode: ActionMode) -> Hal {
+    let mut f = hal(FrankaConfig {
         mode,
         ..FrankaConfig::default()
-    })
-    .unwrap();
+    });
     f.configure().unwrap();
     f.activate().unwrap();
     f
@@ -39,7 +43,7 @@ fn model_matches_the_published_flange_figure() {
 
 #[test]
 fn lifecycle_follows_ros2_control() {
-    let mut f = Franka::new(FrankaConfig::default()).unwrap();
+    let mut f = hal(FrankaConfig::default());
     assert_eq!(f.lifecycle(), Lifecycle::Unconfigured);
     assert!(f.state().is_err());
     assert!(f.activate().is_err());
@@ -60,8 +64,8 @@ fn lifecycle_follows_ros2_control() {
     let info = f.info();
     assert_eq!((info.state_dim, info.action_dim), (8, 8));
     assert_eq!(info.state_dim, s.vector().len());
-    assert_eq!(info.joint_names.len(), 7);
-    assert!(f.model().is_some());
+    assert_eq!(f.joint_names().len(), 7);
+    assert_eq!(f.model().tcp_link(), "panda_hand_tcp");
 }
 
 #[test]
@@ -150,7 +154,7 @@ fn bad_actions_and_commands_are_errors() {
     let far = pose_action(&Isometry3::translation(2.0, 0.0, 0.5), 0.04);
     let c = f.action_to_command(&far, &s).unwrap();
     assert_eq!(c.joint_targets, s.joint_positions);
-    let mut guard = SafetyGuard::new(f.model().unwrap().clone(), SafetyConfig::default()).unwrap();
+    let mut guard = SafetyGuard::new(f.model().clone(), SafetyConfig::default()).unwrap();
     let Verdict::Reject { reason } = guard.check(&s, &c) else {
         panic!("IK failure accepted")
     };
@@ -216,7 +220,7 @@ fn registry_builds_it_and_checks_params() {
 fn guard_accepts_commands_of_small_actions() {
     let mut f = active(ActionMode::Delta);
     let mut guard = SafetyGuard::new(
-        f.model().unwrap().clone(),
+        f.model().clone(),
         SafetyConfig {
             max_joint_speed: Some(1.5),
             max_ee_speed: Some(0.5),
@@ -251,7 +255,7 @@ proptest! {
         let mut f = active(ActionMode::Absolute);
         let s = f.state().unwrap();
         if let Ok(c) = f.action_to_command(&a, &s) {
-            let limits = f.model().unwrap().arm_limits();
+            let limits = f.model().arm_limits();
             prop_assert!(c.joint_targets.iter().zip(&limits).all(|(q, l)| l.contains(*q)));
             prop_assert!(f.command(&c).is_ok());
         }

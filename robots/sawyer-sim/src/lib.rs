@@ -2,7 +2,7 @@
 //!
 //! The Rethink Sawyer with a two-finger gripper as MetaWorld uses it, as a SKIL robot plugin
 //! (`[robot] plugin = "sawyer-sim"`): the URDF (written from sawyer_description's published
-//! figures, primitive collision geometry) and a HAL with MetaWorld's action semantics: a 4-d
+//! figures, primitive collision geometry) and an action space with MetaWorld's action semantics: a 4-d
 //! action in [-1, 1] whose first three values move the TCP target by `× 0.01 m` (clipped to the
 //! task workspace) with the gripper pointing down, and whose last value drives the fingers.
 //!

@@ -1,17 +1,21 @@
-//! The `sawyer-sim` HAL: MetaWorld's 4-d action mapped to joint targets through IK.
+//! The `sawyer-sim` action space: MetaWorld's 4-d action mapped to joint targets through IK.
 
 use nalgebra::{Isometry3, Translation3, Vector3};
-use skil_core::kinematics::hal::{
-    HalCore, JointBackend, KinematicBackend, LIMIT_SLACK, backend_param, common_param_docs,
-    joint_vector_param, positive_param,
+use skil_core::hal::{
+    LIMIT_SLACK, backend_param, common_param_docs, joint_vector_param, positive_param,
 };
 use skil_core::kinematics::{IkOptions, RobotModel};
 use skil_core::plugin::{
-    Lifecycle, ParamDoc, ParamReader, PluginError, PluginResult, Registry, Robot, RobotInfo, kind,
+    ParamDoc, ParamReader, PluginError, PluginResult, Registry, Robot, RobotInfo, kind,
 };
-use skil_core::types::{Command, GripperCommand, RobotState, TcpTarget};
+use skil_core::types::{
+    Command, GripperCommand, RobotDescription, RobotHome, RobotState, TcpTarget,
+};
 
-use super::{ACTION_SCALE, HOME, MAX_WIDTH, NAME, WORKSPACE_MAX, WORKSPACE_MIN, hand_rotation};
+use super::{
+    ACTION_SCALE, HOME, MAX_WIDTH, NAME, URDF, URDF_PATH, WORKSPACE_MAX, WORKSPACE_MIN,
+    hand_rotation,
+};
 
 /// The plugin's parameters.
 #[derive(Debug, Clone, PartialEq)]
@@ -97,11 +101,8 @@ fn corner<'a>(p: &mut ParamReader<'a>, key: &'a str, default: [f64; 3]) -> Plugi
 }
 
 impl SawyerConfig {
-    /// Reads `[robot.params]` and builds the backend it names; errors name the key.
-    pub fn from_params(
-        params: &toml::Table,
-        model: &RobotModel,
-    ) -> PluginResult<(Self, Box<dyn JointBackend>)> {
+    /// Reads `[robot.params]`, checking `home` against `model`'s limits; errors name the key.
+    pub fn from_params(params: &toml::Table, model: &RobotModel) -> PluginResult<Self> {
         let d = Self::default();
         let mut p = ParamReader::new(params, "robot.params");
         let control_period = positive_param(&mut p, "control_period", d.control_period)?;
@@ -118,55 +119,40 @@ impl SawyerConfig {
         let home: [f64; 7] = home
             .try_into()
             .map_err(|_| p.invalid("home", "expected 7 joint values"))?;
-        let full = model
-            .full_configuration(&home, Some(MAX_WIDTH), &[])
-            .map_err(fail)?;
-        let backend = backend_param(&mut p, &full)?;
+        backend_param(&mut p)?;
         p.finish()?;
-        let config = Self {
+        Ok(Self {
             control_period,
             action_scale,
             workspace_min,
             workspace_max,
             home,
-        };
-        Ok((config, backend))
+        })
     }
 }
 
-/// The Sawyer HAL with MetaWorld's action semantics.
+/// The Sawyer's action space with MetaWorld's semantics (the HAL around it is
+/// [`skil_core::hal::Hal`]).
 #[derive(Debug)]
 pub struct Sawyer {
-    hal: HalCore,
+    model: RobotModel,
     config: SawyerConfig,
     ik: IkOptions,
 }
 
 impl Sawyer {
-    /// A Sawyer on the kinematic backend, Unconfigured.
+    /// A Sawyer with `config`.
     pub fn new(config: SawyerConfig) -> PluginResult<Self> {
-        let model = super::model().map_err(fail)?;
-        let full = model
-            .full_configuration(&config.home, Some(MAX_WIDTH), &[])
-            .map_err(fail)?;
-        Self::with_backend(model, config, Box::new(KinematicBackend::new(full)))
+        Ok(Self::with_model(super::model().map_err(fail)?, config))
     }
 
-    /// A Sawyer of `model` on `backend`, Unconfigured.
-    pub fn with_backend(
-        model: RobotModel,
-        config: SawyerConfig,
-        backend: Box<dyn JointBackend>,
-    ) -> PluginResult<Self> {
-        let full = model
-            .full_configuration(&config.home, Some(MAX_WIDTH), &[])
-            .map_err(fail)?;
-        let hal = HalCore::new(NAME, model, backend, full, config.control_period)?;
-        Ok(Self {
-            hal,
+    /// A Sawyer of `model` (its URDF, already loaded) with `config`.
+    pub fn with_model(model: RobotModel, config: SawyerConfig) -> Self {
+        Self {
+            model,
             config,
             ik: IkOptions::default(),
-        })
+        }
     }
 
     /// The parameters in use.
@@ -189,31 +175,25 @@ impl Robot for Sawyer {
     fn info(&self) -> RobotInfo {
         RobotInfo {
             name: NAME.into(),
-            joint_names: self.hal.model().arm_joint_names(),
             // TCP position (3) + quaternion (4) + gripper opening (1).
             state_dim: 8,
             action_dim: 4,
         }
     }
 
-    fn lifecycle(&self) -> Lifecycle {
-        self.hal.lifecycle()
-    }
-
-    fn configure(&mut self) -> PluginResult<()> {
-        self.hal.configure()
-    }
-
-    fn activate(&mut self) -> PluginResult<()> {
-        self.hal.activate()
-    }
-
-    fn deactivate(&mut self) -> PluginResult<()> {
-        self.hal.deactivate()
-    }
-
-    fn state(&mut self) -> PluginResult<RobotState> {
-        self.hal.state()
+    /// MetaWorld's hand starts open.
+    fn description(&self) -> RobotDescription {
+        RobotDescription {
+            urdf: URDF.into(),
+            urdf_source: URDF_PATH.into(),
+            layout: super::layout(),
+            home: RobotHome {
+                arm: self.config.home.to_vec(),
+                gripper_width: Some(MAX_WIDTH),
+                hand: Vec::new(),
+            },
+            control_period: self.config.control_period,
+        }
     }
 
     /// MetaWorld's step: `a[..3] × 0.01 m` moves the TCP target (clipped to the workspace),
@@ -231,7 +211,7 @@ impl Robot for Sawyer {
                 return Err(fail(format!("action[{i}] = {a} is outside [-1, 1]")));
             }
         }
-        let model = self.hal.model();
+        let model = &self.model;
         if state.joint_positions.len() != model.arm_dof() {
             return Err(fail(format!(
                 "state has {} joint positions, the arm has {}",
@@ -254,24 +234,6 @@ impl Robot for Sawyer {
             ee_target: Some(target),
             gripper: Some(GripperCommand::Effort(a[3])),
         })
-    }
-
-    fn command(&mut self, command: &Command) -> PluginResult<()> {
-        self.hal.command(command)
-    }
-
-    fn reset(&mut self) -> PluginResult<()> {
-        self.hal.reset()
-    }
-
-    fn model(&self) -> Option<&RobotModel> {
-        Some(self.hal.model())
-    }
-    fn set_joint_backend(&mut self, backend: Box<dyn JointBackend>) -> PluginResult<()> {
-        self.hal.set_backend(backend)
-    }
-    fn home_configuration(&self) -> Option<Vec<f64>> {
-        Some(self.hal.home().to_vec())
     }
 
     /// `[dx, dy, dz]` towards the target position in units of `action_scale`, clipped to
@@ -297,8 +259,8 @@ pub(crate) fn register(registry: &Registry) -> PluginResult<()> {
         param_docs(),
         |params| {
             let model = super::model().map_err(fail)?;
-            let (config, backend) = SawyerConfig::from_params(params, &model)?;
-            Ok(Box::new(Sawyer::with_backend(model, config, backend)?))
+            let config = SawyerConfig::from_params(params, &model)?;
+            Ok(Box::new(Sawyer::with_model(model, config)))
         },
     )
 }

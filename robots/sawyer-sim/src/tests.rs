@@ -1,15 +1,16 @@
-//! The sawyer-sim plugin against its kinematic backend.
+//! The sawyer-sim plugin in the HAL, against its kinematic backend.
 
 use nalgebra::Vector3;
 use proptest::prelude::*;
-use skil_core::plugin::{Lifecycle, Registry, Robot, kind};
+use skil_core::hal::Hal;
+use skil_core::plugin::{Lifecycle, Registry, kind};
 use skil_core::safety::{CommandGuard, SafetyConfig, SafetyGuard, Verdict};
 use skil_core::types::Command;
 
 use super::*;
 
-fn active() -> Sawyer {
-    let mut s = Sawyer::new(SawyerConfig::default()).unwrap();
+fn active() -> Hal {
+    let mut s = Hal::new(Box::new(Sawyer::new(SawyerConfig::default()).unwrap())).unwrap();
     s.configure().unwrap();
     s.activate().unwrap();
     s
@@ -119,7 +120,7 @@ proptest! {
     fn random_episodes_track_the_target(actions in prop::collection::vec(prop::array::uniform4(-1.0f32..=1.0), 12)) {
         let mut s = active();
         let mut guard = SafetyGuard::new(
-            s.model().unwrap().clone(),
+            s.model().clone(),
             SafetyConfig { tick_period: 0.05, max_ee_speed: Some(1.0), ..SafetyConfig::default() },
         ).unwrap();
         for a in actions {

@@ -3,7 +3,7 @@
 use std::path::Path;
 use std::process::ExitCode;
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use skil_core::kinematics::{
     ModelLayout, RobotModel, describe, fk_report, ik_report, pose_from_xyz_wxyz,
 };
@@ -38,10 +38,9 @@ fn load_model(name: &str, registry: &Registry) -> anyhow::Result<(RobotModel, Op
         "plugin `{}`: state dimension {}, action dimension {}",
         info.name, info.state_dim, info.action_dim
     );
-    match robot.model() {
-        Some(m) => Ok((m.clone(), Some(dims))),
-        None => bail!("robot plugin `{name}` has no kinematic model"),
-    }
+    let model = RobotModel::from_description(&robot.description())
+        .with_context(|| format!("the URDF of robot plugin `{name}`"))?;
+    Ok((model, Some(dims)))
 }
 
 /// Prints the model, an FK report or an IK report.

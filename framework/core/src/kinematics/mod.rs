@@ -26,7 +26,6 @@ mod chain;
 pub mod convert_glam;
 pub mod convert_k;
 mod error;
-pub mod hal;
 mod ik;
 mod model;
 mod report;

@@ -15,36 +15,7 @@ use super::error::{KinematicsError, check_vector};
 use super::ik::{self, IkError, IkOptions, IkSolution};
 use super::urdf::{JointInfo, JointKind, JointLimits, LinkInfo, UrdfTree};
 
-/// How one finger joint follows the gripper opening: `position = offset + per_width · width`,
-/// clamped into the joint's limits.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FingerLayout {
-    /// The URDF joint name.
-    pub joint: String,
-    /// Joint position at width 0, metres.
-    pub offset: f64,
-    /// Joint metres per metre of opening (0.5 for each finger of a symmetric gripper).
-    pub per_width: f64,
-}
-
-/// Which joints form a parallel gripper and how they map to its opening.
-#[derive(Debug, Clone, PartialEq)]
-pub struct GripperLayout {
-    /// The finger joints.
-    pub fingers: Vec<FingerLayout>,
-    /// Largest opening between the fingers, metres.
-    pub max_width: f64,
-}
-
-/// What the URDF alone does not say: where the TCP is and which joints form the gripper.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct ModelLayout {
-    /// The link (frame) that is the TCP; `None` picks the leaf link with the most movable joints
-    /// above it (the end of the longest chain).
-    pub tcp_link: Option<String>,
-    /// The parallel gripper, if the robot has one.
-    pub gripper: Option<GripperLayout>,
-}
+pub use crate::types::{FingerLayout, GripperLayout, ModelLayout};
 
 /// A resolved gripper: finger joints as full-configuration indices.
 #[derive(Debug, Clone, PartialEq)]
@@ -150,6 +121,25 @@ impl RobotModel {
         layout: &ModelLayout,
     ) -> Result<Self, KinematicsError> {
         Self::from_tree(UrdfTree::from_str(text, source)?, layout)
+    }
+
+    /// The model a robot plugin describes: its URDF text with its TCP and gripper layout.
+    pub fn from_description(
+        description: &crate::types::RobotDescription,
+    ) -> Result<Self, KinematicsError> {
+        Self::from_urdf_str(
+            &description.urdf,
+            &description.urdf_source,
+            &description.layout,
+        )
+    }
+
+    /// The full configuration of `home` (arm, gripper opening, hand), checked for length.
+    pub fn home_configuration(
+        &self,
+        home: &crate::types::RobotHome,
+    ) -> Result<Vec<f64>, KinematicsError> {
+        self.full_configuration(&home.arm, home.gripper_width, &home.hand)
     }
 
     /// Builds the model of a validated tree.

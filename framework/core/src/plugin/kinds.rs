@@ -5,7 +5,8 @@
 
 use super::PluginResult;
 use crate::types::{
-    ActionChunk, CameraFrame, Command, FeatureMap, Mask, ObsWindow, Pixel, RgbImage, RobotState,
+    ActionChunk, CameraFrame, Command, FeatureMap, Mask, ObsWindow, Pixel, RgbImage,
+    RobotDescription, RobotState, TcpTarget,
 };
 
 /// Identifies the features a backbone produces, so a reference made with one backbone is never
@@ -68,7 +69,7 @@ pub trait Policy: Send {
     fn act(&mut self, obs: &ObsWindow) -> PluginResult<ActionChunk>;
 }
 
-/// Lifecycle states of a robot plugin, after ros2_control's hardware components.
+/// Lifecycle states of a robot's HAL, after ros2_control's hardware components.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Lifecycle {
     /// Created, not yet connected or configured.
@@ -86,72 +87,48 @@ pub enum Lifecycle {
 pub struct RobotInfo {
     /// Robot name, e.g. `franka`.
     pub name: String,
-    /// Names of the actuated joints, in command order.
-    pub joint_names: Vec<String>,
     /// Length of [`RobotState::vector`].
     pub state_dim: usize,
     /// Length of the actions [`Robot::action_to_command`] accepts.
     pub action_dim: usize,
 }
 
-/// The hardware abstraction layer of one robot: real hardware or a simulated backend.
+/// A robot plugin: its body ([`Robot::description`]: URDF, TCP and gripper layout, home, control
+/// period) and its action space. Lifecycle, state and command interfaces and the joint backend
+/// are the host's one HAL (`skil_core::hal::Hal`), built around the plugin from its description.
 pub trait Robot: Send {
-    /// Names and dimensions.
+    /// Name and dimensions.
     fn info(&self) -> RobotInfo;
-    /// The current lifecycle state.
-    fn lifecycle(&self) -> Lifecycle;
-    /// Unconfigured → Inactive.
-    fn configure(&mut self) -> PluginResult<()>;
-    /// Inactive → Active.
-    fn activate(&mut self) -> PluginResult<()>;
-    /// Active → Inactive (stops motion).
-    fn deactivate(&mut self) -> PluginResult<()>;
-    /// Reads the state interfaces.
-    fn state(&mut self) -> PluginResult<RobotState>;
+    /// The URDF and defaults the host builds the HAL, the safety guard and the simulated robot
+    /// from.
+    fn description(&self) -> RobotDescription;
     /// Maps one action of the robot's action space to a command, given the current state.
     fn action_to_command(&mut self, action: &[f32], state: &RobotState) -> PluginResult<Command>;
-    /// Writes the command interfaces (only in [`Lifecycle::Active`]).
-    fn command(&mut self, command: &Command) -> PluginResult<()>;
-    /// Returns to the home configuration for a new episode.
-    fn reset(&mut self) -> PluginResult<()>;
-    /// The kinematic and collision model the safety guard checks commands against, when the
-    /// plugin has one (every in-tree robot does; a dynamic plugin behind the C ABI may not, and
-    /// then gets only [`crate::safety::BasicGuard`]).
-    fn model(&self) -> Option<&crate::kinematics::RobotModel> {
-        None
-    }
-    /// Replaces what executes the commands (a simulator's joints instead of the kinematic
-    /// stand-in), keeping the lifecycle; the new backend is reset to the home configuration.
-    /// Robots without a joint-level backend refuse.
-    fn set_joint_backend(
-        &mut self,
-        backend: Box<dyn crate::kinematics::hal::JointBackend>,
-    ) -> PluginResult<()> {
-        drop(backend);
-        Err(super::PluginError::failed(
-            &self.info().name,
-            "this robot plugin does not accept a joint backend (it cannot run in the simulator)",
-        ))
-    }
     /// One action of this robot's action space that moves towards `target` within one control
     /// tick, from `state`: the inverse of [`Robot::action_to_command`], used by scripted experts
     /// and teleoperation so their commands take the same path (action → command → guard) as a
     /// policy's. Robots without such a mapping refuse.
-    fn action_towards(
-        &self,
-        state: &RobotState,
-        target: &crate::types::TcpTarget,
-    ) -> PluginResult<Vec<f32>> {
+    fn action_towards(&self, state: &RobotState, target: &TcpTarget) -> PluginResult<Vec<f32>> {
         let _ = (state, target);
         Err(super::PluginError::failed(
             &self.info().name,
             "this robot plugin cannot turn a TCP target into an action (no scripted experts)",
         ))
     }
-    /// The full joint configuration (arm, gripper, hand) the robot starts episodes at.
-    fn home_configuration(&self) -> Option<Vec<f64>> {
-        None
-    }
+}
+
+/// Joint-level I/O of one robot, in full-configuration order (arm joints, then the gripper's
+/// finger joints, then the other movable joints in URDF order): what executes a HAL's commands,
+/// e.g. a kinematic stand-in, a simulator's joints or a real robot's driver.
+pub trait JointBackend: Send {
+    /// A short name for messages, e.g. `kinematic`.
+    fn name(&self) -> &str;
+    /// Current joint positions and velocities.
+    fn read(&mut self) -> PluginResult<(Vec<f64>, Vec<f64>)>;
+    /// Drives the joints towards `targets` for one control tick of `dt` seconds.
+    fn write(&mut self, targets: &[f64], dt: f64) -> PluginResult<()>;
+    /// Puts the joints at `positions` at rest (a new episode).
+    fn reset(&mut self, positions: &[f64]) -> PluginResult<()>;
 }
 
 /// How an episode is set up: which objects and which environment changes.
@@ -198,11 +175,15 @@ pub trait Environment: Send {
     fn step(&mut self, dt: f64) -> PluginResult<()>;
     /// Evaluates the task's success predicate.
     fn status(&mut self) -> PluginResult<TaskStatus>;
-    /// Puts `robot` into the environment (a simulator replaces its joint backend with its own
-    /// joints). Called once by [`crate::runtime::Runtime::from_spec`]; the default accepts any
-    /// robot and changes nothing.
-    fn connect_robot(&mut self, robot: &mut dyn Robot) -> PluginResult<()> {
+    /// Puts the robot `robot` describes into the environment and returns the joint backend that
+    /// should execute its commands (a simulator's own joints), or `None` to keep the HAL's
+    /// backend. Called once by [`crate::runtime::Runtime::from_spec`]; the default changes
+    /// nothing.
+    fn connect_robot(
+        &mut self,
+        robot: &RobotDescription,
+    ) -> PluginResult<Option<Box<dyn JointBackend>>> {
         let _ = robot;
-        Ok(())
+        Ok(None)
     }
 }

@@ -39,8 +39,8 @@ mod registry;
 
 pub use error::{PluginError, PluginResult};
 pub use kinds::{
-    BackboneId, Environment, EpisodeSetup, FeatureExtractor, KeypointProposer, Lifecycle,
-    MaskSource, Policy, PolicyInfo, Robot, RobotInfo, Split, TaskStatus,
+    BackboneId, Environment, EpisodeSetup, FeatureExtractor, JointBackend, KeypointProposer,
+    Lifecycle, MaskSource, Policy, PolicyInfo, Robot, RobotInfo, Split, TaskStatus,
 };
 pub use params::{ParamDoc, ParamReader};
 pub use registry::{

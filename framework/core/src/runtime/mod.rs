@@ -23,9 +23,8 @@ pub use metrics::{LatencyStats, LatencySummary, Metrics};
 pub use sets::{SkilSet, configure_sets};
 pub use state::*;
 
-use crate::plugin::{
-    Environment, EpisodeSetup, Lifecycle, PluginError, Policy, Registry, Robot, kind,
-};
+use crate::hal::Hal;
+use crate::plugin::{Environment, EpisodeSetup, Lifecycle, PluginError, Policy, Registry, kind};
 use crate::safety::{BasicGuard, CommandGuard, SafetyConfig, SafetyGuard};
 use crate::spec::{SpecError, TaskSpec};
 use crate::types::{ObsWindow, RobotState};
@@ -213,13 +212,12 @@ impl Runtime {
         let robot = registry
             .create::<kind::RobotKind>(&spec.plugin_name(&spec.robot.plugin), &spec.robot.params)
             .map_err(|e| spec.error_at("robot.plugin", e.to_string()))?;
-        // The full guard needs the robot's kinematic model; robots without one keep BasicGuard.
-        if let Some(model) = robot.model() {
-            let guard = SafetyGuard::new(model.clone(), SafetyConfig::from_spec(spec))
-                .map_err(|e| spec.error_at("safety", e))?;
-            rt = rt.with_guard(Box::new(guard));
-        }
-        let mut robot = robot;
+        let mut robot =
+            Hal::new(robot).map_err(|e| spec.error_at("robot.plugin", e.to_string()))?;
+        // The guard checks commands against the model of the robot's own URDF.
+        let guard = SafetyGuard::new(robot.model().clone(), SafetyConfig::from_spec(spec))
+            .map_err(|e| spec.error_at("safety", e))?;
+        rt = rt.with_guard(Box::new(guard));
         if let Some(env) = &spec.task.environment {
             // The environment factory gets the spec's file: a simulator builds its scene, camera
             // and success predicates from the whole spec, not from a params table.
@@ -231,8 +229,14 @@ impl Runtime {
             let mut env = registry
                 .create::<kind::Env>(&spec.plugin_name(env), &params)
                 .map_err(|e| spec.error_at("task.environment", e.to_string()))?;
-            env.connect_robot(robot.as_mut())
+            let backend = env
+                .connect_robot(robot.description())
                 .map_err(|e| spec.error_at("task.environment", e.to_string()))?;
+            if let Some(backend) = backend {
+                robot
+                    .set_backend(backend)
+                    .map_err(|e| spec.error_at("task.environment", e.to_string()))?;
+            }
             rt = rt.with_environment(env);
         }
         rt = rt.with_robot(robot);
@@ -245,9 +249,10 @@ impl Runtime {
         Ok(rt)
     }
 
-    /// Installs the robot plugin.
-    pub fn with_robot(mut self, robot: Box<dyn Robot>) -> Self {
-        self.world.insert_resource(RobotPlugin::new(robot));
+    /// Installs the robot (its HAL).
+    pub fn with_robot(mut self, robot: Hal) -> Self {
+        self.world
+            .insert_resource(RobotPlugin::new(Box::new(robot)));
         self
     }
     /// Installs the policy.

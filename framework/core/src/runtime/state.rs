@@ -6,7 +6,8 @@ use std::sync::Mutex;
 use bevy_ecs::component::Component;
 use bevy_ecs::resource::Resource;
 
-use crate::plugin::{Environment, EpisodeSetup, PluginResult, Policy, Robot};
+use crate::hal::Hal;
+use crate::plugin::{Environment, EpisodeSetup, PluginResult, Policy};
 use crate::safety::CommandGuard;
 use crate::types::{Action, CameraFrame, Command, DescriptorFrame, ObsWindow, RobotState};
 
@@ -70,7 +71,7 @@ macro_rules! plugin_resource {
 
 plugin_resource!(
     /// The robot (HAL) of the run.
-    RobotPlugin, dyn Robot
+    RobotPlugin, Hal
 );
 plugin_resource!(
     /// The policy of the run.

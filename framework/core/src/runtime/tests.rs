@@ -3,46 +3,43 @@
 use std::sync::{Arc, Mutex};
 
 use super::*;
-use crate::plugin::{PluginResult, PolicyInfo, RobotInfo, Split, TaskStatus};
+use crate::plugin::{JointBackend, PluginResult, PolicyInfo, Robot, RobotInfo, Split, TaskStatus};
 use crate::types::{
-    ActionChunk, CameraExtrinsics, CameraFrame, CameraIntrinsics, Command, DepthImage, RgbImage,
+    ActionChunk, CameraExtrinsics, CameraFrame, CameraIntrinsics, Command, DepthImage, ModelLayout,
+    RgbImage, RobotDescription, RobotHome,
 };
 
-/// A 2-joint robot that applies commands exactly and logs them.
-struct LogRobot {
-    q: Vec<f64>,
-    life: Lifecycle,
-    log: Arc<Mutex<Vec<Vec<f64>>>>,
-}
+/// Two revolute joints about z, far limits: the arm of [`LogRobot`].
+const LOG_URDF: &str = r#"<robot name="log">
+  <link name="base"/><link name="l1"/><link name="tip"/>
+  <joint name="a" type="revolute"><parent link="base"/><child link="l1"/>
+    <axis xyz="0 0 1"/><limit lower="-100" upper="100" velocity="1"/></joint>
+  <joint name="b" type="revolute"><parent link="l1"/><child link="tip"/>
+    <origin xyz="0.5 0 0"/><axis xyz="0 0 1"/><limit lower="-100" upper="100" velocity="1"/></joint>
+</robot>"#;
+
+/// A 2-joint robot whose actions are joint deltas.
+struct LogRobot;
 
 impl Robot for LogRobot {
     fn info(&self) -> RobotInfo {
         RobotInfo {
             name: "log".into(),
-            joint_names: vec!["a".into(), "b".into()],
             state_dim: 7,
             action_dim: 2,
         }
     }
-    fn lifecycle(&self) -> Lifecycle {
-        self.life
-    }
-    fn configure(&mut self) -> PluginResult<()> {
-        self.life = Lifecycle::Inactive;
-        Ok(())
-    }
-    fn activate(&mut self) -> PluginResult<()> {
-        self.life = Lifecycle::Active;
-        Ok(())
-    }
-    fn deactivate(&mut self) -> PluginResult<()> {
-        self.life = Lifecycle::Inactive;
-        Ok(())
-    }
-    fn state(&mut self) -> PluginResult<RobotState> {
-        let mut s = RobotState::zeros(2);
-        s.joint_positions = self.q.clone();
-        Ok(s)
+    fn description(&self) -> RobotDescription {
+        RobotDescription {
+            urdf: LOG_URDF.into(),
+            urdf_source: "<log>".into(),
+            layout: ModelLayout::default(),
+            home: RobotHome {
+                arm: vec![0.0, 0.0],
+                ..RobotHome::default()
+            },
+            control_period: 0.05,
+        }
     }
     fn action_to_command(&mut self, action: &[f32], state: &RobotState) -> PluginResult<Command> {
         let mut c = Command::hold(state);
@@ -52,14 +49,28 @@ impl Robot for LogRobot {
         }
         Ok(c)
     }
-    fn command(&mut self, command: &Command) -> PluginResult<()> {
-        assert_eq!(self.life, Lifecycle::Active, "commanded while not active");
-        self.q = command.joint_targets.clone();
+}
+
+/// Applies targets exactly and logs them.
+struct LogBackend {
+    q: Vec<f64>,
+    log: Arc<Mutex<Vec<Vec<f64>>>>,
+}
+
+impl JointBackend for LogBackend {
+    fn name(&self) -> &str {
+        "log"
+    }
+    fn read(&mut self) -> PluginResult<(Vec<f64>, Vec<f64>)> {
+        Ok((self.q.clone(), vec![0.0; self.q.len()]))
+    }
+    fn write(&mut self, targets: &[f64], _: f64) -> PluginResult<()> {
+        self.q = targets.to_vec();
         self.log.lock().unwrap().push(self.q.clone());
         Ok(())
     }
-    fn reset(&mut self) -> PluginResult<()> {
-        self.q = vec![0.0, 0.0];
+    fn reset(&mut self, positions: &[f64]) -> PluginResult<()> {
+        self.q = positions.to_vec();
         Ok(())
     }
 }
@@ -153,11 +164,16 @@ fn runtime(fail_at: Option<usize>) -> (Runtime, CommandLog, Arc<Mutex<usize>>) {
         obs_horizon: 2,
         pacing: Pacing::AsFastAsPossible,
     })
-    .with_robot(Box::new(LogRobot {
-        q: vec![],
-        life: Lifecycle::Unconfigured,
-        log: log.clone(),
-    }))
+    .with_robot(
+        Hal::with_backend(
+            Box::new(LogRobot),
+            Box::new(LogBackend {
+                q: vec![],
+                log: log.clone(),
+            }),
+        )
+        .unwrap(),
+    )
     .with_policy(Box::new(StepPolicy {
         calls: calls.clone(),
         fail_at,

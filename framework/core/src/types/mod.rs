@@ -16,6 +16,7 @@ mod keypoint;
 mod labels;
 mod observation;
 mod robot;
+mod robot_description;
 
 pub use action::{Action, ActionChunk};
 pub use camera::{CameraExtrinsics, CameraFrame, CameraIntrinsics};
@@ -25,6 +26,9 @@ pub use keypoint::{DescriptorFrame, KeypointDescriptor};
 pub use labels::{SegmentLabel, SegmentLabels};
 pub use observation::{ObsFrame, ObsWindow};
 pub use robot::{Command, GripperCommand, RobotState, TcpTarget};
+pub use robot_description::{
+    FingerLayout, GripperLayout, ModelLayout, RobotDescription, RobotHome,
+};
 
 /// A shape mismatch in a data type: what was expected and what was given.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

@@ -4,8 +4,8 @@
 use std::path::Path;
 
 use nalgebra::{Isometry3, Vector3};
-use skil_core::kinematics::hal::JointBackend;
 use skil_core::kinematics::{FingerLayout, GripperLayout, IkOptions, ModelLayout, RobotModel};
+use skil_core::plugin::JointBackend;
 use skil_core::plugin::{EpisodeSetup, Split};
 use skil_core::spec::TaskSpec;
 

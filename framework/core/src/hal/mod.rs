@@ -1,106 +1,43 @@
-//! The parts of a robot plugin (HAL) that do not depend on the robot: the ros2_control-like
-//! lifecycle, command validation, state assembly, and the joint-level backend that executes
-//! commands.
+//! The one hardware abstraction layer every robot runs behind: a robot plugin's action space
+//! ([`Robot`]) and the kinematic model of its URDF, the ros2_control-like lifecycle, the state
+//! interfaces (arm joints, TCP pose, gripper opening, hand joints), command validation against
+//! the model, and the [`JointBackend`] that executes commands.
 //!
-//! [`KinematicBackend`] applies every command exactly (the joints are where they were told to be
-//! one tick later); skil-sim's `SimJointBackend` drives the joints of its rapier physics behind
-//! the same [`JointBackend`] trait, and a real robot's driver would be one more.
+//! A robot plugin only describes its body ([`Robot::description`]) and maps actions to
+//! commands; [`Hal::new`] builds the rest. The HAL starts on a [`KinematicBackend`] at the home
+//! configuration; an environment may replace it ([`Hal::set_backend`], e.g. with the simulator's
+//! joints).
 
-use crate::plugin::{Lifecycle, ParamDoc, ParamReader, PluginError, PluginResult};
-use crate::types::{Command, GripperCommand, RobotState};
+mod backend;
+mod params;
 
-use super::model::RobotModel;
-use super::urdf::JointLimits;
+pub use backend::KinematicBackend;
+pub use params::{backend_param, common_param_docs, joint_vector_param, positive_param};
 
-/// Joint-level I/O of one robot, in full-configuration order (see [`RobotModel`]).
-pub trait JointBackend: Send {
-    /// A short name for messages, e.g. `kinematic`.
-    fn name(&self) -> &str;
-    /// Current joint positions and velocities.
-    fn read(&mut self) -> PluginResult<(Vec<f64>, Vec<f64>)>;
-    /// Drives the joints towards `targets` for one control tick of `dt` seconds.
-    fn write(&mut self, targets: &[f64], dt: f64) -> PluginResult<()>;
-    /// Puts the joints at `positions` at rest (a new episode).
-    fn reset(&mut self, positions: &[f64]) -> PluginResult<()>;
-}
-
-/// A backend that applies targets exactly: after `write`, the positions are the targets and the
-/// velocities are the change divided by the tick.
-#[derive(Debug, Clone, PartialEq)]
-pub struct KinematicBackend {
-    positions: Vec<f64>,
-    velocities: Vec<f64>,
-}
-
-impl KinematicBackend {
-    /// A backend at rest at `positions`.
-    pub fn new(positions: Vec<f64>) -> Self {
-        let velocities = vec![0.0; positions.len()];
-        Self {
-            positions,
-            velocities,
-        }
-    }
-}
-
-impl JointBackend for KinematicBackend {
-    fn name(&self) -> &str {
-        "kinematic"
-    }
-
-    fn read(&mut self) -> PluginResult<(Vec<f64>, Vec<f64>)> {
-        Ok((self.positions.clone(), self.velocities.clone()))
-    }
-
-    fn write(&mut self, targets: &[f64], dt: f64) -> PluginResult<()> {
-        if targets.len() != self.positions.len() {
-            return Err(PluginError::failed(
-                "kinematic backend",
-                format!(
-                    "{} targets for {} joints",
-                    targets.len(),
-                    self.positions.len()
-                ),
-            ));
-        }
-        for ((p, v), t) in self
-            .positions
-            .iter_mut()
-            .zip(&mut self.velocities)
-            .zip(targets)
-        {
-            *v = if dt > 0.0 { (t - *p) / dt } else { 0.0 };
-            *p = *t;
-        }
-        Ok(())
-    }
-
-    fn reset(&mut self, positions: &[f64]) -> PluginResult<()> {
-        self.positions = positions.to_vec();
-        self.velocities = vec![0.0; positions.len()];
-        Ok(())
-    }
-}
+use crate::kinematics::RobotModel;
+use crate::plugin::{JointBackend, Lifecycle, PluginError, PluginResult, Robot, RobotInfo};
+use crate::types::{Command, GripperCommand, RobotDescription, RobotState, TcpTarget};
 
 /// Slack allowed on joint limits and ranges before a command is an error (rounding of f32
 /// actions and of IK).
 pub const LIMIT_SLACK: f64 = 1e-6;
 
-/// Lifecycle, validation and state shared by the in-tree robot plugins.
-pub struct HalCore {
-    plugin: String,
+/// A robot plugin with its model, lifecycle and joint backend.
+pub struct Hal {
+    robot: Box<dyn Robot>,
+    name: String,
+    description: RobotDescription,
     model: RobotModel,
     backend: Box<dyn JointBackend>,
     lifecycle: Lifecycle,
     home: Vec<f64>,
-    control_period: f64,
     stamp: f64,
 }
 
-impl std::fmt::Debug for HalCore {
+impl std::fmt::Debug for Hal {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("HalCore")
-            .field("plugin", &self.plugin)
+        f.debug_struct("Hal")
+            .field("plugin", &self.name)
             .field("robot", &self.model.name())
             .field("backend", &self.backend.name())
             .field("lifecycle", &self.lifecycle)
@@ -108,39 +45,50 @@ impl std::fmt::Debug for HalCore {
     }
 }
 
-impl HalCore {
-    /// A HAL for `model` named `plugin`, at `home` (full configuration) on `backend`, ticking every
-    /// `control_period` seconds. Starts [`Lifecycle::Unconfigured`].
-    pub fn new(
-        plugin: &str,
-        model: RobotModel,
+impl Hal {
+    /// The HAL of `robot` on a [`KinematicBackend`] at its home configuration, Unconfigured.
+    pub fn new(robot: Box<dyn Robot>) -> PluginResult<Self> {
+        Self::build(robot, |home| Box::new(KinematicBackend::new(home.to_vec())))
+    }
+
+    /// The HAL of `robot` on `backend`, Unconfigured. Fails when the description's URDF does not
+    /// load, its home does not fit the model, or its control period is not > 0.
+    pub fn with_backend(
+        robot: Box<dyn Robot>,
         backend: Box<dyn JointBackend>,
-        home: Vec<f64>,
-        control_period: f64,
     ) -> PluginResult<Self> {
-        if home.len() != model.full_dof() || home.iter().any(|x| !x.is_finite()) {
-            return Err(PluginError::failed(
-                plugin,
-                format!(
-                    "home configuration needs {} finite values, got {:?}",
-                    model.full_dof(),
-                    home
-                ),
-            ));
+        Self::build(robot, |_| backend)
+    }
+
+    fn build(
+        robot: Box<dyn Robot>,
+        backend: impl FnOnce(&[f64]) -> Box<dyn JointBackend>,
+    ) -> PluginResult<Self> {
+        let name = robot.info().name;
+        let description = robot.description();
+        let fail = |m: String| PluginError::failed(&name, m);
+        let model = RobotModel::from_description(&description)
+            .map_err(|e| fail(format!("robot model: {e}")))?;
+        let home = model
+            .home_configuration(&description.home)
+            .map_err(|e| fail(format!("home configuration: {e}")))?;
+        if home.iter().any(|x| !x.is_finite()) {
+            return Err(fail(format!(
+                "home configuration needs finite values, got {home:?}"
+            )));
         }
-        if !(control_period.is_finite() && control_period > 0.0) {
-            return Err(PluginError::failed(
-                plugin,
-                format!("control period must be > 0 s, got {control_period}"),
-            ));
+        let period = description.control_period;
+        if !(period.is_finite() && period > 0.0) {
+            return Err(fail(format!("control period must be > 0 s, got {period}")));
         }
         Ok(Self {
-            plugin: plugin.to_owned(),
+            backend: backend(&home),
+            robot,
+            name,
+            description,
             model,
-            backend,
             lifecycle: Lifecycle::Unconfigured,
             home,
-            control_period,
             stamp: 0.0,
         })
     }
@@ -152,19 +100,34 @@ impl HalCore {
         Ok(())
     }
 
-    /// The model.
+    /// The plugin's name and dimensions.
+    pub fn info(&self) -> RobotInfo {
+        self.robot.info()
+    }
+
+    /// The robot plugin (its action space).
+    pub fn plugin(&self) -> &dyn Robot {
+        self.robot.as_ref()
+    }
+
+    /// What the plugin described: URDF, layout, home, control period.
+    pub fn description(&self) -> &RobotDescription {
+        &self.description
+    }
+
+    /// The kinematic and collision model of the plugin's URDF.
     pub fn model(&self) -> &RobotModel {
         &self.model
     }
 
-    /// The plugin name used in errors.
-    pub fn plugin(&self) -> &str {
-        &self.plugin
+    /// Names of the arm joints, in command order.
+    pub fn joint_names(&self) -> Vec<String> {
+        self.model.arm_joint_names()
     }
 
     /// Seconds per control tick.
     pub fn control_period(&self) -> f64 {
-        self.control_period
+        self.description.control_period
     }
 
     /// The home configuration (full order).
@@ -178,7 +141,7 @@ impl HalCore {
     }
 
     fn fail(&self, message: impl std::fmt::Display) -> PluginError {
-        PluginError::failed(&self.plugin, message)
+        PluginError::failed(&self.name, message)
     }
 
     fn transition(&mut self, from: Lifecycle, to: Lifecycle, what: &str) -> PluginResult<()> {
@@ -211,12 +174,12 @@ impl HalCore {
         self.transition(Lifecycle::Inactive, Lifecycle::Active, "activate")
     }
 
-    /// Active → Inactive.
+    /// Active → Inactive (stops motion).
     pub fn deactivate(&mut self) -> PluginResult<()> {
         self.transition(Lifecycle::Active, Lifecycle::Inactive, "deactivate")
     }
 
-    /// Back to the home configuration (Inactive or Active).
+    /// Back to the home configuration for a new episode (Inactive or Active).
     pub fn reset(&mut self) -> PluginResult<()> {
         if !matches!(self.lifecycle, Lifecycle::Inactive | Lifecycle::Active) {
             return Err(self.fail(format!(
@@ -225,8 +188,7 @@ impl HalCore {
             )));
         }
         self.stamp = 0.0;
-        let home = self.home.clone();
-        self.backend.reset(&home)
+        self.backend.reset(&self.home)
     }
 
     /// The full configuration and its velocities, from the backend.
@@ -267,6 +229,20 @@ impl HalCore {
             hand_joints: hand.to_vec(),
             stamp: self.stamp,
         })
+    }
+
+    /// Maps one action of the plugin's action space to a command, given the current state.
+    pub fn action_to_command(
+        &mut self,
+        action: &[f32],
+        state: &RobotState,
+    ) -> PluginResult<Command> {
+        self.robot.action_to_command(action, state)
+    }
+
+    /// The plugin's action towards `target` from `state` (see [`Robot::action_towards`]).
+    pub fn action_towards(&self, state: &RobotState, target: &TcpTarget) -> PluginResult<Vec<f32>> {
+        self.robot.action_towards(state, target)
     }
 
     /// Checks `command` against the model (finite numbers, lengths, joint limits, gripper range)
@@ -348,83 +324,12 @@ impl HalCore {
         }
         let (current, _) = self.read_full()?;
         let targets = self.command_targets(command, &current)?;
-        if let Err(e) = self.backend.write(&targets, self.control_period) {
+        let period = self.description.control_period;
+        if let Err(e) = self.backend.write(&targets, period) {
             self.lifecycle = Lifecycle::Failed;
             return Err(e);
         }
-        self.stamp += self.control_period;
+        self.stamp += period;
         Ok(())
     }
-}
-
-/// Reads float parameter `key` (default `default`), which must be finite and > 0.
-pub fn positive_param<'a>(
-    p: &mut ParamReader<'a>,
-    key: &'a str,
-    default: f64,
-) -> PluginResult<f64> {
-    let x = p.f64(key, default)?;
-    if x.is_finite() && x > 0.0 {
-        Ok(x)
-    } else {
-        Err(p.invalid(key, format!("must be a number > 0, got {x}")))
-    }
-}
-
-/// Reads joint-vector parameter `key`: one value per entry of `limits`, each within its limits
-/// (errors name the element, e.g. `robot.params.home[3]`).
-pub fn joint_vector_param<'a>(
-    p: &mut ParamReader<'a>,
-    key: &'a str,
-    default: &[f64],
-    limits: &[JointLimits],
-) -> PluginResult<Vec<f64>> {
-    let Some(v) = p.f64_array_opt(key)? else {
-        return Ok(default.to_vec());
-    };
-    if v.len() != limits.len() {
-        return Err(p.invalid(
-            key,
-            format!("expected {} joint values, found {}", limits.len(), v.len()),
-        ));
-    }
-    for (i, (x, l)) in v.iter().zip(limits).enumerate() {
-        if !l.contains(*x) {
-            return Err(p.invalid(
-                &format!("{key}[{i}]"),
-                format!("{x} is outside the joint limits [{}, {}]", l.lower, l.upper),
-            ));
-        }
-    }
-    Ok(v)
-}
-
-/// Reads the `backend` parameter and builds the backend at `home`; only `kinematic` exists so far
-/// (the simulator adds `sim`).
-pub fn backend_param(p: &mut ParamReader<'_>, home: &[f64]) -> PluginResult<Box<dyn JointBackend>> {
-    match p.str("backend", "kinematic")? {
-        "kinematic" => Ok(Box::new(KinematicBackend::new(home.to_vec()))),
-        other => Err(p.invalid(
-            "backend",
-            format!("only \"kinematic\" is available, found \"{other}\""),
-        )),
-    }
-}
-
-/// Documentation of the parameters every in-tree robot reads: `control_period` and `backend`.
-pub fn common_param_docs() -> Vec<ParamDoc> {
-    vec![
-        ParamDoc::new(
-            "control_period",
-            "float, seconds",
-            "0.1",
-            "time of one control tick",
-        ),
-        ParamDoc::new(
-            "backend",
-            "string: kinematic",
-            "\"kinematic\"",
-            "what executes commands (kinematic: exactly, for tests and dry runs)",
-        ),
-    ]
 }

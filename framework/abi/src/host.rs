@@ -19,6 +19,10 @@ use crate::types::{
 };
 use crate::{ABI_VERSION, DECLARATION_SYMBOL, LAYOUT_HASH};
 
+mod robot;
+
+pub use robot::{FingerInfo, RobotBody, RobotFactory, RobotInstance};
+
 /// Why a library could not be loaded. `Display` names the file first.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum LoadError {

@@ -2,16 +2,22 @@
 //!
 //! The C ABI of SKIL dynamic plugins: a third-party crate builds a `cdylib` that depends on this
 //! crate alone (no features, no other dependencies), implements safe traits
-//! ([`FeatureExtractor`], [`KeypointProposer`], [`Policy`]) and calls [`export_plugin!`]; the
+//! ([`FeatureExtractor`], [`KeypointProposer`], [`Policy`], [`Robot`]) and calls
+//! [`export_plugin!`]; the
 //! framework (feature `host`) opens the library with `host::Library::open`, checks it, and
 //! wraps its vtables in skil-core's plugin traits. A task spec names such a plugin by path:
 //! `plugin = "target/release/libmy_plugin.so"`.
+//!
+//! A [`Robot`] crosses as its URDF text, its TCP and gripper layout (static data of the
+//! vtable), its defaults (home configuration, control period) and its action space
+//! (`action_to_command`, `action_towards`); the host builds its HAL, its kinematic model and
+//! its safety guard from the URDF, as for the robots compiled into SKIL.
 //!
 //! ## What crosses the boundary
 //!
 //! Only the `#[repr(C)]` types of this crate: flat buffers (RGB images `u8` H×W×3, masks `u8`
 //! H×W, feature maps `f32` grid_h×grid_w×D with patch and image size, pixel lists, `f32`
-//! state/action slices), strings as pointer + length, `u32` status codes and vtables of
+//! state/action slices, `f64` joint vectors and poses), strings as pointer + length, `u32` status codes and vtables of
 //! `extern "C"` functions. No Rust trait objects, `Vec`, `String`, tensors or ECS types cross it,
 //! so host and plugin may be built by different compilers.
 //!
@@ -32,7 +38,7 @@
 //!   plugin copies what it wants to keep.
 //! - **Plugin memory is freed by the plugin.** Buffers the plugin returns ([`AbiString`],
 //!   [`AbiF32Buf`], [`AbiPixelBuf`]: outputs and error messages) are copied by the host and handed
-//!   back, once, to the declaration's `free_string` / `free_f32` / `free_pixels`, which free them
+//!   back, once, to the declaration's `free_string` / `free_f32` / `free_pixels` / `free_f64`, which free them
 //!   with the allocator that made them. The host never frees plugin memory itself, and vice
 //!   versa.
 //! - **Instances are opaque handles.** `create` returns a `*mut c_void` owned by the plugin; the
@@ -94,6 +100,9 @@
 mod layout;
 mod export;
 mod plugin;
+mod robot;
+mod robot_shims;
+mod robot_types;
 mod shims;
 mod types;
 
@@ -101,11 +110,20 @@ mod types;
 pub mod host;
 
 #[cfg(test)]
+mod robot_tests;
+#[cfg(test)]
 mod tests;
 
 pub use plugin::{
     ActionChunkBuf, BackboneId, Error, ErrorKind, FeatureBuf, FeatureExtractor, FeaturesRef,
     ImageRef, KeypointProposer, MaskRef, ObsRef, ParamValue, Params, Pixel, Policy, PolicyInfo,
+};
+pub use robot::{
+    FingerLayout, GripperCommand, Pose, Robot, RobotCommand, RobotDefaults, StateRef, TcpTarget,
+};
+pub use robot_types::{
+    AbiCommand, AbiF64Buf, AbiFingerLayout, AbiGripperMode, AbiPose, AbiRobotDescription,
+    AbiRobotState, AbiTcpTarget, RobotVTable,
 };
 pub use types::{
     AbiActionChunk, AbiError, AbiExtractorInfo, AbiF32Buf, AbiFeatureShape, AbiFeatureView,
@@ -115,8 +133,9 @@ pub use types::{
 };
 
 /// Version of this ABI. Bump it whenever the meaning of any type, field, function or status
-/// changes; the layout hash catches layout changes on its own.
-pub const ABI_VERSION: u32 = 1;
+/// changes; the layout hash catches layout changes on its own. Version 2 added robot plugins
+/// ([`RobotVTable`], `free_f64`).
+pub const ABI_VERSION: u32 = 2;
 
 /// Fingerprint of the layout of every `#[repr(C)]` type of this crate (see the crate doc).
 pub const LAYOUT_HASH: u64 = types::LAYOUT_HASH;

@@ -11,6 +11,7 @@ use crate::plugin::{
     Error, ErrorKind, FeatureExtractor, FeaturesRef, ImageRef, KeypointProposer, MaskRef, ObsRef,
     Params, Policy,
 };
+use crate::robot_types::{AbiF64Buf, RobotVTable};
 use crate::types::{
     AbiActionChunk, AbiError, AbiExtractorInfo, AbiF32Buf, AbiFeatureView, AbiFeatures, AbiImage,
     AbiMask, AbiObsWindow, AbiParams, AbiPixel, AbiPixelBuf, AbiPolicyInfo, AbiStatus, AbiStr,
@@ -84,6 +85,24 @@ pub unsafe extern "C" fn free_f32(buf: AbiF32Buf) {
     unsafe { free_boxed(buf.ptr, buf.len) }
 }
 
+/// Frees an `f64` buffer this plugin allocated.
+///
+/// # Safety
+/// `buf` must come from this library and be freed once.
+#[doc(hidden)]
+pub unsafe extern "C" fn free_f64(buf: AbiF64Buf) {
+    // SAFETY: forwarded contract; buffers are `Box<[f64]>` made by `into_raw_parts`.
+    unsafe { free_boxed(buf.ptr, buf.len) }
+}
+
+impl AbiF64Buf {
+    /// Moves a buffer to the host (plugin side).
+    pub(crate) fn from_vec(v: Vec<f64>) -> Self {
+        let (ptr, len) = into_raw_parts(v);
+        Self { ptr, len }
+    }
+}
+
 /// Frees a pixel buffer this plugin allocated.
 ///
 /// # Safety
@@ -106,7 +125,7 @@ pub(crate) fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
 }
 
 /// Runs `f`, catching panics, and reports its failure through `error`.
-fn guard(error: *mut AbiError, f: impl FnOnce() -> Result<(), Error>) -> AbiStatus {
+pub(crate) fn guard(error: *mut AbiError, f: impl FnOnce() -> Result<(), Error>) -> AbiStatus {
     let (status, message, key) = match catch_unwind(AssertUnwindSafe(f)) {
         Ok(Ok(())) => return AbiStatus::OK,
         Ok(Err(e)) => {
@@ -138,7 +157,7 @@ fn guard(error: *mut AbiError, f: impl FnOnce() -> Result<(), Error>) -> AbiStat
 }
 
 /// Checks an output pointer of the host.
-fn out_ptr<T>(out: *mut T, what: &str) -> Result<*mut T, Error> {
+pub(crate) fn out_ptr<T>(out: *mut T, what: &str) -> Result<*mut T, Error> {
     if out.is_null() || !out.is_aligned() {
         return Err(Error::invalid_input(format!(
             "{what}: null or misaligned output pointer"
@@ -152,7 +171,7 @@ fn out_ptr<T>(out: *mut T, what: &str) -> Result<*mut T, Error> {
 /// # Safety
 /// `instance` must be null or a handle made by [`create`] for this `T`, not yet destroyed, and
 /// not used by another call at the same time.
-unsafe fn instance<'a, T>(instance: *mut c_void) -> Result<&'a mut T, Error> {
+pub(crate) unsafe fn instance<'a, T>(instance: *mut c_void) -> Result<&'a mut T, Error> {
     if instance.is_null() {
         return Err(Error::invalid_input("null instance handle"));
     }
@@ -164,7 +183,7 @@ unsafe fn instance<'a, T>(instance: *mut c_void) -> Result<&'a mut T, Error> {
 ///
 /// # Safety
 /// The `create` contract: `params` lent for the call, `out` and `error` writable.
-unsafe fn create<T>(
+pub(crate) unsafe fn create<T>(
     params: *const AbiParams,
     out: *mut *mut c_void,
     error: *mut AbiError,
@@ -185,7 +204,7 @@ unsafe fn create<T>(
 ///
 /// # Safety
 /// `handle` must be null or a live handle made by `create` for this `T`, destroyed once.
-unsafe fn destroy<T>(handle: *mut c_void) {
+pub(crate) unsafe fn destroy<T>(handle: *mut c_void) {
     if handle.is_null() {
         return;
     }
@@ -423,6 +442,7 @@ impl PluginDeclaration {
         feature_extractor: *const FeatureExtractorVTable,
         keypoint_proposer: *const KeypointProposerVTable,
         policy: *const PolicyVTable,
+        robot: *const RobotVTable,
     ) -> Self {
         Self {
             header: DeclarationHeader {
@@ -435,9 +455,11 @@ impl PluginDeclaration {
             free_string,
             free_f32,
             free_pixels,
+            free_f64,
             feature_extractor,
             keypoint_proposer,
             policy,
+            robot,
         }
     }
 }

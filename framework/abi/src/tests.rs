@@ -400,6 +400,7 @@ static ROGUE: PluginDeclaration = PluginDeclaration::new(
     &ROGUE_VTABLE,
     core::ptr::null(),
     core::ptr::null(),
+    core::ptr::null(),
 );
 
 #[test]

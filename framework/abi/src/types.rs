@@ -1,5 +1,6 @@
 //! The `#[repr(C)]` types that cross the boundary: strings, buffers, images, masks, feature maps,
-//! pixels, observation windows, parameters, vtables and the plugin declaration.
+//! pixels, observation windows, parameters, vtables and the plugin declaration (the robot's
+//! types are in `robot_types`).
 //!
 //! Naming: `…Ref`-like types whose pointers are `*const` are **lent** by the caller for the
 //! duration of one call; types holding `*mut` buffers ([`AbiString`], [`AbiF32Buf`],
@@ -7,6 +8,11 @@
 //! functions.
 
 use core::ffi::c_void;
+
+use crate::robot_types::{
+    AbiCommand, AbiF64Buf, AbiFingerLayout, AbiGripperMode, AbiPose, AbiRobotDescription,
+    AbiRobotState, AbiTcpTarget, RobotVTable,
+};
 
 abi_code! {
     /// Result code of every vtable call. Anything but [`AbiStatus::OK`] comes with an
@@ -437,12 +443,16 @@ abi_struct! {
         pub free_f32: unsafe extern "C" fn(buf: AbiF32Buf),
         /// Frees a pixel buffer the plugin allocated.
         pub free_pixels: unsafe extern "C" fn(buf: AbiPixelBuf),
+        /// Frees an `f64` buffer the plugin allocated.
+        pub free_f64: unsafe extern "C" fn(buf: AbiF64Buf),
         /// The feature extractor, or null.
         pub feature_extractor: *const FeatureExtractorVTable,
         /// The keypoint proposer, or null.
         pub keypoint_proposer: *const KeypointProposerVTable,
         /// The policy, or null.
         pub policy: *const PolicyVTable,
+        /// The robot, or null.
+        pub robot: *const RobotVTable,
     }
 }
 
@@ -482,6 +492,15 @@ pub(crate) const LAYOUT_HASH: u64 = crate::layout::combine(&[
     FeatureExtractorVTable::LAYOUT,
     KeypointProposerVTable::LAYOUT,
     PolicyVTable::LAYOUT,
+    AbiGripperMode::LAYOUT,
+    AbiF64Buf::LAYOUT,
+    AbiPose::LAYOUT,
+    AbiFingerLayout::LAYOUT,
+    AbiRobotDescription::LAYOUT,
+    AbiRobotState::LAYOUT,
+    AbiCommand::LAYOUT,
+    AbiTcpTarget::LAYOUT,
+    RobotVTable::LAYOUT,
     DeclarationHeader::LAYOUT,
     PluginDeclaration::LAYOUT,
 ]);

@@ -1,7 +1,8 @@
 //! Adapters from shared-library plugins (the C ABI of `skil-abi`) to the traits of this crate.
 //!
 //! [`load_library`] opens a library with [`skil_abi::host::Library`] (which checks the ABI version
-//! and layout hash and never unloads it) and returns one factory per exported kind. Each factory
+//! and layout hash and never unloads it) and returns one factory per exported kind (feature
+//! extractor, keypoint proposer, policy, robot). Each factory
 //! hands the plugin its `params` table (flat typed entries plus the table's TOML text), and wraps
 //! the instance in an adapter that converts this crate's types to the ABI's flat buffers and
 //! back, checking every result the plugin returns before building a typed value from it.
@@ -10,6 +11,8 @@
 //! [`PluginError::Param`] with the full key (`keypoints.params.<key>`); anything else a call
 //! returns — including a panic caught at the boundary, reported as `panicked: <message>` — is
 //! [`PluginError::Failed`].
+
+mod robot;
 
 use std::path::Path;
 use std::sync::Arc;
@@ -23,7 +26,7 @@ use toml::{Table, Value};
 
 use super::{
     AnyFactory, BackboneId, FeatureExtractor, KeypointProposer, ParamDoc, PluginError, PluginInfo,
-    PluginKind, PluginOrigin, PluginResult, Policy, PolicyInfo,
+    PluginKind, PluginOrigin, PluginResult, Policy, PolicyInfo, Robot,
 };
 use crate::types::{ActionChunk, FeatureMap, Mask, ObsWindow, Pixel, RgbImage, ShapeError};
 
@@ -101,6 +104,19 @@ fn exports(library: &Library) -> Vec<(PluginInfo, AnyFactory)> {
             }) as Box<dyn Policy>)
         });
         out.push((info, AnyFactory::Policy(make)));
+    }
+    if let Some(factory) = library.robot() {
+        let info = plugin_info(PluginKind::Robot, factory.info(), library.path());
+        let name = info.name.clone();
+        let body = factory.body();
+        let make = Arc::new(move |params: &Table| {
+            let kind = PluginKind::Robot;
+            let instance = factory
+                .create(&host_params(params, kind)?)
+                .map_err(|e| call_error(&name, kind, e))?;
+            Ok(Box::new(robot::DynRobot::new(name.clone(), &body, instance)) as Box<dyn Robot>)
+        });
+        out.push((info, AnyFactory::Robot(make)));
     }
     out
 }

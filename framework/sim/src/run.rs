@@ -171,24 +171,16 @@ impl SimRun {
     }
 }
 
-/// What the simulator needs of a robot plugin: its kinematic model (the simulated links and the
-/// guard) and its home configuration.
+/// What the simulator needs of a robot plugin: a description whose URDF builds a kinematic
+/// model (the simulated links and the guard) with a home configuration.
 fn check_robot(spec: &TaskSpec, name: &str, robot: &dyn Robot) -> Result<(), SpecErrors> {
-    if robot.model().is_none() {
-        return Err(spec
-            .error_at(
+    crate::robot::described_robot(&robot.description())
+        .map(|_| ())
+        .map_err(|e| {
+            spec.error_at(
                 "robot.plugin",
-                format!("`{name}` has no kinematic model; the simulator needs one"),
+                format!("`{name}` cannot be simulated: {e}"),
             )
-            .into());
-    }
-    if robot.home_configuration().is_none() {
-        return Err(spec
-            .error_at(
-                "robot.plugin",
-                format!("`{name}` has no home configuration; the simulator needs one"),
-            )
-            .into());
-    }
-    Ok(())
+            .into()
+        })
 }

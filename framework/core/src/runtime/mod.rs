@@ -26,8 +26,9 @@ pub use sets::{SkilSet, configure_sets};
 pub use state::*;
 
 use crate::dataset::EpisodeData;
+use crate::hal::Hal;
 use crate::plugin::{
-    Environment, EpisodeSetup, Lifecycle, PluginContext, PluginError, Policy, Registry, Robot, kind,
+    Environment, EpisodeSetup, Lifecycle, PluginContext, PluginError, Policy, Registry, kind,
 };
 use crate::safety::{BasicGuard, CommandGuard, SafetyConfig, SafetyGuard};
 use crate::spec::{SpecError, TaskSpec};
@@ -253,13 +254,12 @@ impl Runtime {
         let robot = registry
             .create_in::<kind::RobotKind>(&spec.plugin_name(&spec.robot.plugin), &robot_context)
             .map_err(|e| spec.error_at("robot.plugin", e.to_string()))?;
-        // The full guard needs the robot's kinematic model; robots without one keep BasicGuard.
-        if let Some(model) = robot.model() {
-            let guard = SafetyGuard::new(model.clone(), SafetyConfig::from_spec(spec))
-                .map_err(|e| spec.error_at("safety", e))?;
-            rt = rt.with_guard(Box::new(guard));
-        }
-        let mut robot = robot;
+        let mut robot =
+            Hal::new(robot).map_err(|e| spec.error_at("robot.plugin", e.to_string()))?;
+        // The guard checks commands against the model of the robot's own URDF.
+        let guard = SafetyGuard::new(robot.model().clone(), SafetyConfig::from_spec(spec))
+            .map_err(|e| spec.error_at("safety", e))?;
+        rt = rt.with_guard(Box::new(guard));
         let env = match (supplied.environment, &spec.task.environment) {
             (Some(env), _) => Some(env),
             // An environment has no params table of its own: it reads the spec's sections
@@ -276,8 +276,14 @@ impl Runtime {
             (None, None) => None,
         };
         if let Some(mut env) = env {
-            env.connect_robot(robot.as_mut())
+            let backend = env
+                .connect_robot(robot.description())
                 .map_err(|e| spec.error_at("task.environment", e.to_string()))?;
+            if let Some(backend) = backend {
+                robot
+                    .set_backend(backend)
+                    .map_err(|e| spec.error_at("task.environment", e.to_string()))?;
+            }
             rt = rt.with_environment(env);
         }
         rt = rt.with_robot(robot);
@@ -299,9 +305,10 @@ impl Runtime {
         Ok(rt)
     }
 
-    /// Installs the robot plugin.
-    pub fn with_robot(mut self, robot: Box<dyn Robot>) -> Self {
-        self.world.insert_resource(RobotPlugin::new(robot));
+    /// Installs the robot (its HAL).
+    pub fn with_robot(mut self, robot: Hal) -> Self {
+        self.world
+            .insert_resource(RobotPlugin::new(Box::new(robot)));
         self
     }
     /// Installs the policy.

@@ -6,7 +6,7 @@ use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{ScheduleLabel, SingleThreadedExecutor};
 use skil_core::kinematics::RobotModel;
 use skil_core::plugin::{
-    Environment, EpisodeSetup, JointBackend, ParamDoc, ParamReader, PluginError, PluginResult,
+    Environment, EpisodeSetup, JointBackend, ParamReader, PluginError, PluginResult,
     Registry, Split, TaskStatus, kind,
 };
 use skil_core::runtime::SkilSet;

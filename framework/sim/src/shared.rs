@@ -4,8 +4,8 @@
 
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
-use skil_core::plugin::{Environment, EpisodeSetup, PluginResult, Robot, TaskStatus};
-use skil_core::types::CameraFrame;
+use skil_core::plugin::{Environment, EpisodeSetup, JointBackend, PluginResult, TaskStatus};
+use skil_core::types::{CameraFrame, RobotDescription};
 
 use crate::env::SimEnvironment;
 
@@ -45,7 +45,10 @@ impl Environment for SimHandle {
         self.lock().status()
     }
 
-    fn connect_robot(&mut self, robot: &mut dyn Robot) -> PluginResult<()> {
+    fn connect_robot(
+        &mut self,
+        robot: &RobotDescription,
+    ) -> PluginResult<Option<Box<dyn JointBackend>>> {
         self.lock().connect_robot(robot)
     }
 }

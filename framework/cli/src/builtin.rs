@@ -1,6 +1,8 @@
-//! The plugins compiled into `skil`. Each in-tree plugin crate exposes `register(&Registry)`.
+//! The plugins compiled into `skil`. Each in-tree plugin crate exposes `register(&Registry)`;
+//! trainable policies also `register_trainable(&mut TrainableRegistry)`.
 
 use skil_core::plugin::{PluginResult, Registry};
+use skil_pipeline::TrainableRegistry;
 
 /// A registry with every built-in plugin.
 pub fn registry() -> PluginResult<Registry> {
@@ -14,4 +16,11 @@ pub fn registry() -> PluginResult<Registry> {
     skil_sim::register(&registry)?;
     skil_policy_skil::register(&registry)?;
     Ok(registry)
+}
+
+/// The built-in trainable policies (`skil`).
+pub fn trainables() -> anyhow::Result<TrainableRegistry> {
+    let mut trainables = TrainableRegistry::new();
+    skil_policy_skil::register_trainable(&mut trainables)?;
+    Ok(trainables)
 }

@@ -11,6 +11,8 @@
 //! - [`Checkpoint`]: the checkpoint file (safetensors + JSON metadata).
 //! - [`SkilPolicy`]: inference as a `skil_core::plugin::Policy`; [`register`] adds it to a
 //!   plugin registry as `skil`.
+//! - [`SkilTrainable`]: SKIL as a `skil_pipeline::TrainablePolicy` (`skil train`, `eval`,
+//!   `bench`, `run`); [`register_trainable`] adds it to the pipeline's trainable policies.
 
 #![warn(missing_docs)]
 
@@ -22,6 +24,7 @@ mod model;
 mod plot;
 mod policy;
 mod train;
+mod trainable;
 
 pub use checkpoint::{CHECKPOINT_FORMAT, CHECKPOINT_VERSION, Checkpoint, CheckpointMeta};
 pub use config::{DIMENSIONS, EVAL_OVERRIDES, SkilPolicyConfig};
@@ -34,3 +37,4 @@ pub use train::{
     BEST_CHECKPOINT, LAST_CHECKPOINT, LOSS_CURVE, LossRecord, Progress, TrainOptions, TrainReport,
     TrainSettings, TrainState, train,
 };
+pub use trainable::{SkilTrainable, register_trainable, spec_config};

@@ -2,20 +2,10 @@
 //! trained policy in the simulator through the runtime (as `skil eval` runs it), and of policy
 //! inference alone: one sample (batch 1) and the batched test-time ensemble.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Instant;
 
-use anyhow::Context;
-use serde::Serialize;
-use skil_core::plugin::{EpisodeSetup, Policy, Registry, Split};
-use skil_core::runtime::{LatencyStats, Observations, SkilSet};
-use skil_core::types::ObsWindow;
-use skil_policy_skil::{BEST_CHECKPOINT, Checkpoint, SkilPolicy};
-
-use super::checkpoint_compat::CheckedCheckpoint;
-use super::eval::{STAGES, StageLatency, policy_runtime, stage_latency};
-use super::reference::{load_spec, run_dir};
+use skil_pipeline::{BenchOptions, Pipeline};
 
 /// Arguments of `skil bench`.
 #[derive(clap::Args, Debug)]
@@ -51,191 +41,25 @@ pub struct Args {
     allow_spec_change: bool,
 }
 
-/// Latency of policy inference alone for one ensemble size.
-#[derive(Debug, Clone, Serialize)]
-pub struct InferenceLatency {
-    /// Samples drawn per call (1: one sample, no token dropout).
-    pub samples: usize,
-    /// DDIM steps.
-    pub ddim_steps: usize,
-    /// Per-call latency.
-    pub latency: StageLatency,
-}
-
-/// What `skil bench` measured.
-#[derive(Debug, Clone, Serialize)]
-pub struct BenchReport {
-    /// Task name.
-    pub task: String,
-    /// The checkpoint.
-    pub checkpoint: String,
-    /// CPU threads available to the process.
-    pub threads: usize,
-    /// One whole control tick, wall clock.
-    pub tick: StageLatency,
-    /// Per system set, in tick order.
-    pub sets: Vec<StageLatency>,
-    /// Per named stage inside the sets.
-    pub stages: Vec<StageLatency>,
-    /// Policy inference alone: batch 1, then the checkpoint's ensemble.
-    pub inference: Vec<InferenceLatency>,
-}
-
-/// Runs `skil bench`.
-pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
-    let spec = load_spec(&args.spec, registry)?;
-    let data = run_dir(&spec).join("data");
-    let checkpoint = args
-        .checkpoint
-        .clone()
-        .unwrap_or_else(|| data.join("policy").join(BEST_CHECKPOINT));
-    if !checkpoint.exists() {
-        anyhow::bail!(
-            "no checkpoint at {}: train one with `skil run {}` or pass --checkpoint FILE",
-            checkpoint.display(),
-            args.spec.display()
-        );
-    }
-    if let Some(path) = args.json.as_ref().filter(|_| !args.overwrite) {
-        super::outputs::refuse_existing(std::slice::from_ref(path), "--overwrite to replace it")?;
-    }
-    let checkpoint =
-        super::checkpoint_compat::check(&spec, registry, &checkpoint, args.allow_spec_change)?;
-    let reference = args
-        .reference
-        .clone()
-        .unwrap_or_else(|| data.join(skil_core::keypoints::REFERENCE_FILE));
-    let report = bench(&spec, registry, &checkpoint, &reference, args)?;
-    print!("{}", markdown(&report));
+/// Runs `skil bench`: the report as Markdown on stdout.
+pub fn run(args: &Args, pipeline: &Pipeline) -> anyhow::Result<ExitCode> {
+    let report = skil_pipeline::bench(
+        pipeline,
+        &BenchOptions {
+            spec: args.spec.clone(),
+            checkpoint: args.checkpoint.clone(),
+            reference: args.reference.clone(),
+            ticks: args.ticks,
+            iters: args.iters,
+            seed: args.seed,
+            json: args.json.clone(),
+            overwrite: args.overwrite,
+            allow_spec_change: args.allow_spec_change,
+        },
+    )?;
+    print!("{}", skil_pipeline::bench::markdown(&report));
     if let Some(path) = &args.json {
-        skil_core::dataset::write_atomic(path, serde_json::to_string_pretty(&report)?.as_bytes())
-            .with_context(|| format!("writing {}", path.display()))?;
         println!("wrote {}", path.display());
     }
     Ok(ExitCode::SUCCESS)
-}
-
-fn bench(
-    spec: &skil_core::spec::TaskSpec,
-    registry: &Registry,
-    checkpoint: &CheckedCheckpoint,
-    reference: &Path,
-    args: &Args,
-) -> anyhow::Result<BenchReport> {
-    let mut rt = policy_runtime(spec, registry, checkpoint, Some(reference))?;
-    let mut episode = 0;
-    let begin = |rt: &mut skil_core::runtime::Runtime, episode: &mut u64| {
-        let setup = EpisodeSetup {
-            seed: args.seed + *episode,
-            split: Split::Test,
-            situation: 0,
-            instance: None,
-        };
-        *episode += 1;
-        rt.reset_episode(setup)
-            .map_err(|e| anyhow::anyhow!("episode reset: {e}"))
-    };
-    begin(&mut rt, &mut episode)?;
-    let mut tick = LatencyStats::default();
-    // The window of the last tick with a full observation, for timing the policy alone.
-    let mut window: Option<ObsWindow> = None;
-    for _ in 0..args.ticks {
-        let t0 = Instant::now();
-        let end = rt.tick();
-        tick.record(t0.elapsed().as_secs_f64());
-        let obs = &rt.world().resource::<Observations>().0;
-        if obs.latest().is_some_and(|f| f.descriptors.is_some()) {
-            window = Some(obs.clone());
-        }
-        if end.is_some() {
-            begin(&mut rt, &mut episode)?;
-        }
-    }
-    let window = window.context("no tick produced an observation with descriptors")?;
-    let m = rt.metrics();
-    let sets = SkilSet::ORDER
-        .iter()
-        .map(|s| StageLatency::new(s.name(), m.set(*s)))
-        .collect();
-    let stages = stage_latency(m, &STAGES);
-
-    // Read once; each ensemble size gets its own policy (and generator) from it.
-    let read;
-    let ckpt = match &checkpoint.checkpoint {
-        Some(c) => c,
-        None => {
-            read = Checkpoint::read(&checkpoint.path)?;
-            &read
-        }
-    };
-    let ensemble = ckpt.meta.config.ensemble;
-    let steps = ckpt.meta.config.inference_steps;
-    let mut inference = Vec::new();
-    for samples in [1, ensemble] {
-        let mut policy = SkilPolicy::from_checkpoint(ckpt)?.with_ensemble(samples)?;
-        let mut stats = LatencyStats::default();
-        for i in 0..args.iters + 2 {
-            policy.reset();
-            let t0 = Instant::now();
-            policy
-                .act(&window)
-                .map_err(|e| anyhow::anyhow!("policy inference: {e}"))?;
-            if i >= 2 {
-                stats.record(t0.elapsed().as_secs_f64());
-            }
-        }
-        inference.push(InferenceLatency {
-            samples,
-            ddim_steps: steps,
-            latency: StageLatency::new(&format!("policy ×{samples}"), stats.summary()),
-        });
-        if ensemble == 1 {
-            break;
-        }
-    }
-    Ok(BenchReport {
-        task: spec.task.name.clone(),
-        checkpoint: checkpoint.path.display().to_string(),
-        threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
-        tick: StageLatency::new("tick", tick.summary()),
-        sets,
-        stages,
-        inference,
-    })
-}
-
-fn rows(s: &mut String, rows: &[&StageLatency]) {
-    for l in rows {
-        s.push_str(&format!(
-            "| {} | {:.2} | {:.2} | {:.2} | {} |\n",
-            l.stage, l.mean_ms, l.p50_ms, l.p99_ms, l.count
-        ));
-    }
-}
-
-/// The report as Markdown.
-pub fn markdown(r: &BenchReport) -> String {
-    const HEAD: &str = "| | mean ms | p50 ms | p99 ms | samples |\n|---|---|---|---|---|\n";
-    let mut s = format!(
-        "# {} — skil bench ({}, {} threads)\n\n## Control tick\n\n{HEAD}",
-        r.task, r.checkpoint, r.threads
-    );
-    rows(&mut s, &[&r.tick]);
-    s.push_str("\n## Per system set\n\n");
-    s.push_str(HEAD);
-    rows(&mut s, &r.sets.iter().collect::<Vec<_>>());
-    s.push_str("\n## Per stage\n\n");
-    s.push_str(HEAD);
-    rows(&mut s, &r.stages.iter().collect::<Vec<_>>());
-    if let Some(i) = r.inference.first() {
-        s.push_str(&format!(
-            "\n## Policy inference alone (DDIM {} steps, one chunk)\n\n{HEAD}",
-            i.ddim_steps
-        ));
-    }
-    rows(
-        &mut s,
-        &r.inference.iter().map(|i| &i.latency).collect::<Vec<_>>(),
-    );
-    s
 }

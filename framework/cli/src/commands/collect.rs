@@ -2,14 +2,9 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Instant;
 
-use anyhow::Context;
-use skil_core::plugin::Registry;
-use skil_core::spec::TaskSpec;
-use skil_sim::{CollectOptions, SimTask, collect};
+use skil_pipeline::{CollectOptions, Pipeline};
 
-use super::reference::load_spec;
 use super::sim_args::SplitArg;
 
 /// Arguments of `skil collect`.
@@ -41,59 +36,20 @@ pub struct Args {
     overwrite: bool,
 }
 
-/// Runs the expert and writes the dataset, with a progress bar and a summary.
-pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
-    let spec: TaskSpec = load_spec(&args.spec, registry)?;
-    let mut task = SimTask::from_spec(&spec, registry)
-        .map_err(|e| anyhow::anyhow!("{e}"))
-        .with_context(|| format!("building the simulator of {}", args.spec.display()))?;
-    if !task.has_expert() {
-        anyhow::bail!(
-            "{}: the spec has no [[expert.phase]] program to collect demonstrations with",
-            args.spec.display()
-        );
-    }
-    let options = CollectOptions {
-        episodes: args.episodes,
-        split: args.split.into(),
-        situation: args.situation,
-        seed: args.seed,
-        keep_failures: args.keep_failures,
-        overwrite: args.overwrite,
-        max_attempts: 0,
-    };
-    let bar = crate::progress::bar(
-        args.episodes as u64,
-        "{spinner} collect [{bar:30}] {pos}/{len} episodes {msg} ({elapsed}, ETA {eta})",
-    );
-    let t0 = Instant::now();
-    let summary = collect(
-        &spec,
-        &mut task,
-        &args.out,
-        &options,
-        |written, attempts, _| {
-            bar.set_position(written as u64);
-            bar.set_message(format!("({attempts} tried)"));
+/// Runs `skil collect` (the pipeline's reporter prints the summary).
+pub fn run(args: &Args, pipeline: &Pipeline) -> anyhow::Result<ExitCode> {
+    skil_pipeline::collect(
+        pipeline,
+        &CollectOptions {
+            spec: args.spec.clone(),
+            episodes: args.episodes,
+            split: args.split.into(),
+            situation: args.situation,
+            seed: args.seed,
+            out: args.out.clone(),
+            keep_failures: args.keep_failures,
+            overwrite: args.overwrite,
         },
-    );
-    bar.finish_and_clear();
-    let summary = summary.with_context(|| format!("collecting into {}", args.out.display()))?;
-    let secs = t0.elapsed().as_secs_f64();
-    println!(
-        "{}: {} episodes written to {} ({} of {} expert attempts succeeded), {} frames, {:.1} MB, {:.1} s ({:.0} frames/s)",
-        spec.task.name,
-        summary.written,
-        args.out.display(),
-        summary.successes,
-        summary.attempts,
-        summary.frames,
-        summary.bytes as f64 / 1e6,
-        secs,
-        summary.frames as f64 / secs.max(1e-9)
-    );
-    for (seed, reason) in &summary.failures {
-        println!("  failed: seed {seed}: {reason}");
-    }
+    )?;
     Ok(ExitCode::SUCCESS)
 }

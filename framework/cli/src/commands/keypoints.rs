@@ -13,9 +13,8 @@ use skil_core::dataset::Dataset;
 use skil_core::keypoints::Matcher;
 use skil_core::plugin::Registry;
 use skil_core::types::Pixel;
-
-use super::overlay;
-use super::reference::{dt, extractor, load_reference, load_spec, reference_path};
+use skil_pipeline::overlay;
+use skil_pipeline::spec::{dt, extractor, load_reference, load_spec, reference_path};
 
 /// Frames in the PNG strip.
 const STRIP_FRAMES: usize = 8;
@@ -63,7 +62,7 @@ pub struct Args {
 }
 
 /// Progress bar over `n` frames on stderr.
-pub(crate) fn progress(n: u64, what: &str) -> ProgressBar {
+fn progress(n: u64, what: &str) -> ProgressBar {
     let bar = crate::progress::bar(
         n,
         "{msg} [{bar:30}] {pos}/{len} frames, {per_sec}, eta {eta}",

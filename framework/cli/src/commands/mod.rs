@@ -1,13 +1,10 @@
 //! One module per subcommand.
 
 pub mod bench;
-pub mod checkpoint_compat;
 pub mod collect;
 pub mod describe;
 pub mod eval;
 pub mod keypoints;
-mod outputs;
-mod overlay;
 pub mod plugins;
 pub mod reference;
 pub mod render;

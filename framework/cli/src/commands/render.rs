@@ -1,19 +1,17 @@
 //! `skil render SPEC --seed S`: the camera's first frame as PNGs (and `--episode`: a GIF of an
 //! expert episode), to look at a task before training on it.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
+use super::sim_args::SplitArg;
 use anyhow::Context;
-use image::codecs::gif::{GifEncoder, Repeat};
-use image::{Delay, Frame, RgbaImage};
 use skil_core::plugin::{EpisodeSetup, Registry};
 use skil_core::types::RgbImage;
+use skil_pipeline::load_spec;
+use skil_pipeline::overlay::write_gif;
 use skil_sim::camera::{depth_colour_map, save_png, segmentation_colour_map};
 use skil_sim::{ExpertStatus, SimTask};
-
-use super::reference::load_spec;
-use super::sim_args::SplitArg;
 
 /// Arguments of `skil render`.
 #[derive(clap::Args, Debug)]
@@ -94,29 +92,4 @@ pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
         println!("wrote {}", p.display());
     }
     Ok(ExitCode::SUCCESS)
-}
-
-/// An animated GIF of `frames`, `dt` seconds apart (at most 50 frames/s, which GIF players
-/// honour).
-pub fn write_gif(frames: &[RgbImage], dt: f64, path: &Path) -> anyhow::Result<()> {
-    let file =
-        std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
-    let mut enc = GifEncoder::new_with_speed(std::io::BufWriter::new(file), 10);
-    enc.set_repeat(Repeat::Infinite)?;
-    // Long episodes at high control rates: keep every k-th frame so the GIF plays in real time.
-    let step = ((0.02 / dt).ceil() as usize).max(1);
-    let delay_ms = (dt * step as f64 * 1000.0).round() as u32;
-    for f in frames.iter().step_by(step) {
-        let mut rgba = RgbaImage::new(f.width(), f.height());
-        for (px, rgb) in rgba.pixels_mut().zip(f.as_slice().chunks_exact(3)) {
-            *px = image::Rgba([rgb[0], rgb[1], rgb[2], 255]);
-        }
-        enc.encode_frame(Frame::from_parts(
-            rgba,
-            0,
-            0,
-            Delay::from_numer_denom_ms(delay_ms, 1),
-        ))?;
-    }
-    Ok(())
 }

@@ -1,5 +1,5 @@
 //! Keypoint pictures: numbered keypoints, mask outlines and trails drawn onto camera images, and
-//! their PNG / GIF encodings (written atomically).
+//! their PNG / GIF encodings (written atomically), and GIFs of camera frames.
 
 use std::path::Path;
 
@@ -308,6 +308,31 @@ pub fn strip(frames: &[Canvas], gap: u32) -> Canvas {
         x0 += f.width() + gap;
     }
     out
+}
+
+/// An animated GIF of camera `frames`, `dt` seconds apart (at most 50 frames/s, which GIF
+/// players honour), written to `path`.
+pub fn write_gif(frames: &[RgbImage], dt: f64, path: &Path) -> anyhow::Result<()> {
+    let file =
+        std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    let mut enc = GifEncoder::new_with_speed(std::io::BufWriter::new(file), 10);
+    enc.set_repeat(Repeat::Infinite)?;
+    // Long episodes at high control rates: keep every k-th frame so the GIF plays in real time.
+    let step = ((0.02 / dt).ceil() as usize).max(1);
+    let delay_ms = (dt * step as f64 * 1000.0).round() as u32;
+    for f in frames.iter().step_by(step) {
+        let mut rgba = RgbaImage::new(f.width(), f.height());
+        for (px, rgb) in rgba.pixels_mut().zip(f.as_slice().chunks_exact(3)) {
+            *px = image::Rgba([rgb[0], rgb[1], rgb[2], 255]);
+        }
+        enc.encode_frame(Frame::from_parts(
+            rgba,
+            0,
+            0,
+            Delay::from_numer_denom_ms(delay_ms, 1),
+        ))?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]

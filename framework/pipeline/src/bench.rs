@@ -1,0 +1,248 @@
+//! Bench: the latency of one control tick, per system set and per stage, with the trained
+//! policy in the simulator through the runtime (as eval runs it), and of policy inference
+//! alone (the trainable policy's variants, e.g. one sample and the batched test-time ensemble).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::Context;
+use serde::Serialize;
+use skil_core::plugin::{EpisodeSetup, Split};
+use skil_core::runtime::{LatencyStats, Observations, SkilSet};
+use skil_core::types::ObsWindow;
+
+use crate::Pipeline;
+use crate::checkpoint_compat::CheckedCheckpoint;
+use crate::eval::{STAGES, StageLatency, policy_runtime, stage_latency};
+use crate::spec::{load_spec, run_dir};
+use crate::trainable::InferenceVariant;
+
+/// What to time (`skil bench`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BenchOptions {
+    /// Task spec (TOML) with `[features]`, `[keypoints]` and `[policy]`.
+    pub spec: PathBuf,
+    /// The trained policy (default: the best checkpoint in `runs/<task>/data/policy/`, where
+    /// the main job writes it).
+    pub checkpoint: Option<PathBuf>,
+    /// The reference keypoints (default: `runs/<task>/data/reference.safetensors`).
+    pub reference: Option<PathBuf>,
+    /// Control ticks to time (episodes restart when one ends).
+    pub ticks: u64,
+    /// Timed policy calls per variant (after two untimed warm-up calls).
+    pub iters: u64,
+    /// Seed of the first episode.
+    pub seed: u64,
+    /// Also write the figures as JSON to this file.
+    pub json: Option<PathBuf>,
+    /// Replace the `json` file when it exists.
+    pub overwrite: bool,
+    /// Time a checkpoint trained with an earlier version of this spec whose dimensions and
+    /// network settings still match.
+    pub allow_spec_change: bool,
+}
+
+impl BenchOptions {
+    /// 40 ticks and 30 policy calls of `spec`'s checkpoint, from seed 10 000.
+    pub fn new(spec: impl Into<PathBuf>) -> Self {
+        Self {
+            spec: spec.into(),
+            checkpoint: None,
+            reference: None,
+            ticks: 40,
+            iters: 30,
+            seed: 10_000,
+            json: None,
+            overwrite: false,
+            allow_spec_change: false,
+        }
+    }
+}
+
+/// Latency of policy inference alone for one ensemble size.
+#[derive(Debug, Clone, Serialize)]
+pub struct InferenceLatency {
+    /// Samples drawn per call (1: one sample, no token dropout).
+    pub samples: usize,
+    /// DDIM steps.
+    pub ddim_steps: usize,
+    /// Per-call latency.
+    pub latency: StageLatency,
+}
+
+/// What `skil bench` measured.
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchReport {
+    /// Task name.
+    pub task: String,
+    /// The checkpoint.
+    pub checkpoint: String,
+    /// CPU threads available to the process.
+    pub threads: usize,
+    /// One whole control tick, wall clock.
+    pub tick: StageLatency,
+    /// Per system set, in tick order.
+    pub sets: Vec<StageLatency>,
+    /// Per named stage inside the sets.
+    pub stages: Vec<StageLatency>,
+    /// Policy inference alone: batch 1, then the checkpoint's ensemble.
+    pub inference: Vec<InferenceLatency>,
+}
+
+/// Times the checkpoint; writes the JSON file when `json` is given.
+pub fn bench(pipeline: &Pipeline, args: &BenchOptions) -> anyhow::Result<BenchReport> {
+    let spec = load_spec(&args.spec, pipeline.registry())?;
+    let data = run_dir(&spec).join("data");
+    let checkpoint = match &args.checkpoint {
+        Some(c) => c.clone(),
+        None => data
+            .join("policy")
+            .join(pipeline.trainables().for_spec(&spec)?.best_checkpoint()),
+    };
+    if !checkpoint.exists() {
+        anyhow::bail!(
+            "no checkpoint at {}: train one with `skil run {}` or pass --checkpoint FILE",
+            checkpoint.display(),
+            args.spec.display()
+        );
+    }
+    if let Some(path) = args.json.as_ref().filter(|_| !args.overwrite) {
+        crate::outputs::refuse_existing(std::slice::from_ref(path), "--overwrite to replace it")?;
+    }
+    let checkpoint =
+        crate::checkpoint_compat::check(pipeline, &spec, &checkpoint, args.allow_spec_change)?;
+    let reference = args
+        .reference
+        .clone()
+        .unwrap_or_else(|| data.join(skil_core::keypoints::REFERENCE_FILE));
+    let report = measure(pipeline, &spec, &checkpoint, &reference, args)?;
+    if let Some(path) = &args.json {
+        skil_core::dataset::write_atomic(path, serde_json::to_string_pretty(&report)?.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(report)
+}
+
+fn measure(
+    pipeline: &Pipeline,
+    spec: &skil_core::spec::TaskSpec,
+    checkpoint: &CheckedCheckpoint,
+    reference: &Path,
+    args: &BenchOptions,
+) -> anyhow::Result<BenchReport> {
+    let mut rt = policy_runtime(pipeline, spec, checkpoint, Some(reference))?;
+    let mut episode = 0;
+    let begin = |rt: &mut skil_core::runtime::Runtime, episode: &mut u64| {
+        let setup = EpisodeSetup {
+            seed: args.seed + *episode,
+            split: Split::Test,
+            situation: 0,
+            instance: None,
+        };
+        *episode += 1;
+        rt.reset_episode(setup)
+            .map_err(|e| anyhow::anyhow!("episode reset: {e}"))
+    };
+    begin(&mut rt, &mut episode)?;
+    let mut tick = LatencyStats::default();
+    // The window of the last tick with a full observation, for timing the policy alone.
+    let mut window: Option<ObsWindow> = None;
+    for _ in 0..args.ticks {
+        let t0 = Instant::now();
+        let end = rt.tick();
+        tick.record(t0.elapsed().as_secs_f64());
+        let obs = &rt.world().resource::<Observations>().0;
+        if obs.latest().is_some_and(|f| f.descriptors.is_some()) {
+            window = Some(obs.clone());
+        }
+        if end.is_some() {
+            begin(&mut rt, &mut episode)?;
+        }
+    }
+    let window = window.context("no tick produced an observation with descriptors")?;
+    let m = rt.metrics();
+    let sets = SkilSet::ORDER
+        .iter()
+        .map(|s| StageLatency::new(s.name(), m.set(*s)))
+        .collect();
+    let stages = stage_latency(m, &STAGES);
+
+    // Each variant (e.g. one sample, the ensemble) is its own policy (and generator).
+    let variants = pipeline
+        .trainables()
+        .for_spec(spec)?
+        .inference_variants(&checkpoint.path)?;
+    let mut inference = Vec::new();
+    for InferenceVariant {
+        samples,
+        ddim_steps,
+        mut policy,
+    } in variants
+    {
+        let mut stats = LatencyStats::default();
+        for i in 0..args.iters + 2 {
+            policy.reset();
+            let t0 = Instant::now();
+            policy
+                .act(&window)
+                .map_err(|e| anyhow::anyhow!("policy inference: {e}"))?;
+            if i >= 2 {
+                stats.record(t0.elapsed().as_secs_f64());
+            }
+        }
+        inference.push(InferenceLatency {
+            samples,
+            ddim_steps,
+            latency: StageLatency::new(&format!("policy ×{samples}"), stats.summary()),
+        });
+    }
+    Ok(BenchReport {
+        task: spec.task.name.clone(),
+        checkpoint: checkpoint.path.display().to_string(),
+        threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
+        tick: StageLatency::new("tick", tick.summary()),
+        sets,
+        stages,
+        inference,
+    })
+}
+
+fn rows(s: &mut String, rows: &[&StageLatency]) {
+    for l in rows {
+        s.push_str(&format!(
+            "| {} | {:.2} | {:.2} | {:.2} | {} |\n",
+            l.stage, l.mean_ms, l.p50_ms, l.p99_ms, l.count
+        ));
+    }
+}
+
+/// The report as Markdown.
+pub fn markdown(r: &BenchReport) -> String {
+    const HEAD: &str = "| | mean ms | p50 ms | p99 ms | samples |\n|---|---|---|---|---|\n";
+    let mut s = format!(
+        "# {} — skil bench ({}, {} threads)\n\n## Control tick\n\n{HEAD}",
+        r.task, r.checkpoint, r.threads
+    );
+    rows(&mut s, &[&r.tick]);
+    s.push_str("\n## Per system set\n\n");
+    s.push_str(HEAD);
+    rows(&mut s, &r.sets.iter().collect::<Vec<_>>());
+    s.push_str("\n## Per stage\n\n");
+    s.push_str(HEAD);
+    rows(&mut s, &r.stages.iter().collect::<Vec<_>>());
+    match r.inference.first() {
+        Some(i) if i.ddim_steps > 0 => s.push_str(&format!(
+            "\n## Policy inference alone (DDIM {} steps, one chunk)\n\n{HEAD}",
+            i.ddim_steps
+        )),
+        Some(_) => s.push_str(&format!(
+            "\n## Policy inference alone (one chunk)\n\n{HEAD}"
+        )),
+        None => {}
+    }
+    rows(
+        &mut s,
+        &r.inference.iter().map(|i| &i.latency).collect::<Vec<_>>(),
+    );
+    s
+}

@@ -1,0 +1,414 @@
+//! Eval: a trained policy in the simulator, through the runtime (camera → features →
+//! keypoints → policy → guard → robot → physics → success), and a report (Markdown + JSON):
+//! success per split and situation with a 95 % interval, mean steps, guard interventions,
+//! per-stage latency; optionally a GIF per episode.
+
+mod report;
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use skil_core::keypoints::{DepthConfig, KeypointPerception};
+use skil_core::plugin::{EpisodeSetup, Split};
+use skil_core::runtime::{EpisodeEnd, LatestFrame, Runtime};
+use skil_core::spec::TaskSpec;
+use skil_core::types::RgbImage;
+
+pub use report::{
+    Cell, EpisodeResult, EvalReport, InstanceCell, REPORT_JSON, REPORT_MD, STAGES, StageLatency,
+    markdown, stage_latency, wilson95, write_report,
+};
+
+use crate::Pipeline;
+use crate::checkpoint_compat::CheckedCheckpoint;
+use crate::overlay::write_gif;
+use crate::report::{ProgressEvent, Stage, StageReport};
+use crate::spec::{extractor, load_reference, load_spec, reference_path};
+use crate::trainable::DatasetNeeds;
+use report::instance_cells;
+
+/// What to evaluate and where to write the report (`skil eval`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvalOptions {
+    /// Task spec (TOML).
+    pub spec: PathBuf,
+    /// The trained policy (the best checkpoint of a training run).
+    pub checkpoint: PathBuf,
+    /// The reference the policy was trained with (default: beside the checkpoint's dataset,
+    /// `CKPT/../../reference.safetensors`).
+    pub reference: Option<PathBuf>,
+    /// Episodes per split and situation (≥ 1). Episode k uses instance ⌊k / E⌋ of the split's
+    /// list (E = `[policy.eval] episodes_per_instance`).
+    pub episodes: usize,
+    /// Episodes per object instance before the next one (default: `[policy.eval]
+    /// episodes_per_instance`).
+    pub episodes_per_instance: Option<u64>,
+    /// Index of the instance (in the split's list, below its length) the first episode uses.
+    pub first_instance: usize,
+    /// Only this split (default: both).
+    pub split: Option<Split>,
+    /// The situation (0–3).
+    pub situation: u8,
+    /// End an episode as a timeout after this many ticks (default: `[task] max_steps`).
+    pub max_steps: Option<u32>,
+    /// Seed of the first evaluation episode.
+    pub seed: u64,
+    /// Report folder (default: beside the checkpoint, `CKPT/../eval`).
+    pub out: Option<PathBuf>,
+    /// Write a GIF of every episode.
+    pub gifs: bool,
+    /// Replace an existing report (and GIFs) in the report folder.
+    pub overwrite: bool,
+    /// Evaluate a checkpoint trained with an earlier version of this spec whose dimensions and
+    /// network settings still match (it warns instead of refusing).
+    pub allow_spec_change: bool,
+}
+
+impl EvalOptions {
+    /// 10 episodes per split of `checkpoint` from seed 10 000, situation 0.
+    pub fn new(spec: impl Into<PathBuf>, checkpoint: impl Into<PathBuf>) -> Self {
+        Self {
+            spec: spec.into(),
+            checkpoint: checkpoint.into(),
+            reference: None,
+            episodes: 10,
+            episodes_per_instance: None,
+            first_instance: 0,
+            split: None,
+            situation: 0,
+            max_steps: None,
+            seed: 10_000,
+            out: None,
+            gifs: false,
+            overwrite: false,
+            allow_spec_change: false,
+        }
+    }
+
+    /// The same with `episodes` episodes per split.
+    pub fn episodes(mut self, episodes: usize) -> Self {
+        self.episodes = episodes;
+        self
+    }
+
+    /// The same on `split` only.
+    pub fn split(mut self, split: Split) -> Self {
+        self.split = Some(split);
+        self
+    }
+
+    /// The same with episodes of at most `ticks` ticks.
+    pub fn max_steps(mut self, ticks: u32) -> Self {
+        self.max_steps = Some(ticks);
+        self
+    }
+
+    /// The same with the report in `out`.
+    pub fn out(mut self, out: impl Into<PathBuf>) -> Self {
+        self.out = Some(out.into());
+        self
+    }
+
+    /// The same, replacing an existing report.
+    pub fn overwrite(mut self, overwrite: bool) -> Self {
+        self.overwrite = overwrite;
+        self
+    }
+}
+
+/// Evaluates the checkpoint and writes the report (`report.md`, `report.json`) into the
+/// report folder.
+pub fn eval(pipeline: &Pipeline, args: &EvalOptions) -> anyhow::Result<EvalReport> {
+    let registry = pipeline.registry();
+    let mut spec = load_spec(&args.spec, registry)?;
+    if let Some(n) = args.max_steps {
+        spec.task.max_steps = n;
+    }
+    if let Some(e) = args.episodes_per_instance
+        && let Some(policy) = spec.policy.as_mut()
+    {
+        policy
+            .eval
+            .get_or_insert_with(Default::default)
+            .episodes_per_instance = e as usize;
+    }
+    let splits = match args.split {
+        Some(s) => vec![s],
+        None => vec![Split::Train, Split::Test],
+    };
+    let reference = args.reference.clone().or_else(|| {
+        args.checkpoint
+            .parent()
+            .and_then(Path::parent)
+            .map(|d| d.join("reference.safetensors"))
+    });
+    let out = args.out.clone().unwrap_or_else(|| {
+        args.checkpoint
+            .parent()
+            .map_or_else(|| PathBuf::from("."), |d| d.join("eval"))
+    });
+    check_first_instance(&spec, &splits, args.first_instance)?;
+    let mut outputs = vec![out.join(REPORT_JSON), out.join(REPORT_MD)];
+    if args.gifs {
+        for &split in &splits {
+            outputs.extend(
+                (0..args.episodes)
+                    .map(|k| out.join(gif_name(split, args.situation, args.seed + k as u64))),
+            );
+        }
+    }
+    if !args.overwrite {
+        crate::outputs::refuse_existing(&outputs, "--overwrite to replace it")?;
+    }
+    let checkpoint =
+        crate::checkpoint_compat::check(pipeline, &spec, &args.checkpoint, args.allow_spec_change)?;
+    let mut report = evaluate(
+        pipeline,
+        &spec,
+        &checkpoint,
+        reference.as_deref(),
+        &splits,
+        args.situation,
+        Episodes {
+            count: args.episodes,
+            seed: args.seed,
+            first_instance: args.first_instance,
+        },
+        args.gifs.then_some(out.as_path()),
+    )?;
+    let (json, md) = write_report(&report, &out)?;
+    report.files = vec![md, json];
+    pipeline.reporter().stage_done(StageReport::Eval(&report));
+    Ok(report)
+}
+
+/// The GIF of one episode in the report folder.
+fn gif_name(split: Split, situation: u8, seed: u64) -> String {
+    let split = skil_sim::collect::split_name(split);
+    format!("{split}_s{situation}_seed{seed}.gif")
+}
+
+/// The number of object instances `split` cycles through: the longest instance list of the
+/// spec's objects (1 when none has several).
+pub fn split_instance_count(spec: &TaskSpec, split: Split) -> usize {
+    spec.scene
+        .iter()
+        .flat_map(|s| &s.objects)
+        .map(|o| o.instances(split).len())
+        .max()
+        .unwrap_or(1)
+        .max(1)
+}
+
+/// Fails when `first` is no instance index of every split in `splits`: later episodes wrap
+/// around the list, but a first index past its end names an instance that does not exist.
+fn check_first_instance(spec: &TaskSpec, splits: &[Split], first: usize) -> anyhow::Result<()> {
+    for &split in splits {
+        let count = split_instance_count(spec, split);
+        if first >= count {
+            anyhow::bail!(
+                "--first-instance {first}: the {} split of {} has {count} object instance{} \
+                 (indices 0..={})",
+                skil_sim::collect::split_name(split),
+                spec.path().display(),
+                if count == 1 { "" } else { "s" },
+                count - 1
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Which episodes an evaluation runs on each split.
+#[derive(Debug, Clone, Copy)]
+pub struct Episodes {
+    /// Episodes per split.
+    pub count: usize,
+    /// Seed of the first; episode k has seed `seed + k`.
+    pub seed: u64,
+    /// Instance index of the first; episode k uses `first_instance + ⌊k / E⌋` (E =
+    /// `[policy.eval] episodes_per_instance`), modulo the split's instance count.
+    pub first_instance: usize,
+}
+
+/// Evaluates `checkpoint` (checked against `spec` with [`checkpoint_compat::check`]) on
+/// `episodes` of each split at `situation`; writes GIFs into `gifs` when given, but no report.
+///
+/// [`checkpoint_compat::check`]: crate::checkpoint_compat::check
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate(
+    pipeline: &Pipeline,
+    spec: &TaskSpec,
+    checkpoint: &CheckedCheckpoint,
+    reference: Option<&Path>,
+    splits: &[Split],
+    situation: u8,
+    episodes: Episodes,
+    gifs: Option<&Path>,
+) -> anyhow::Result<EvalReport> {
+    let mut rt = policy_runtime(pipeline, spec, checkpoint, reference)?;
+    if let Some(dir) = gifs {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let dt = 1.0 / spec.task.control_hz;
+    let per_instance = spec
+        .policy
+        .as_ref()
+        .and_then(|p| p.eval.as_ref())
+        .map_or(1, |e| e.episodes_per_instance.max(1));
+    let mut results = Vec::new();
+    let reporter = pipeline.reporter();
+    let total = (splits.len() * episodes.count) as u64;
+    for &split in splits {
+        let mut succeeded = 0;
+        for k in 0..episodes.count {
+            let instance = episodes.first_instance + k / per_instance;
+            let setup = EpisodeSetup {
+                seed: episodes.seed + k as u64,
+                split,
+                situation,
+                instance: Some(instance),
+            };
+            let mut frames: Vec<RgbImage> = Vec::new();
+            let (end, steps) = match rt.reset_episode(setup.clone()) {
+                Err(e) => (EpisodeEnd::Fault(e.to_string()), 0),
+                Ok(()) => loop {
+                    let end = rt.tick();
+                    if gifs.is_some()
+                        && let Some(f) = rt
+                            .world()
+                            .get::<LatestFrame>(rt.camera_entity())
+                            .and_then(|f| f.0.as_ref())
+                    {
+                        frames.push(f.rgb.clone());
+                    }
+                    if let Some(end) = end {
+                        break (end, rt.world().resource::<skil_core::runtime::Clock>().tick);
+                    }
+                },
+            };
+            let split_name = skil_sim::collect::split_name(split).to_string();
+            if let Some(dir) = gifs {
+                let gif = dir.join(gif_name(split, situation, setup.seed));
+                write_gif(&frames, dt, &gif)?;
+            }
+            let success = end == EpisodeEnd::Success;
+            succeeded += usize::from(success);
+            reporter.progress(&ProgressEvent {
+                stage: Stage::Eval,
+                done: results.len() as u64 + 1,
+                total,
+                message: &format!("{split_name}: {succeeded}/{} succeeded", k + 1),
+            });
+            results.push(EpisodeResult {
+                split: split_name,
+                situation,
+                seed: setup.seed,
+                instances: instance_names(spec, split, instance),
+                instance_index: instance,
+                success,
+                end: match &end {
+                    EpisodeEnd::Success => "success".into(),
+                    EpisodeEnd::Timeout => "timeout".into(),
+                    EpisodeEnd::Failed => "failed".into(),
+                    EpisodeEnd::Fault(r) => format!("fault: {r}"),
+                },
+                steps,
+            });
+        }
+    }
+    reporter.progress_done(Stage::Eval);
+    let mut cells = Vec::new();
+    for &split in splits {
+        let name = skil_sim::collect::split_name(split);
+        let of: Vec<&EpisodeResult> = results.iter().filter(|r| r.split == name).collect();
+        let k = of.iter().filter(|r| r.success).count();
+        cells.push(Cell {
+            split: name.into(),
+            situation,
+            episodes: of.len(),
+            successes: k,
+            rate: k as f64 / of.len().max(1) as f64,
+            ci95: wilson95(k, of.len()),
+            mean_steps: of.iter().map(|r| r.steps as f64).sum::<f64>() / of.len().max(1) as f64,
+        });
+    }
+    let m = rt.metrics();
+    let latency = stage_latency(m, &STAGES);
+    Ok(EvalReport {
+        task: spec.task.name.clone(),
+        checkpoint: checkpoint.path.display().to_string(),
+        cells,
+        per_instance: instance_cells(&results),
+        episodes: results,
+        guard_clamps: m.counter("guard_clamp"),
+        guard_rejections: m.counter("guard_reject"),
+        latency,
+        files: Vec::new(),
+    })
+}
+
+/// `name instance` of every task object with several instances in `split`, in episode setups
+/// with `instance: Some(index)` (empty when no object has a choice).
+fn instance_names(spec: &TaskSpec, split: Split, index: usize) -> String {
+    spec.scene
+        .iter()
+        .flat_map(|s| &s.objects)
+        .filter_map(|o| {
+            let list = o.instances(split);
+            (list.len() > 1)
+                .then(|| format!("{} {}", o.name, skil_core::spec::instance_at(list, index)))
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The runtime that evaluates a checkpoint: the spec's robot and guard, the simulator (when
+/// `[task] environment` names none), keypoint perception with `reference` (default: the
+/// task's run folder) when the policy reads descriptors, and the `[policy]` plugin reading
+/// `checkpoint`.
+pub fn policy_runtime(
+    pipeline: &Pipeline,
+    spec: &TaskSpec,
+    checkpoint: &CheckedCheckpoint,
+    reference: Option<&Path>,
+) -> anyhow::Result<Runtime> {
+    // The policy plugin reads its checkpoint from `[policy.params]` and compares it with the
+    // dimensions (and spec hash) given there; the runtime builds the simulator from
+    // `task.environment`.
+    let mut spec = spec.clone();
+    let policy = spec
+        .policy
+        .as_mut()
+        .context("the spec has no [policy] section")?;
+    policy.params.insert(
+        "checkpoint".into(),
+        toml::Value::String(checkpoint.path.display().to_string()),
+    );
+    for (key, value) in &checkpoint.plugin_params {
+        policy
+            .params
+            .entry(key.clone())
+            .or_insert_with(|| value.clone());
+    }
+    let policy_plugin = policy.plugin.clone();
+    if spec.task.environment.is_none() {
+        spec.task.environment = Some(skil_sim::PLUGIN_NAME.to_string());
+    }
+    let registry = pipeline.registry();
+    // A policy that is not trainable declares nothing: it gets the keypoints, as `skil`'s did.
+    let keypoints = pipeline
+        .trainables()
+        .get(&spec.plugin_name(&policy_plugin))
+        .is_none_or(|t| t.needs().contains(DatasetNeeds::DESCRIPTORS));
+    if !keypoints {
+        return Runtime::from_spec(&spec, registry).map_err(|e| anyhow::anyhow!("{e}"));
+    }
+    let features = extractor(&spec, registry)?;
+    let ref_path = reference_path(&spec, reference, None);
+    let reference = load_reference(&ref_path, features.as_ref())?;
+    let perception = KeypointPerception::new(features, reference, DepthConfig::default())?;
+    Ok(Runtime::from_spec(&spec, registry)
+        .map_err(|e| anyhow::anyhow!("{e}"))?
+        .with_perception(Box::new(perception)))
+}

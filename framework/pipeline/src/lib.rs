@@ -1,0 +1,97 @@
+//! The stages of SKIL as a library: what `skil collect`, `reference`, `describe`, `train`,
+//! `eval`, `bench` and `run` do, callable from Rust code and tests.
+//!
+//! Each stage is a function taking the [`Pipeline`] (the plugin registries and a [`Reporter`]
+//! for progress and messages) and a typed options struct, and returning a typed report:
+//!
+//! | stage | options | report |
+//! |---|---|---|
+//! | [`collect()`] | [`CollectOptions`] | [`CollectReport`] |
+//! | [`reference()`] | [`ReferenceOptions`] | [`ReferenceReport`] |
+//! | [`describe()`] | [`DescribeOptions`] | [`DescribeReport`] |
+//! | [`train()`] | [`TrainOptions`] | [`TrainReport`] |
+//! | [`eval()`] | [`EvalOptions`] | [`EvalReport`] |
+//! | [`bench()`] | [`BenchOptions`] | [`BenchReport`] |
+//! | [`run()`] | [`RunOptions`] | [`RunReport`] |
+//!
+//! Errors are [`anyhow::Error`]s whose context chain names the file, spec key or plugin at
+//! fault. Stages never replace earlier results silently: an existing output is an error unless
+//! the options say `overwrite` (or `resume`, where a run can continue).
+//!
+//! Training is open to any policy plugin that implements [`TrainablePolicy`] and is registered
+//! in the [`TrainableRegistry`]: the plugin declares the data it reads ([`DatasetNeeds`]), builds
+//! its trainer from its `[policy]` section, writes checkpoints its own factory loads, and checks
+//! a checkpoint against the spec it is run with.
+
+#![warn(missing_docs)]
+
+pub mod bench;
+pub mod checkpoint_compat;
+pub mod collect;
+pub mod describe;
+pub mod eval;
+pub mod outputs;
+pub mod overlay;
+pub mod reference;
+pub mod report;
+pub mod run;
+pub mod spec;
+pub mod train;
+pub mod trainable;
+
+use skil_core::plugin::Registry;
+
+pub use bench::{BenchOptions, BenchReport, InferenceLatency, bench};
+pub use checkpoint_compat::CheckedCheckpoint;
+pub use collect::{CollectOptions, CollectReport, collect};
+pub use describe::{DescribeOptions, DescribeReport, describe};
+pub use eval::{EvalOptions, EvalReport, eval};
+pub use reference::{ReferenceOptions, ReferenceReport, reference};
+pub use report::{NoReport, ProgressEvent, Reporter, Stage, StageReport};
+pub use run::{RunOptions, RunReport, run};
+pub use spec::load_spec;
+pub use train::{TrainOptions, TrainReport, train};
+pub use trainable::{
+    DatasetNeeds, InferenceVariant, PolicyTrainer, TrainProgress, TrainRun, TrainSummary,
+    TrainableEpisode, TrainablePolicy, TrainableRegistry, TrainerSetup, TrainingData,
+};
+
+/// What every stage runs with: the plugin registry (robots, environments, backbones, proposers,
+/// masks, policies), the trainable policies, and where progress and messages go.
+pub struct Pipeline {
+    registry: Registry,
+    trainables: TrainableRegistry,
+    reporter: Box<dyn Reporter>,
+}
+
+impl Pipeline {
+    /// A pipeline over `registry` and `trainables` that reports nothing ([`NoReport`]).
+    pub fn new(registry: Registry, trainables: TrainableRegistry) -> Self {
+        Self {
+            registry,
+            trainables,
+            reporter: Box::new(NoReport),
+        }
+    }
+
+    /// The same pipeline reporting progress, messages and finished stages to `reporter`.
+    pub fn with_reporter(mut self, reporter: Box<dyn Reporter>) -> Self {
+        self.reporter = reporter;
+        self
+    }
+
+    /// The plugin registry.
+    pub fn registry(&self) -> &Registry {
+        &self.registry
+    }
+
+    /// The trainable policies.
+    pub fn trainables(&self) -> &TrainableRegistry {
+        &self.trainables
+    }
+
+    /// Where progress and messages go.
+    pub fn reporter(&self) -> &dyn Reporter {
+        self.reporter.as_ref()
+    }
+}

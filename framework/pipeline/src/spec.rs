@@ -1,0 +1,87 @@
+//! From a spec to what the stages share: the checked spec, the task's run folder, the
+//! `[keypoints]` section, the feature extractor of `[features]`, and the reference keypoints.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use skil_core::keypoints::{REFERENCE_FILE, Reference};
+use skil_core::plugin::{FeatureExtractor, Registry, kind};
+use skil_core::spec::{KeypointsSection, TaskSpec};
+
+/// `runs/<task name>`: where outputs of a task go when no dataset folder is involved.
+pub fn run_dir(spec: &TaskSpec) -> PathBuf {
+    Path::new("runs").join(&spec.task.name)
+}
+
+/// The spec at `path`, fully checked against `registry`.
+pub fn load_spec(path: &Path, registry: &Registry) -> anyhow::Result<TaskSpec> {
+    TaskSpec::validate(path, registry)
+        .map_err(|e| anyhow::anyhow!("invalid spec {}:\n{e}", path.display()))
+}
+
+/// The spec's `[keypoints]` section.
+pub fn keypoints_section(spec: &TaskSpec) -> anyhow::Result<&KeypointsSection> {
+    spec.keypoints.as_ref().with_context(|| {
+        format!(
+            "{} has no [keypoints] section (proposer, count, mask): add one, e.g.\n\
+             [keypoints]\nproposer = \"kmeans\"\ncount = 20\n\
+             mask = {{ source = \"sim-segmentation\", objects = [\"cup\"] }}",
+            spec.path().display()
+        )
+    })
+}
+
+/// The feature extractor of the spec's `[features]`.
+pub fn extractor(
+    spec: &TaskSpec,
+    registry: &Registry,
+) -> anyhow::Result<Box<dyn FeatureExtractor>> {
+    let features = spec.features.as_ref().with_context(|| {
+        format!(
+            "{} has no [features] section: add one, e.g.\n[features]\nplugin = \"dinov2\"\n\
+             params = {{ weights = \"dinov2-small\", resolution = 224 }}",
+            spec.path().display()
+        )
+    })?;
+    let name = spec.plugin_name(&features.plugin);
+    registry
+        .create::<kind::Features>(&name, &features.params)
+        .with_context(|| format!("cannot create the feature extractor `{name}` ([features])"))
+}
+
+/// The reference file given, else `DIR/reference.safetensors` of the dataset, else
+/// `runs/<task>/reference.safetensors`.
+pub fn reference_path(spec: &TaskSpec, given: Option<&Path>, dataset: Option<&Path>) -> PathBuf {
+    if let Some(p) = given {
+        return p.to_path_buf();
+    }
+    if let Some(d) = dataset {
+        let beside = d.join(REFERENCE_FILE);
+        if beside.exists() {
+            return beside;
+        }
+    }
+    run_dir(spec).join(REFERENCE_FILE)
+}
+
+/// Loads the reference at `path` and checks it was made with `extractor`'s backbone and weights.
+pub fn load_reference(path: &Path, extractor: &dyn FeatureExtractor) -> anyhow::Result<Reference> {
+    let reference = Reference::load(path)?;
+    reference
+        .check_backbone(&extractor.backbone_id())
+        .with_context(|| format!("reference {} does not fit [features]", path.display()))?;
+    if extractor.feature_dim() != reference.dim() {
+        bail!(
+            "reference {} has features of dimension {}, the backbone gives {}",
+            path.display(),
+            reference.dim(),
+            extractor.feature_dim()
+        );
+    }
+    Ok(reference)
+}
+
+/// Seconds per frame from `[task] control_hz`.
+pub fn dt(spec: &TaskSpec) -> f64 {
+    1.0 / spec.task.control_hz
+}

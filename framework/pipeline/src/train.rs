@@ -1,0 +1,242 @@
+//! Train: the policy of `[policy] plugin` (any [`TrainablePolicy`]) on a dataset, with the
+//! descriptors it reads computed and cached first, progress, periodic checkpoints and resume
+//! as the policy implements them.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::Context;
+use skil_core::dataset::{Dataset, spec_hash};
+use skil_core::spec::TaskSpec;
+
+use crate::Pipeline;
+use crate::describe::descriptors;
+use crate::report::{ProgressEvent, Stage, StageReport};
+use crate::spec::{extractor, load_reference, load_spec, reference_path};
+use crate::trainable::{
+    DatasetNeeds, TrainProgress, TrainRun, TrainSummary, TrainableEpisode, TrainablePolicy,
+    TrainerSetup, TrainingData,
+};
+
+/// What to train on and where to write it (`skil train`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainOptions {
+    /// Task spec (TOML) with `[policy]` (and `[features]`, `[keypoints]` for a policy that
+    /// reads descriptors).
+    pub spec: PathBuf,
+    /// The dataset (from collect).
+    pub dataset: PathBuf,
+    /// The reference (default: `DIR/reference.safetensors`).
+    pub reference: Option<PathBuf>,
+    /// Output folder for checkpoints (default: `DIR/policy`).
+    pub out: Option<PathBuf>,
+    /// Continue from the last checkpoint in the output folder.
+    pub resume: bool,
+    /// Replace the checkpoints of an earlier run in the output folder (they are removed before
+    /// training starts).
+    pub overwrite: bool,
+    /// Train this many optimiser steps at most (a quick run; resuming needs the same value).
+    pub max_steps: Option<usize>,
+}
+
+impl TrainOptions {
+    /// Train on `dataset` of `spec` into `DIR/policy`, refusing to replace an earlier run.
+    pub fn new(spec: impl Into<PathBuf>, dataset: impl Into<PathBuf>) -> Self {
+        Self {
+            spec: spec.into(),
+            dataset: dataset.into(),
+            reference: None,
+            out: None,
+            resume: false,
+            overwrite: false,
+            max_steps: None,
+        }
+    }
+
+    /// The same into `out`.
+    pub fn out(mut self, out: impl Into<PathBuf>) -> Self {
+        self.out = Some(out.into());
+        self
+    }
+
+    /// The same, at most `steps` optimiser steps.
+    pub fn max_steps(mut self, steps: usize) -> Self {
+        self.max_steps = Some(steps);
+        self
+    }
+
+    /// The same, replacing an earlier run.
+    pub fn overwrite(mut self, overwrite: bool) -> Self {
+        self.overwrite = overwrite;
+        self
+    }
+
+    /// The same, continuing an earlier run.
+    pub fn resume(mut self, resume: bool) -> Self {
+        self.resume = resume;
+        self
+    }
+}
+
+/// What [`train()`] did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainReport {
+    /// The policy plugin trained.
+    pub plugin: String,
+    /// The output folder.
+    pub out: PathBuf,
+    /// What the trainer reported.
+    pub summary: TrainSummary,
+    /// Wall-clock seconds of the training itself (descriptors excluded).
+    pub seconds: f64,
+}
+
+/// The files a training run of `trainable` writes into `out`.
+fn outputs(trainable: &dyn TrainablePolicy, out: &Path) -> Vec<PathBuf> {
+    trainable
+        .output_files()
+        .iter()
+        .map(|f| out.join(f))
+        .collect()
+}
+
+/// Trains the spec's policy on the dataset.
+pub fn train(pipeline: &Pipeline, args: &TrainOptions) -> anyhow::Result<TrainReport> {
+    let spec = load_spec(&args.spec, pipeline.registry())?;
+    let trainable = pipeline.trainables().for_spec(&spec)?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| args.dataset.join("policy"));
+    if !args.resume && !args.overwrite {
+        crate::outputs::refuse_existing(
+            &outputs(trainable, &out),
+            &format!(
+                "--resume to continue that run from {}, --overwrite to replace it",
+                trainable.last_checkpoint()
+            ),
+        )?;
+    }
+    let report = train_from_dataset(
+        pipeline,
+        &spec,
+        trainable,
+        &args.dataset,
+        args.reference.as_deref(),
+        &out,
+        args.resume,
+        args.max_steps,
+    )?;
+    pipeline.reporter().stage_done(StageReport::Train(&report));
+    Ok(report)
+}
+
+/// Descriptors (when the policy reads them; cached beside the dataset), then training into
+/// `out`. Without `resume`, the files of an earlier run in `out` are replaced: they are removed
+/// once the descriptors are ready, just before training starts, so that a run killed early
+/// never leaves them beside its own ([`train()`] refuses them first unless `overwrite`).
+#[allow(clippy::too_many_arguments)]
+fn train_from_dataset(
+    pipeline: &Pipeline,
+    spec: &TaskSpec,
+    trainable: &dyn TrainablePolicy,
+    dataset: &Path,
+    reference: Option<&Path>,
+    out: &Path,
+    resume: bool,
+    max_steps: Option<usize>,
+) -> anyhow::Result<TrainReport> {
+    let data = Dataset::open(dataset)?;
+    let needs = trainable.needs();
+    let mut cache = None;
+    let mut keypoints = None;
+    if needs.contains(DatasetNeeds::DESCRIPTORS) {
+        let mut features = extractor(spec, pipeline.registry())?;
+        let ref_path = reference_path(spec, reference, Some(dataset));
+        let reference = load_reference(&ref_path, features.as_ref()).with_context(|| {
+            format!(
+                "no usable reference; build it with `skil reference {} --dataset {}`",
+                spec.path().display(),
+                dataset.display()
+            )
+        })?;
+        let (c, _) = descriptors(
+            spec,
+            &data,
+            features.as_mut(),
+            &reference,
+            pipeline.reporter(),
+        )?;
+        keypoints = Some(reference.count());
+        cache = Some(c);
+    }
+
+    let dims = data.meta().dims;
+    let policy = spec
+        .policy
+        .as_ref()
+        .context("the spec has no [policy] section")?;
+    let mut trainer = trainable.trainer(&TrainerSetup {
+        spec,
+        policy,
+        keypoints,
+        state_dim: dims.state,
+        action_dim: dims.action,
+        max_steps,
+    })?;
+    let mut episodes = Vec::with_capacity(data.len());
+    for i in 0..data.len() {
+        let ep = data.load_episode(i)?;
+        episodes.push(TrainableEpisode {
+            label: format!("episode_{i:05}"),
+            frames: ep.frames(),
+            descriptors: cache.as_ref().map(|c| c.episodes()[i].as_slice().to_vec()),
+            states: ep.state().to_vec(),
+            actions: ep.action().to_vec(),
+        });
+    }
+
+    let reporter = pipeline.reporter();
+    let t0 = Instant::now();
+    let mut on_step = |p: &TrainProgress| {
+        let message = format!(
+            "loss {:.4}{}{}{}",
+            p.loss,
+            p.lr.map(|lr| format!(" lr {lr:.2e}")).unwrap_or_default(),
+            p.samples_per_sec
+                .map(|s| format!(" {s:.0} samples/s"))
+                .unwrap_or_default(),
+            p.val_loss
+                .map(|v| format!(" val {v:.4}"))
+                .unwrap_or_default()
+        );
+        reporter.progress(&ProgressEvent {
+            stage: Stage::Train,
+            done: p.step as u64,
+            total: p.total_steps as u64,
+            message: &message,
+        });
+    };
+    if !resume {
+        crate::outputs::remove_existing(&outputs(trainable, out))?;
+    }
+    let summary = trainer.train(
+        TrainingData {
+            dataset: &data,
+            episodes,
+        },
+        TrainRun {
+            out,
+            resume,
+            spec_hash: spec_hash(spec)?,
+            progress: &mut on_step,
+        },
+    );
+    reporter.progress_done(Stage::Train);
+    Ok(TrainReport {
+        plugin: trainable.plugin().to_string(),
+        out: out.to_path_buf(),
+        summary: summary?,
+        seconds: t0.elapsed().as_secs_f64(),
+    })
+}

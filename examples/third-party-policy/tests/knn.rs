@@ -8,7 +8,8 @@ use std::process::Command;
 use knn_policy::{CHECKPOINT, KnnCheckpoint, KnnModel};
 use skil_core::plugin::Split;
 use skil_pipeline::{
-    CollectOptions, EvalOptions, Pipeline, TrainOptions, TrainableEpisode, collect, eval, train,
+    BenchOptions, CollectOptions, EvalOptions, Pipeline, RunOptions, TrainOptions,
+    TrainableEpisode, bench, collect, eval, run, train,
 };
 
 fn spec() -> PathBuf {
@@ -81,6 +82,20 @@ fn knn_is_trained_and_evaluated_through_the_pipeline_and_its_binary() {
     assert!((1..=30).contains(&report.episodes[0].steps));
     assert!(dir.path().join("eval/report.json").is_file());
 
+    // `bench` times the tick and the policy alone (one variant: a fit draws no samples).
+    let mut options = BenchOptions::new(spec());
+    options.checkpoint = Some(best.clone());
+    options.ticks = 3;
+    options.iters = 2;
+    let b = bench(&pipeline, &options).expect("bench");
+    assert_eq!(b.tick.count, 3);
+    assert_eq!(b.inference.len(), 1);
+    assert_eq!(
+        (b.inference[0].samples, b.inference[0].latency.count),
+        (1, 2)
+    );
+    assert!(skil_pipeline::bench::markdown(&b).contains("## Policy inference alone (one chunk)"));
+
     // The same through the example's `skil` binary.
     let bin = env!("CARGO_BIN_EXE_skil-knn");
     let spec_s = spec().display().to_string();
@@ -106,6 +121,30 @@ fn knn_is_trained_and_evaluated_through_the_pipeline_and_its_binary() {
         .expect("skil-knn runs");
     assert!(o.status.success(), "{}", text(&o));
     assert!(out.join("eval/report.md").is_file(), "{}", text(&o));
+}
+
+#[test]
+fn the_main_job_runs_every_stage_for_knn_and_skips_what_is_current() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let pipeline = pipeline();
+    let mut options = RunOptions::new(spec());
+    options.out = Some(dir.path().join("run"));
+    options.demos = Some(2);
+    options.eval_episodes = 1;
+    options.eval_max_steps = Some(10);
+    let first = run(&pipeline, &options).expect("run");
+    assert!(
+        first.log[0].starts_with("collect    2 demonstrations"),
+        "{:?}",
+        first.log
+    );
+    // No keypoints: no reference stage.
+    assert!(first.log[1].starts_with("train "), "{:?}", first.log);
+    assert!(dir.path().join("run/data/policy/knn.json").is_file());
+    assert_eq!(first.eval.episodes.len(), 1);
+    let second = run(&pipeline, &options).expect("run again");
+    assert!(second.log[0].contains("skipped"), "{:?}", second.log);
+    assert!(second.log[1].contains("skipped"), "{:?}", second.log);
 }
 
 #[test]

@@ -15,7 +15,7 @@ use crate::Pipeline;
 use crate::checkpoint_compat::CheckedCheckpoint;
 use crate::eval::{STAGES, StageLatency, policy_runtime, stage_latency};
 use crate::spec::{load_spec, run_dir};
-use crate::trainable::InferenceVariant;
+use crate::trainable::{DatasetNeeds, InferenceVariant};
 
 /// What to time (`skil bench`).
 #[derive(Debug, Clone, PartialEq)]
@@ -130,6 +130,9 @@ fn measure(
     reference: &Path,
     args: &BenchOptions,
 ) -> anyhow::Result<BenchReport> {
+    let trainable = pipeline.trainables().for_spec(spec)?;
+    // What an observation must hold for the policy to act on it.
+    let descriptors = trainable.needs().contains(DatasetNeeds::DESCRIPTORS);
     let mut rt = policy_runtime(pipeline, spec, checkpoint, Some(reference))?;
     let mut episode = 0;
     let begin = |rt: &mut skil_core::runtime::Runtime, episode: &mut u64| {
@@ -152,14 +155,23 @@ fn measure(
         let end = rt.tick();
         tick.record(t0.elapsed().as_secs_f64());
         let obs = &rt.world().resource::<Observations>().0;
-        if obs.latest().is_some_and(|f| f.descriptors.is_some()) {
+        if obs
+            .latest()
+            .is_some_and(|f| !descriptors || f.descriptors.is_some())
+        {
             window = Some(obs.clone());
         }
         if end.is_some() {
             begin(&mut rt, &mut episode)?;
         }
     }
-    let window = window.context("no tick produced an observation with descriptors")?;
+    let window = window.with_context(|| {
+        if descriptors {
+            "no tick produced an observation with descriptors"
+        } else {
+            "no tick produced an observation"
+        }
+    })?;
     let m = rt.metrics();
     let sets = SkilSet::ORDER
         .iter()
@@ -168,10 +180,7 @@ fn measure(
     let stages = stage_latency(m, &STAGES);
 
     // Each variant (e.g. one sample, the ensemble) is its own policy (and generator).
-    let variants = pipeline
-        .trainables()
-        .for_spec(spec)?
-        .inference_variants(&checkpoint.path)?;
+    let variants = trainable.inference_variants(&checkpoint.path)?;
     let mut inference = Vec::new();
     for InferenceVariant {
         samples,

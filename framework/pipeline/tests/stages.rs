@@ -102,3 +102,28 @@ fn refuse_existing_names_the_file_and_the_way_on() {
     outputs::remove_existing(&[missing, there.clone()]).expect("remove");
     assert!(!there.exists());
 }
+
+#[test]
+fn a_policy_plugin_that_is_not_trainable_is_named_with_the_trainable_ones() {
+    let spec = skil_core::spec::TaskSpec::load(&root().join("tasks/metaworld/button_press.toml"))
+        .expect("spec");
+    let err = TrainableRegistry::new()
+        .for_spec(&spec)
+        .err()
+        .expect("`skil` is not registered here");
+    let msg = err.to_string();
+    assert!(
+        msg.contains("button_press.toml") && msg.contains("[policy] plugin `skil`"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn dataset_needs_combine_as_a_set() {
+    use skil_pipeline::DatasetNeeds as N;
+    let skil = N::DESCRIPTORS | N::TRAJECTORIES;
+    assert!(skil.contains(N::DESCRIPTORS) && skil.contains(N::TRAJECTORIES));
+    assert!(!skil.contains(N::IMAGES) && !skil.contains(N::DESCRIPTORS | N::POINT_CLOUDS));
+    assert!(N::TRAJECTORIES.contains(N::NONE));
+    assert!(!N::TRAJECTORIES.contains(N::DESCRIPTORS));
+}

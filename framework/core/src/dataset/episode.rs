@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use safetensors::tensor::{Dtype, TensorView};
+use skil_tensor_io::{TensorFile, TensorIoError, TensorWriter};
 
 use super::DatasetError;
 use crate::types::{CameraFrame, DepthImage, RgbImage, SegmentationImage};
@@ -239,36 +239,21 @@ impl EpisodeData {
             ));
         }
         let (t, h, w) = (self.frames, self.height as usize, self.width as usize);
-        let depth = le_bytes(&self.depth, f32::to_le_bytes);
-        let state = le_bytes(&self.state, f32::to_le_bytes);
-        let seg = le_bytes(&self.seg, u16::to_le_bytes);
-        let action = le_bytes(&self.action, f32::to_le_bytes);
-        fn view<'a>(
-            dtype: Dtype,
-            shape: Vec<usize>,
-            data: &'a [u8],
-            path: &Path,
-        ) -> Result<TensorView<'a>, DatasetError> {
-            TensorView::new(dtype, shape, data)
-                .map_err(|e| DatasetError::format(path, format!("tensor layout: {e}")))
-        }
-        let mut tensors = vec![
-            ("rgb", view(Dtype::U8, vec![t, h, w, 3], &self.rgb, path)?),
-            ("depth", view(Dtype::F32, vec![t, h, w], &depth, path)?),
-            (
-                "state",
-                view(Dtype::F32, vec![t, self.state_dim], &state, path)?,
-            ),
-        ];
+        let layout = |e: TensorIoError| DatasetError::format(path, format!("tensor layout: {e}"));
+        let mut file = TensorWriter::new();
+        file.metadata(FILE_TAG.0, FILE_TAG.1);
+        file.push("rgb", &[t, h, w, 3], &self.rgb).map_err(layout)?;
+        file.push("depth", &[t, h, w], &self.depth)
+            .map_err(layout)?;
+        file.push("state", &[t, self.state_dim], &self.state)
+            .map_err(layout)?;
         if self.has_segmentation {
-            tensors.push(("seg", view(Dtype::U16, vec![t, h, w], &seg, path)?));
+            file.push("seg", &[t, h, w], &self.seg).map_err(layout)?;
         }
         if let Some(a) = self.action_dim {
-            tensors.push(("action", view(Dtype::F32, vec![t, a], &action, path)?));
+            file.push("action", &[t, a], &self.action).map_err(layout)?;
         }
-        let meta =
-            std::collections::HashMap::from([(FILE_TAG.0.to_string(), FILE_TAG.1.to_string())]);
-        safetensors::serialize(tensors, Some(meta))
+        file.to_bytes()
             .map_err(|e| DatasetError::format(path, format!("safetensors: {e}")))
     }
 
@@ -278,41 +263,22 @@ impl EpisodeData {
         path: &Path,
         expect: &Expected,
     ) -> Result<Self, DatasetError> {
-        let st = safetensors::SafeTensors::deserialize(bytes)
-            .map_err(|e| DatasetError::format(path, format!("not a safetensors file: {e}")))?;
+        let file =
+            TensorFile::parse(bytes).map_err(|e| DatasetError::format(path, e.to_string()))?;
+        let bad = |e: TensorIoError| DatasetError::format(path, e.to_string());
         let (t, h, w) = (expect.frames, expect.height as usize, expect.width as usize);
-        let get = |name: &str, dtype: Dtype, shape: Vec<usize>| -> Result<Vec<u8>, DatasetError> {
-            let v = st
-                .tensor(name)
-                .map_err(|_| DatasetError::format(path, format!("missing tensor `{name}`")))?;
-            if v.dtype() != dtype || v.shape() != shape.as_slice() {
-                return Err(DatasetError::format(
-                    path,
-                    format!(
-                        "tensor `{name}` is {:?} {:?}, expected {dtype:?} {shape:?}",
-                        v.dtype(),
-                        v.shape()
-                    ),
-                ));
-            }
-            Ok(v.data().to_vec())
-        };
-        let rgb = get("rgb", Dtype::U8, vec![t, h, w, 3])?;
-        let depth = from_le(
-            &get("depth", Dtype::F32, vec![t, h, w])?,
-            f32::from_le_bytes,
-        );
-        let state = from_le(
-            &get("state", Dtype::F32, vec![t, expect.state_dim])?,
-            f32::from_le_bytes,
-        );
+        let rgb = file.values::<u8>("rgb", &[t, h, w, 3]).map_err(bad)?;
+        let depth = file.values::<f32>("depth", &[t, h, w]).map_err(bad)?;
+        let state = file
+            .values::<f32>("state", &[t, expect.state_dim])
+            .map_err(bad)?;
         let seg = if expect.segmentation {
-            from_le(&get("seg", Dtype::U16, vec![t, h, w])?, u16::from_le_bytes)
+            file.values::<u16>("seg", &[t, h, w]).map_err(bad)?
         } else {
             Vec::new()
         };
         let action = match expect.action_dim {
-            Some(a) => from_le(&get("action", Dtype::F32, vec![t, a])?, f32::from_le_bytes),
+            Some(a) => file.values::<f32>("action", &[t, a]).map_err(bad)?,
             None => Vec::new(),
         };
         Ok(Self {
@@ -341,21 +307,40 @@ pub(super) struct Expected {
     pub segmentation: bool,
 }
 
-fn le_bytes<T: Copy, const N: usize>(values: &[T], f: fn(T) -> [u8; N]) -> Vec<u8> {
-    let mut out = Vec::with_capacity(values.len() * N);
-    for &v in values {
-        out.extend_from_slice(&f(v));
-    }
-    out
-}
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
 
-fn from_le<T, const N: usize>(bytes: &[u8], f: fn([u8; N]) -> T) -> Vec<T> {
-    bytes
-        .chunks_exact(N)
-        .map(|c| {
-            let mut a = [0u8; N];
-            a.copy_from_slice(c);
-            f(a)
-        })
-        .collect()
+    use crate::dataset::{Dataset, META_FILE, episode_file_name};
+
+    /// The fuzz seeds under `fuzz/seeds_dataset` are a dataset written before episodes went
+    /// through skil-tensor-io (each file behind a one-byte fuzz mode).
+    #[test]
+    fn episodes_of_the_previous_writer_read_and_rewrite_byte_for_byte() {
+        let seeds = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fuzz/seeds_dataset");
+        let dir = tempfile::tempdir().unwrap();
+        let unwrap_seed =
+            |name: &str| std::fs::read(seeds.join(format!("{name}.bin"))).unwrap()[1..].to_vec();
+        std::fs::write(dir.path().join(META_FILE), unwrap_seed(META_FILE)).unwrap();
+        let dataset_len = 2;
+        let mut originals = Vec::new();
+        for i in 0..dataset_len {
+            let name = episode_file_name(i);
+            let bytes = unwrap_seed(&name);
+            std::fs::write(dir.path().join(&name), &bytes).unwrap();
+            originals.push(bytes);
+        }
+        let dataset = Dataset::open(dir.path()).unwrap();
+        assert_eq!(dataset.len(), dataset_len);
+        for (i, original) in originals.iter().enumerate() {
+            let episode = dataset.load_episode(i).unwrap();
+            assert!(episode.frames() > 0);
+            assert_eq!(
+                episode.state().len(),
+                episode.frames() * episode.state_dim()
+            );
+            let path = dir.path().join(episode_file_name(i));
+            assert_eq!(&episode.to_bytes(&path).unwrap(), original, "episode {i}");
+        }
+    }
 }

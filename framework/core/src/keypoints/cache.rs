@@ -21,10 +21,8 @@
 //!                                 settings, and per episode: sha256, frames, depth-hole events
 //! ```
 
-use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use safetensors::tensor::{Dtype, TensorView};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
@@ -32,6 +30,7 @@ use super::{DepthConfig, DepthEvents, Describer, KeypointError, Matcher, Referen
 use crate::dataset::{Dataset, DatasetError, remove_stale_temporaries, write_atomic};
 use crate::plugin::{BackboneId, FeatureExtractor, PluginError};
 use crate::types::{DescriptorFrame, Pixel, ShapeError};
+use skil_tensor_io::{TensorFile, TensorWriter};
 
 /// The folder, inside a dataset's folder, that holds its descriptor caches.
 pub const CACHE_DIR: &str = "descriptors";
@@ -316,12 +315,9 @@ impl DescriptorCache {
             path: path.to_path_buf(),
             message,
         };
-        let (_, header) = safetensors::SafeTensors::read_metadata(&bytes)
-            .map_err(|e| format(format!("not a safetensors file: {e}")))?;
-        let json = header
-            .metadata()
-            .as_ref()
-            .and_then(|m| m.get(META_KEY))
+        let file = TensorFile::parse(&bytes).map_err(|e| format(e.to_string()))?;
+        let json = file
+            .metadata(META_KEY)
             .ok_or_else(|| format(format!("no `{META_KEY}` metadata")))?;
         let meta: Meta =
             serde_json::from_str(json).map_err(|e| format(format!("cache metadata: {e}")))?;
@@ -362,39 +358,18 @@ impl DescriptorCache {
                 exact: false,
             }));
         }
-        let st = safetensors::SafeTensors::deserialize(&bytes)
-            .map_err(|e| format(format!("not a safetensors file: {e}")))?;
         let n = meta.count;
         for (e, current) in meta.episodes.iter().zip(&dataset.meta().episodes) {
             if e.sha256 != current.sha256 || e.frames != current.frames {
                 continue;
             }
             let t = e.frames;
-            let get = |suffix: &str, dtype: Dtype, shape: Vec<usize>| {
-                let name = tensor_name(e.index, suffix);
-                let v = st
-                    .tensor(&name)
-                    .map_err(|_| format(format!("missing tensor `{name}`")))?;
-                if v.dtype() != dtype || v.shape() != shape.as_slice() {
-                    return Err(format(format!(
-                        "tensor `{name}` is {:?} {:?}, expected {dtype:?} {shape:?}",
-                        v.dtype(),
-                        v.shape()
-                    )));
-                }
-                Ok(v.data()
-                    .chunks_exact(4)
-                    .map(|b| [b[0], b[1], b[2], b[3]])
-                    .collect::<Vec<_>>())
-            };
-            let descriptors = get("descriptors", Dtype::F32, vec![t, n, n + 3])?
-                .into_iter()
-                .map(f32::from_le_bytes)
-                .collect();
-            let coords: Vec<u32> = get("pixels", Dtype::U32, vec![t, n, 2])?
-                .into_iter()
-                .map(u32::from_le_bytes)
-                .collect();
+            let descriptors: Vec<f32> = file
+                .values(&tensor_name(e.index, "descriptors"), &[t, n, n + 3])
+                .map_err(|e| format(e.to_string()))?;
+            let coords: Vec<u32> = file
+                .values(&tensor_name(e.index, "pixels"), &[t, n, 2])
+                .map_err(|e| format(e.to_string()))?;
             reusable[e.index] = Some(EpisodeDescriptors {
                 frames: t,
                 count: n,
@@ -597,33 +572,16 @@ impl DescriptorCache {
             path: self.path.clone(),
             message,
         };
-        let mut buffers = Vec::with_capacity(2 * self.episodes.len());
+        let mut file = TensorWriter::new();
         for (i, e) in self.episodes.iter().enumerate() {
-            let d: Vec<u8> = e.descriptors.iter().flat_map(|x| x.to_le_bytes()).collect();
-            let p: Vec<u8> = e
-                .pixels
-                .iter()
-                .flat_map(|p| [p.u, p.v])
-                .flat_map(u32::to_le_bytes)
-                .collect();
-            buffers.push((
+            let pixels: Vec<u32> = e.pixels.iter().flat_map(|p| [p.u, p.v]).collect();
+            file.push(
                 tensor_name(i, "descriptors"),
-                Dtype::F32,
-                vec![e.frames, n, n + 3],
-                d,
-            ));
-            buffers.push((
-                tensor_name(i, "pixels"),
-                Dtype::U32,
-                vec![e.frames, n, 2],
-                p,
-            ));
-        }
-        let mut tensors = Vec::with_capacity(buffers.len());
-        for (name, dtype, shape, data) in &buffers {
-            let view = TensorView::new(*dtype, shape.clone(), data)
-                .map_err(|e| format(format!("tensor layout: {e}")))?;
-            tensors.push((name.clone(), view));
+                &[e.frames, n, n + 3],
+                &e.descriptors,
+            )
+            .and_then(|f| f.push(tensor_name(i, "pixels"), &[e.frames, n, 2], &pixels))
+            .map_err(|e| format(format!("tensor layout: {e}")))?;
         }
         let meta = Meta {
             format: FORMAT.into(),
@@ -651,9 +609,10 @@ impl DescriptorCache {
                 .collect(),
         };
         let json = serde_json::to_string(&meta).map_err(|e| format(format!("metadata: {e}")))?;
-        let bytes =
-            safetensors::serialize(tensors, Some(HashMap::from([(META_KEY.to_string(), json)])))
-                .map_err(|e| format(format!("safetensors: {e}")))?;
+        file.metadata(META_KEY, json);
+        let bytes = file
+            .to_bytes()
+            .map_err(|e| format(format!("safetensors: {e}")))?;
         let dir = dataset.dir().join(CACHE_DIR);
         std::fs::create_dir_all(&dir)
             .map_err(|e| format(format!("cannot create the folder: {e}")))?;

@@ -12,10 +12,8 @@
 //! keeps metadata in a `HashMap`, whose order would vary with more entries), so equal references
 //! give byte-identical files. Files are written to a temporary name and renamed.
 
-use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use safetensors::tensor::{Dtype, TensorView};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
@@ -23,6 +21,7 @@ use super::{KeypointError, Reference};
 use crate::dataset::{DatasetError, write_atomic};
 use crate::plugin::BackboneId;
 use crate::types::{Pixel, RgbImage};
+use skil_tensor_io::{Dtype, TensorFile, TensorWriter};
 
 /// The file name `skil reference` writes.
 pub const REFERENCE_FILE: &str = "reference.safetensors";
@@ -79,10 +78,6 @@ struct Meta {
     image_height: u32,
 }
 
-fn le_bytes<T: Copy, const K: usize>(v: &[T], f: fn(T) -> [u8; K]) -> Vec<u8> {
-    v.iter().flat_map(|&x| f(x)).collect()
-}
-
 fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
@@ -134,21 +129,11 @@ impl Reference {
             message,
         };
         let n = self.count();
-        let features = le_bytes(self.features(), f32::to_le_bytes);
         let pixels: Vec<u32> = self.pixels().iter().flat_map(|p| [p.u, p.v]).collect();
-        let pixels = le_bytes(&pixels, u32::to_le_bytes);
-        let tensors = vec![
-            (
-                "features",
-                TensorView::new(Dtype::F32, vec![n, self.dim()], &features)
-                    .map_err(|e| format(format!("tensor layout: {e}")))?,
-            ),
-            (
-                "pixels",
-                TensorView::new(Dtype::U32, vec![n, 2], &pixels)
-                    .map_err(|e| format(format!("tensor layout: {e}")))?,
-            ),
-        ];
+        let mut file = TensorWriter::new();
+        file.push("features", &[n, self.dim()], self.features())
+            .and_then(|f| f.push("pixels", &[n, 2], &pixels))
+            .map_err(|e| format(format!("tensor layout: {e}")))?;
         let (image_width, image_height) = self.image_size();
         let meta = Meta {
             format: FORMAT.into(),
@@ -160,7 +145,8 @@ impl Reference {
             image_height,
         };
         let json = serde_json::to_string(&meta).map_err(|e| format(format!("metadata: {e}")))?;
-        safetensors::serialize(tensors, Some(HashMap::from([(META_KEY.to_string(), json)])))
+        file.metadata(META_KEY, json);
+        file.to_bytes()
             .map_err(|e| format(format!("safetensors: {e}")))
     }
 
@@ -170,19 +156,12 @@ impl Reference {
             path: path.to_path_buf(),
             message,
         };
-        let st = safetensors::SafeTensors::deserialize(bytes)
-            .map_err(|e| format(format!("not a safetensors file: {e}")))?;
-        let (_, header) = safetensors::SafeTensors::read_metadata(bytes)
-            .map_err(|e| format(format!("not a safetensors file: {e}")))?;
-        let json = header
-            .metadata()
-            .as_ref()
-            .and_then(|m| m.get(META_KEY))
-            .ok_or_else(|| {
-                format(format!(
-                    "no `{META_KEY}` metadata: not a reference file (write one with `skil reference`)"
-                ))
-            })?;
+        let file = TensorFile::parse(bytes).map_err(|e| format(e.to_string()))?;
+        let json = file.metadata(META_KEY).ok_or_else(|| {
+            format(format!(
+                "no `{META_KEY}` metadata: not a reference file (write one with `skil reference`)"
+            ))
+        })?;
         let meta: Meta =
             serde_json::from_str(json).map_err(|e| format(format!("reference metadata: {e}")))?;
         if meta.format != FORMAT {
@@ -199,37 +178,24 @@ impl Reference {
             )));
         }
         let tensor = |name: &str, dtype: Dtype| {
-            let t = st
-                .tensor(name)
-                .map_err(|_| format(format!("missing tensor `{name}`")))?;
-            if t.dtype() != dtype || t.shape().len() != 2 {
-                return Err(format(format!(
-                    "tensor `{name}` is {:?} {:?}, expected {dtype:?} with 2 dimensions",
-                    t.dtype(),
-                    t.shape()
-                )));
-            }
-            Ok(t)
+            file.expect_rank(name, dtype, 2)
+                .map_err(|e| format(e.to_string()))
         };
-        let features = tensor("features", Dtype::F32)?;
+        let shape = tensor("features", Dtype::F32)?.shape().to_vec();
+        let (n, dim) = (shape[0], shape[1]);
         let pixels = tensor("pixels", Dtype::U32)?;
-        let (n, dim) = (features.shape()[0], features.shape()[1]);
         if pixels.shape() != [n, 2] {
             return Err(format(format!(
                 "tensor `pixels` is {:?}, expected [{n}, 2] (one (u, v) per feature row)",
                 pixels.shape()
             )));
         }
-        let floats: Vec<f32> = features
-            .data()
-            .chunks_exact(4)
-            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-            .collect();
-        let coords: Vec<u32> = pixels
-            .data()
-            .chunks_exact(4)
-            .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-            .collect();
+        let floats: Vec<f32> = file
+            .values("features", &[n, dim])
+            .map_err(|e| format(e.to_string()))?;
+        let coords: Vec<u32> = file
+            .values("pixels", &[n, 2])
+            .map_err(|e| format(e.to_string()))?;
         let pixels = coords
             .chunks_exact(2)
             .map(|c| Pixel::new(c[0], c[1]))
@@ -271,5 +237,63 @@ impl Reference {
             },
         })?;
         Self::from_bytes(&bytes, path)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The reference the fixture holds.
+    fn fixture_reference() -> Reference {
+        Reference::new(
+            BackboneId {
+                model: "dinov2-small@224x224".into(),
+                weights: "ab12".into(),
+            },
+            "cd34",
+            (64, 48),
+            vec![Pixel::new(3, 4), Pixel::new(60, 40), Pixel::new(0, 47)],
+            2,
+            vec![0.5, -1.25, 3.0e-8, f32::MAX, -0.0, 7.0],
+        )
+        .unwrap()
+    }
+
+    /// `tests/fixtures/reference_v1.safetensors` was written by `Reference::save` before
+    /// reference files went through skil-tensor-io.
+    #[test]
+    fn a_reference_of_the_previous_writer_reads_and_rewrites_byte_for_byte() {
+        let path =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/reference_v1.safetensors");
+        let old = std::fs::read(&path).unwrap();
+        let loaded = Reference::load(&path).unwrap();
+        let want = fixture_reference();
+        assert_eq!(loaded.fingerprint(), want.fingerprint());
+        assert_eq!(loaded.pixels(), want.pixels());
+        assert_eq!(
+            loaded
+                .features()
+                .iter()
+                .map(|x| x.to_bits())
+                .collect::<Vec<_>>(),
+            want.features()
+                .iter()
+                .map(|x| x.to_bits())
+                .collect::<Vec<_>>()
+        );
+        assert_eq!(want.to_bytes(&path).unwrap(), old);
+    }
+
+    #[test]
+    fn a_reference_round_trips_through_its_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join(REFERENCE_FILE);
+        let r = fixture_reference();
+        r.save(&path).unwrap();
+        let back = Reference::load(&path).unwrap();
+        assert_eq!(back.fingerprint(), r.fingerprint());
+        assert_eq!(back.image_size(), (64, 48));
+        assert_eq!(back.backbone(), r.backbone());
     }
 }

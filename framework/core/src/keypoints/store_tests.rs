@@ -161,10 +161,9 @@ fn reference_file_errors_name_the_file_and_the_problem() {
 
     // A valid safetensors file that is not a reference (e.g. a weights file).
     let weights = dir.path().join("weights.safetensors");
-    let data = [0u8; 16];
-    let view =
-        safetensors::tensor::TensorView::new(safetensors::Dtype::F32, vec![4], &data).unwrap();
-    safetensors::serialize_to_file([("w", view)], None, &weights).unwrap();
+    let mut file = skil_tensor_io::TensorWriter::new();
+    file.push("w", &[4], &[0f32; 4]).unwrap();
+    std::fs::write(&weights, file.to_bytes().unwrap()).unwrap();
     let e = Reference::load(&weights).unwrap_err().to_string();
     assert!(e.contains("not a reference file"), "{e}");
 

@@ -12,7 +12,10 @@
 //! - [`MinMaxNormalizer`]: Diffusion Policy's "limits" normaliser, serialisable with serde.
 //! - [`OptimizerConfig`] and [`CosineWarmup`]: AdamW with a cosine learning-rate schedule with
 //!   linear warm-up (diffusers' `get_cosine_schedule_with_warmup`).
-//! - [`params`]: loading weights by parameter name (PyTorch layouts) and listing parameter names.
+//! - [`params`]: the burn-facing half of SKIL's tensor I/O — exporting and loading a module's
+//!   parameters by name in PyTorch layouts, from a name → tensor map or from any source that
+//!   maps module paths to a file's names ([`params::load_params_from`]); the files themselves
+//!   are read and written by skil-tensor-io.
 //!
 //! Every block is checked against an independent NumPy implementation
 //! (`scripts/make_fixtures.py`, fixtures under `tests/fixtures/`).

@@ -7,25 +7,18 @@
 //! every `weight` of a `Linear` is transposed on the way in and out; every other tensor (Conv1d
 //! `[out, in, k]`, ConvTranspose1d `[in, out, k]`, norms, biases) has the same layout in both.
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeSet;
 
 use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
 use burn::tensor::{Tensor, TensorData};
-use safetensors::{Dtype, SafeTensors};
+use skil_tensor_io::TensorFile;
 
 use crate::NnError;
 
-/// One tensor's shape and row-major values.
-#[derive(Debug, Clone, PartialEq)]
-pub struct NamedTensor {
-    /// Shape, in PyTorch layout.
-    pub shape: Vec<usize>,
-    /// Row-major values.
-    pub values: Vec<f32>,
-}
-
+/// One tensor's shape and row-major values (skil-tensor-io's float tensor).
+pub use skil_tensor_io::FloatTensor as NamedTensor;
 /// Tensors by parameter name.
-pub type NamedTensors = BTreeMap<String, NamedTensor>;
+pub use skil_tensor_io::FloatTensors as NamedTensors;
 
 /// Tracks the module path while a visitor or mapper walks a module.
 #[derive(Default)]
@@ -154,14 +147,35 @@ pub fn export_params<M: Module>(module: &M) -> Result<NamedTensors, NnError> {
     }
 }
 
-struct Loader<'a> {
-    path: Path,
-    tensors: &'a NamedTensors,
-    used: BTreeSet<String>,
-    error: Option<NnError>,
+/// A float parameter the loader asks a source for.
+#[derive(Debug, Clone, Copy)]
+pub struct ParamSlot<'a> {
+    /// The module path, one entry per level (field names, `Vec` indices, enum variant names).
+    pub names: &'a [String],
+    /// burn's container type of each level (`Struct:LayerNorm`, `Enum:Ffn`, `Vec`, ...).
+    pub containers: &'a [String],
+    /// The shape the parameter needs, in PyTorch layout.
+    pub shape: &'a [usize],
 }
 
-impl ModuleMapper for Loader<'_> {
+impl ParamSlot<'_> {
+    /// The parameter's name: its module path joined by dots.
+    pub fn name(&self) -> String {
+        self.names.join(".")
+    }
+}
+
+struct Loader<F, E> {
+    path: Path,
+    source: F,
+    error: Option<E>,
+}
+
+impl<F, E> ModuleMapper for Loader<F, E>
+where
+    F: FnMut(&ParamSlot<'_>) -> Result<Vec<f32>, E>,
+    E: From<NnError>,
+{
     fn enter_module(&mut self, name: &str, container_type: &str) {
         self.path.enter(name, container_type);
     }
@@ -174,37 +188,67 @@ impl ModuleMapper for Loader<'_> {
         if self.error.is_some() {
             return param;
         }
-        let name = self.path.name();
         let dims: [usize; D] = param.lazy_shape().dims();
         let linear = self.path.is_linear_weight() && D == 2;
         let mut expected = dims.to_vec();
         if linear {
             expected.reverse();
         }
-        let Some(given) = self.tensors.get(&name) else {
-            self.error = Some(NnError::MissingParam { name, expected });
-            return param;
+        let slot = ParamSlot {
+            names: &self.path.names,
+            containers: &self.path.containers,
+            shape: &expected,
         };
-        let count: usize = given.shape.iter().product();
-        if given.shape != expected || given.values.len() != count {
-            self.error = Some(NnError::ParamShape {
-                name,
-                expected,
-                actual: given.shape.clone(),
-            });
+        let given = match (self.source)(&slot) {
+            Ok(values) => values,
+            Err(e) => {
+                self.error = Some(e);
+                return param;
+            }
+        };
+        if given.len() != expected.iter().product::<usize>() {
+            self.error = Some(E::from(NnError::Data(format!(
+                "{} values for parameter `{}` of shape {expected:?}",
+                given.len(),
+                slot.name()
+            ))));
             return param;
         }
         let values = if linear {
-            transpose(&given.values, expected[0], expected[1])
+            transpose(&given, expected[0], expected[1])
         } else {
-            given.values.clone()
+            given
         };
-        self.used.insert(name);
         param.map(|old| {
             let device = old.device();
             let require_grad = old.is_require_grad();
             Tensor::from_data(TensorData::new(values, dims), &device).set_require_grad(require_grad)
         })
+    }
+}
+
+/// `module` with every float parameter replaced by the values `source` gives for it, in
+/// PyTorch layout (see the [module docs](self)), on the parameter's device.
+///
+/// `source` is asked once per parameter, in visiting order, and must give exactly as many
+/// values as the slot's shape holds; the first error it returns ends the load. This is how a
+/// checkpoint whose names differ from the module's paths loads: the source maps each slot to
+/// the file's name for it.
+pub fn load_params_from<M, F, E>(module: M, source: F) -> Result<M, E>
+where
+    M: Module,
+    F: FnMut(&ParamSlot<'_>) -> Result<Vec<f32>, E>,
+    E: From<NnError>,
+{
+    let mut loader = Loader {
+        path: Path::default(),
+        source,
+        error: None,
+    };
+    let module = module.map(&mut loader);
+    match loader.error {
+        Some(e) => Err(e),
+        None => Ok(module),
     }
 }
 
@@ -214,19 +258,29 @@ impl ModuleMapper for Loader<'_> {
 /// Fails, naming the parameter and both shapes, when a parameter is missing or has another
 /// shape, and when `tensors` holds names the module has no parameter for.
 pub fn load_params<M: Module>(module: M, tensors: &NamedTensors) -> Result<M, NnError> {
-    let mut loader = Loader {
-        path: Path::default(),
-        tensors,
-        used: BTreeSet::new(),
-        error: None,
-    };
-    let module = module.map(&mut loader);
-    if let Some(e) = loader.error {
-        return Err(e);
-    }
+    let mut used = BTreeSet::new();
+    let module = load_params_from(module, |slot: &ParamSlot<'_>| {
+        let name = slot.name();
+        let Some(given) = tensors.get(&name) else {
+            return Err(NnError::MissingParam {
+                name,
+                expected: slot.shape.to_vec(),
+            });
+        };
+        if given.shape != slot.shape || given.values.len() != slot.shape.iter().product::<usize>() {
+            return Err(NnError::ParamShape {
+                name,
+                expected: slot.shape.to_vec(),
+                actual: given.shape.clone(),
+            });
+        }
+        let values = given.values.clone();
+        used.insert(name);
+        Ok(values)
+    })?;
     let unused: Vec<String> = tensors
         .keys()
-        .filter(|k| !loader.used.contains(*k))
+        .filter(|k| !used.contains(*k))
         .cloned()
         .collect();
     if !unused.is_empty() {
@@ -238,62 +292,9 @@ pub fn load_params<M: Module>(module: M, tensors: &NamedTensors) -> Result<M, Nn
 /// The tensors of a safetensors file whose names start with `prefix`, the prefix stripped
 /// (`prefix` `""` takes every tensor). F32, F16 and BF16 are read as f32.
 pub fn read_safetensors(bytes: &[u8], prefix: &str) -> Result<NamedTensors, NnError> {
-    let file = SafeTensors::deserialize(bytes).map_err(|e| NnError::Format(e.to_string()))?;
-    let mut out = NamedTensors::new();
-    for (name, view) in file.tensors() {
-        let Some(short) = name.strip_prefix(prefix) else {
-            continue;
-        };
-        let data = view.data();
-        let values: Vec<f32> = match view.dtype() {
-            Dtype::F32 => data
-                .chunks_exact(4)
-                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                .collect(),
-            Dtype::BF16 => data
-                .chunks_exact(2)
-                .map(|c| f32::from_bits(u32::from(u16::from_le_bytes([c[0], c[1]])) << 16))
-                .collect(),
-            Dtype::F16 => data
-                .chunks_exact(2)
-                .map(|c| f16_to_f32(u16::from_le_bytes([c[0], c[1]])))
-                .collect(),
-            other => {
-                return Err(NnError::Format(format!(
-                    "tensor `{name}` has dtype {other:?} (supported: F32, F16, BF16)"
-                )));
-            }
-        };
-        out.insert(
-            short.to_string(),
-            NamedTensor {
-                shape: view.shape().to_vec(),
-                values,
-            },
-        );
-    }
-    Ok(out)
-}
-
-fn f16_to_f32(bits: u16) -> f32 {
-    let sign = u32::from(bits >> 15) << 31;
-    let exp = u32::from((bits >> 10) & 0x1f);
-    let frac = u32::from(bits & 0x3ff);
-    let out = match (exp, frac) {
-        (0, 0) => sign,
-        (0, _) => {
-            let mut e = 127 - 15 + 1;
-            let mut f = frac;
-            while f & 0x400 == 0 {
-                f <<= 1;
-                e -= 1;
-            }
-            sign | (e << 23) | ((f & 0x3ff) << 13)
-        }
-        (0x1f, _) => sign | 0x7f80_0000 | (frac << 13),
-        _ => sign | ((exp + 127 - 15) << 23) | (frac << 13),
-    };
-    f32::from_bits(out)
+    TensorFile::parse(bytes)
+        .and_then(|file| file.f32_with_prefix(prefix))
+        .map_err(|e| NnError::Format(e.to_string()))
 }
 
 #[cfg(test)]

@@ -8,17 +8,16 @@
 //!                                        resume checkpoints the training state
 //! ```
 
-use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use burn::tensor::Device;
-use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 use serde::{Deserialize, Serialize};
 use skil_core::dataset::write_atomic;
 use skil_nn::NnError;
-use skil_nn::params::{NamedTensors, load_params, read_safetensors};
+use skil_nn::params::{NamedTensors, load_params};
+use skil_tensor_io::{Dtype, TensorFile, TensorWriter};
 
-use crate::train::TrainState;
+use crate::train_state::TrainState;
 use crate::{PolicyError, PolicyNormalizer, SkilModel, SkilPolicyConfig};
 
 /// The value of the `format` field.
@@ -64,10 +63,6 @@ pub struct Checkpoint {
     pub optimizer: Option<Vec<u8>>,
 }
 
-fn f32_bytes(values: &[f32]) -> Vec<u8> {
-    values.iter().flat_map(|v| v.to_le_bytes()).collect()
-}
-
 impl Checkpoint {
     /// Writes a checkpoint atomically (temporary file, then rename).
     pub(crate) fn write(
@@ -77,46 +72,24 @@ impl Checkpoint {
         model: Option<&NamedTensors>,
         optimizer: Option<&[u8]>,
     ) -> Result<(), PolicyError> {
-        let mut owned: Vec<(String, Vec<usize>, Vec<u8>, Dtype)> = Vec::new();
-        for (prefix, tensors) in [("ema.", Some(ema)), ("model.", model)] {
-            for (name, t) in tensors.into_iter().flatten() {
-                owned.push((
-                    format!("{prefix}{name}"),
-                    t.shape.clone(),
-                    f32_bytes(&t.values),
-                    Dtype::F32,
-                ));
-            }
+        let bad = |message: String| PolicyError::Checkpoint {
+            path: path.to_path_buf(),
+            message,
+        };
+        let mut file = TensorWriter::new();
+        file.push_f32_tensors("ema.", ema)
+            .map_err(|e| bad(e.to_string()))?;
+        if let Some(model) = model {
+            file.push_f32_tensors("model.", model)
+                .map_err(|e| bad(e.to_string()))?;
         }
         if let Some(bytes) = optimizer {
-            owned.push((
-                OPTIMIZER_TENSOR.into(),
-                vec![bytes.len()],
-                bytes.to_vec(),
-                Dtype::U8,
-            ));
+            file.push_bytes(OPTIMIZER_TENSOR, Dtype::U8, &[bytes.len()], bytes.to_vec())
+                .map_err(|e| bad(e.to_string()))?;
         }
-        let views = owned
-            .iter()
-            .map(|(name, shape, data, dtype)| {
-                TensorView::new(*dtype, shape.clone(), data)
-                    .map(|v| (name.clone(), v))
-                    .map_err(|e| PolicyError::Checkpoint {
-                        path: path.to_path_buf(),
-                        message: format!("tensor `{name}`: {e}"),
-                    })
-            })
-            .collect::<Result<Vec<_>, _>>()?;
-        let json = serde_json::to_string(meta).map_err(|e| PolicyError::Checkpoint {
-            path: path.to_path_buf(),
-            message: format!("metadata: {e}"),
-        })?;
-        let info = HashMap::from([(META_KEY.to_string(), json)]);
-        let bytes =
-            safetensors::serialize(views, Some(info)).map_err(|e| PolicyError::Checkpoint {
-                path: path.to_path_buf(),
-                message: e.to_string(),
-            })?;
+        let json = serde_json::to_string(meta).map_err(|e| bad(format!("metadata: {e}")))?;
+        file.metadata(META_KEY, json);
+        let bytes = file.to_bytes().map_err(|e| bad(e.to_string()))?;
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(|e| PolicyError::io(dir, e))?;
         }
@@ -167,17 +140,12 @@ impl Checkpoint {
             path: path.to_path_buf(),
             message,
         };
-        let (_, header) = SafeTensors::read_metadata(&bytes)
-            .map_err(|e| bad(format!("not a safetensors file: {e}")))?;
-        let json = header
-            .metadata()
-            .as_ref()
-            .and_then(|m| m.get(META_KEY))
-            .ok_or_else(|| {
-                bad(format!(
-                    "no `{META_KEY}` metadata (not a SKIL policy checkpoint)"
-                ))
-            })?;
+        let file = TensorFile::parse(&bytes).map_err(|e| bad(e.to_string()))?;
+        let json = file.metadata(META_KEY).ok_or_else(|| {
+            bad(format!(
+                "no `{META_KEY}` metadata (not a SKIL policy checkpoint)"
+            ))
+        })?;
         let meta: CheckpointMeta =
             serde_json::from_str(json).map_err(|e| bad(format!("metadata: {e}")))?;
         if meta.format != CHECKPOINT_FORMAT || meta.version != CHECKPOINT_VERSION {
@@ -192,12 +160,11 @@ impl Checkpoint {
         meta.normalizer
             .check(&meta.config)
             .map_err(|e| bad(format!("stored normaliser: {e}")))?;
-        let file = SafeTensors::deserialize(&bytes).map_err(|e| bad(e.to_string()))?;
-        let optimizer = file
-            .tensor(OPTIMIZER_TENSOR)
-            .ok()
-            .map(|t| t.data().to_vec());
-        let read = |prefix: &str| read_safetensors(&bytes, prefix).map_err(|e| bad(e.to_string()));
+        let optimizer = file.view(OPTIMIZER_TENSOR).ok().map(|t| t.data().to_vec());
+        let read = |prefix: &str| {
+            file.f32_with_prefix(prefix)
+                .map_err(|e| bad(format!("invalid tensor file: {e}")))
+        };
         let ema = read("ema.")?;
         let model = read("model.")?;
         Ok(Self {
@@ -279,5 +246,31 @@ impl Checkpoint {
                 found: other.clone().unwrap_or_else(|| "none".into()),
             }),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `fuzz/seeds_checkpoint/tiny.safetensors` is a resume checkpoint written before
+    /// checkpoints went through skil-tensor-io.
+    #[test]
+    fn a_checkpoint_of_the_previous_writer_reads_and_rewrites_byte_for_byte() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../fuzz/seeds_checkpoint/tiny.safetensors");
+        let old = std::fs::read(&path).unwrap();
+        let ckpt = Checkpoint::read(&path).unwrap();
+        assert!(!ckpt.ema.is_empty());
+        let model = ckpt.ema_model(&Device::flex()).unwrap();
+        assert_eq!(skil_nn::params::export_params(&model).unwrap(), ckpt.ema);
+        let dir = tempfile::tempdir().unwrap();
+        let copy = dir.path().join("copy.safetensors");
+        ckpt.save(&copy).unwrap();
+        assert_eq!(std::fs::read(&copy).unwrap(), old);
+        let again = Checkpoint::read(&copy).unwrap();
+        assert_eq!(again.meta, ckpt.meta);
+        assert_eq!(again.model, ckpt.model);
+        assert_eq!(again.optimizer, ckpt.optimizer);
     }
 }

@@ -22,6 +22,7 @@ mod model;
 mod plot;
 mod policy;
 mod train;
+mod train_state;
 
 pub use checkpoint::{CHECKPOINT_FORMAT, CHECKPOINT_VERSION, Checkpoint, CheckpointMeta};
 pub use config::{DIMENSIONS, EVAL_OVERRIDES, SkilPolicyConfig};
@@ -31,6 +32,6 @@ pub use model::SkilModel;
 pub use plot::{render_loss_curve, write_loss_curve};
 pub use policy::{PLUGIN_NAME, SkilPolicy, median_over_samples, register};
 pub use train::{
-    BEST_CHECKPOINT, LAST_CHECKPOINT, LOSS_CURVE, LossRecord, Progress, TrainOptions, TrainReport,
-    TrainSettings, TrainState, train,
+    BEST_CHECKPOINT, LAST_CHECKPOINT, LOSS_CURVE, Progress, TrainOptions, TrainReport, train,
 };
+pub use train_state::{LossRecord, TrainSettings, TrainState};

@@ -17,13 +17,12 @@ use burn::tensor::{Bytes, Device};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
-use skil_core::spec::TrainSpec;
 use skil_nn::params::export_params;
 use skil_nn::{CosineWarmup, DdpmSchedule, DropoutStream, Ema, OptimizerConfig};
 
 use crate::checkpoint::{CHECKPOINT_FORMAT, CHECKPOINT_VERSION, Checkpoint, CheckpointMeta};
 use crate::data::{NormEpisode, Window, assemble, windows};
+use crate::train_state::{LossRecord, TrainSettings, TrainState};
 use crate::{PolicyError, PolicyNormalizer, SkilModel, SkilPolicyConfig, TrainEpisode};
 
 /// File name of the resume checkpoint in the output folder.
@@ -32,115 +31,6 @@ pub const LAST_CHECKPOINT: &str = "last.safetensors";
 pub const BEST_CHECKPOINT: &str = "best.safetensors";
 /// File name of the loss-curve picture in the output folder.
 pub const LOSS_CURVE: &str = "loss.png";
-
-/// Training settings (the spec's `[policy.train]` plus the seed and run-length controls).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TrainSettings {
-    /// Passes over the training windows.
-    pub epochs: usize,
-    /// Windows per optimiser step.
-    pub batch_size: usize,
-    /// Peak learning rate.
-    pub lr: f64,
-    /// AdamW decoupled weight decay.
-    pub weight_decay: f64,
-    /// Linear warm-up steps (capped at the total step count).
-    pub warmup_steps: usize,
-    /// Fraction of episodes held out for validation (at least one when > 0 and there are ≥ 2
-    /// episodes; at least one episode always trains).
-    pub validation_fraction: f64,
-    /// Write the resume checkpoint every this many steps.
-    pub checkpoint_every: usize,
-    /// Compute the validation loss (and record the loss history) every this many steps.
-    pub validate_every: usize,
-    /// Seed of every random draw.
-    pub seed: u64,
-    /// Stop after this many steps even if the epochs are not done.
-    pub max_steps: Option<usize>,
-}
-
-impl TrainSettings {
-    /// Settings from a spec's `[policy.train]` table; `validate_every` is `checkpoint_every`.
-    pub fn from_spec(spec: &TrainSpec, seed: u64) -> Self {
-        Self {
-            epochs: spec.epochs,
-            batch_size: spec.batch_size,
-            lr: spec.lr,
-            weight_decay: spec.weight_decay,
-            warmup_steps: spec.warmup_steps,
-            validation_fraction: spec.validation_fraction,
-            checkpoint_every: spec.checkpoint_every,
-            validate_every: spec.checkpoint_every,
-            seed,
-            max_steps: None,
-        }
-    }
-
-    fn validate(&self) -> Result<(), PolicyError> {
-        let fail = |field: &str, message: String| {
-            Err(PolicyError::Config {
-                field: format!("policy.train.{field}"),
-                message,
-            })
-        };
-        if self.epochs == 0 {
-            return fail("epochs", "must be ≥ 1".into());
-        }
-        if self.batch_size == 0 {
-            return fail("batch_size", "must be ≥ 1".into());
-        }
-        if self.checkpoint_every == 0 {
-            return fail("checkpoint_every", "must be ≥ 1".into());
-        }
-        if self.validate_every == 0 {
-            return fail("validate_every", "must be ≥ 1".into());
-        }
-        if !(self.lr.is_finite() && self.lr >= 0.0) {
-            return fail("lr", format!("{} must be finite and ≥ 0", self.lr));
-        }
-        if !(0.0..1.0).contains(&self.validation_fraction) {
-            return fail(
-                "validation_fraction",
-                format!("{} must be in [0, 1)", self.validation_fraction),
-            );
-        }
-        Ok(())
-    }
-}
-
-/// One point of the loss history.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct LossRecord {
-    /// Optimiser steps done.
-    pub step: usize,
-    /// Mean training loss over the steps since the previous record.
-    pub train_loss: f32,
-    /// Validation loss of the EMA weights (absent without a validation split).
-    pub val_loss: Option<f32>,
-    /// Learning rate of the last step.
-    pub lr: f64,
-}
-
-/// The training state a resume checkpoint carries besides the tensors.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TrainState {
-    /// The settings of the run.
-    pub settings: TrainSettings,
-    /// Steps of the whole run.
-    pub total_steps: usize,
-    /// Lowest validation loss so far.
-    pub best_val_loss: Option<f32>,
-    /// Step of that loss.
-    pub best_step: Option<usize>,
-    /// Loss history.
-    pub history: Vec<LossRecord>,
-    /// Training losses since the last history record.
-    pub pending_losses: Vec<f32>,
-    /// Labels of the training episodes.
-    pub train_episodes: Vec<String>,
-    /// Labels of the validation episodes.
-    pub val_episodes: Vec<String>,
-}
 
 /// What the progress callback sees after every step.
 #[derive(Debug, Clone, PartialEq)]

@@ -1,0 +1,117 @@
+//! What a resume checkpoint carries besides its tensors: the run's settings and loss
+//! bookkeeping. It sits beside [`Checkpoint`](crate::Checkpoint), which stores it, so that
+//! reading a checkpoint (inference does) needs nothing of the trainer.
+
+use serde::{Deserialize, Serialize};
+use skil_core::spec::TrainSpec;
+
+use crate::PolicyError;
+
+/// Training settings (the spec's `[policy.train]` plus the seed and run-length controls).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainSettings {
+    /// Passes over the training windows.
+    pub epochs: usize,
+    /// Windows per optimiser step.
+    pub batch_size: usize,
+    /// Peak learning rate.
+    pub lr: f64,
+    /// AdamW decoupled weight decay.
+    pub weight_decay: f64,
+    /// Linear warm-up steps (capped at the total step count).
+    pub warmup_steps: usize,
+    /// Fraction of episodes held out for validation (at least one when > 0 and there are ≥ 2
+    /// episodes; at least one episode always trains).
+    pub validation_fraction: f64,
+    /// Write the resume checkpoint every this many steps.
+    pub checkpoint_every: usize,
+    /// Compute the validation loss (and record the loss history) every this many steps.
+    pub validate_every: usize,
+    /// Seed of every random draw.
+    pub seed: u64,
+    /// Stop after this many steps even if the epochs are not done.
+    pub max_steps: Option<usize>,
+}
+
+impl TrainSettings {
+    /// Settings from a spec's `[policy.train]` table; `validate_every` is `checkpoint_every`.
+    pub fn from_spec(spec: &TrainSpec, seed: u64) -> Self {
+        Self {
+            epochs: spec.epochs,
+            batch_size: spec.batch_size,
+            lr: spec.lr,
+            weight_decay: spec.weight_decay,
+            warmup_steps: spec.warmup_steps,
+            validation_fraction: spec.validation_fraction,
+            checkpoint_every: spec.checkpoint_every,
+            validate_every: spec.checkpoint_every,
+            seed,
+            max_steps: None,
+        }
+    }
+
+    pub(crate) fn validate(&self) -> Result<(), PolicyError> {
+        let fail = |field: &str, message: String| {
+            Err(PolicyError::Config {
+                field: format!("policy.train.{field}"),
+                message,
+            })
+        };
+        if self.epochs == 0 {
+            return fail("epochs", "must be ≥ 1".into());
+        }
+        if self.batch_size == 0 {
+            return fail("batch_size", "must be ≥ 1".into());
+        }
+        if self.checkpoint_every == 0 {
+            return fail("checkpoint_every", "must be ≥ 1".into());
+        }
+        if self.validate_every == 0 {
+            return fail("validate_every", "must be ≥ 1".into());
+        }
+        if !(self.lr.is_finite() && self.lr >= 0.0) {
+            return fail("lr", format!("{} must be finite and ≥ 0", self.lr));
+        }
+        if !(0.0..1.0).contains(&self.validation_fraction) {
+            return fail(
+                "validation_fraction",
+                format!("{} must be in [0, 1)", self.validation_fraction),
+            );
+        }
+        Ok(())
+    }
+}
+
+/// One point of the loss history.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LossRecord {
+    /// Optimiser steps done.
+    pub step: usize,
+    /// Mean training loss over the steps since the previous record.
+    pub train_loss: f32,
+    /// Validation loss of the EMA weights (absent without a validation split).
+    pub val_loss: Option<f32>,
+    /// Learning rate of the last step.
+    pub lr: f64,
+}
+
+/// The training state a resume checkpoint carries besides the tensors.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainState {
+    /// The settings of the run.
+    pub settings: TrainSettings,
+    /// Steps of the whole run.
+    pub total_steps: usize,
+    /// Lowest validation loss so far.
+    pub best_val_loss: Option<f32>,
+    /// Step of that loss.
+    pub best_step: Option<usize>,
+    /// Loss history.
+    pub history: Vec<LossRecord>,
+    /// Training losses since the last history record.
+    pub pending_losses: Vec<f32>,
+    /// Labels of the training episodes.
+    pub train_episodes: Vec<String>,
+    /// Labels of the validation episodes.
+    pub val_episodes: Vec<String>,
+}

@@ -3,16 +3,17 @@
 //! The module tree mirrors Hugging Face's `Dinov2Model`, so every parameter's path is its
 //! safetensors name: `embeddings.patch_embeddings.projection.weight`,
 //! `encoder.layer.3.attention.attention.query.weight`, `encoder.layer.3.layer_scale1.lambda1`,
-//! `layernorm.bias`, ... (burn's [`Linear`] stores `[in, out]`; the loader transposes Hugging
-//! Face's `[out, in]`).
+//! `layernorm.bias`, ... (burn's [`Linear`] stores `[in, out]` and its [`LayerNorm`] names its
+//! parameters `gamma` and `beta`; the loader's name mapper and skil-nn's parameter loader take
+//! care of both).
 
 use burn::module::{Module, Param};
-use burn::nn::conv::Conv2d;
-use burn::nn::{LayerNorm, Linear};
+use burn::nn::conv::{Conv2d, Conv2dConfig};
+use burn::nn::{Initializer, LayerNorm, LayerNormConfig, Linear, LinearConfig};
 use burn::tensor::activation::silu;
 use burn::tensor::{Device, Tensor, TensorData};
 
-use crate::config::{DinoV2Config, PosInterpolation};
+use crate::config::{DinoV2Config, FfnKind, PosInterpolation};
 use crate::resample::{self, Method};
 
 /// The 14×14 patch projection (`embeddings.patch_embeddings.projection`).
@@ -305,15 +306,82 @@ impl DinoV2 {
     }
 }
 
+/// The initialiser of weights, biases and embeddings: N(0, 0.02), Hugging Face's
+/// `initializer_range`.
+const NORMAL: Initializer = Initializer::Normal {
+    mean: 0.0,
+    std: 0.02,
+};
+
 impl DinoV2Config {
-    /// A randomly initialised model of this shape (weights N(0, 0.02), biases 0, LayerNorm and
-    /// layer scale 1 as Hugging Face's `layerscale_value`); load real weights with
-    /// [`crate::load::load_safetensors`].
+    /// A randomly initialised model of this shape, built with burn's own module initialisers:
+    /// weights, biases and embeddings N(0, 0.02) from the device's generator, LayerNorm 1 and 0,
+    /// layer scales 1 (Hugging Face's `layerscale_value`). Load real weights with
+    /// [`crate::load::load_safetensors`], which starts from this model.
     pub fn init(&self, device: &Device) -> DinoV2 {
-        match crate::load::build(self, &mut crate::load::RandomSource::new(0), device) {
-            Ok(model) => model,
-            // The random source yields every tensor at the asked shape.
-            Err(e) => unreachable!("random initialisation cannot fail: {e}"),
+        let d = self.hidden_size;
+        let (p, g) = (self.patch_size, self.pos_grid);
+        let linear = |d_in: usize, d_out: usize| {
+            LinearConfig::new(d_in, d_out)
+                .with_initializer(NORMAL)
+                .init(device)
+        };
+        let norm = || {
+            LayerNormConfig::new(d)
+                .with_epsilon(self.layer_norm_eps)
+                .init(device)
+        };
+        let scale = || LayerScale {
+            lambda1: Initializer::Ones.init([d], device),
+        };
+        let layer = |_| Layer {
+            norm1: norm(),
+            attention: Attention {
+                attention: SelfAttention {
+                    query: linear(d, d),
+                    key: linear(d, d),
+                    value: linear(d, d),
+                    num_heads: self.num_heads,
+                },
+                output: SelfOutput {
+                    dense: linear(d, d),
+                },
+            },
+            layer_scale1: scale(),
+            norm2: norm(),
+            mlp: match self.ffn {
+                FfnKind::Mlp => Ffn::Mlp(Mlp {
+                    fc1: linear(d, self.ffn_hidden),
+                    fc2: linear(self.ffn_hidden, d),
+                }),
+                FfnKind::SwiGlu => Ffn::SwiGlu(SwiGlu {
+                    weights_in: linear(d, 2 * self.ffn_hidden),
+                    weights_out: linear(self.ffn_hidden, d),
+                }),
+            },
+            layer_scale2: scale(),
+        };
+        let projection = Conv2dConfig::new([self.num_channels, d], [p, p])
+            .with_stride([p, p])
+            .with_initializer(NORMAL)
+            .init(device);
+        DinoV2 {
+            embeddings: Embeddings {
+                cls_token: NORMAL.init([1, 1, d], device),
+                register_tokens: (self.num_register_tokens > 0)
+                    .then(|| NORMAL.init([1, self.num_register_tokens, d], device)),
+                position_embeddings: NORMAL.init([1, 1 + g * g, d], device),
+                patch_embeddings: PatchEmbeddings { projection },
+                pos_grid: g,
+                patch_size: p,
+                pos_interpolation: self.pos_interpolation,
+            },
+            encoder: Encoder {
+                layer: (0..self.num_layers).map(layer).collect(),
+            },
+            layernorm: norm(),
+            num_register_tokens: self.num_register_tokens,
+            patch_size: p,
         }
     }
 }

@@ -119,32 +119,18 @@ impl SegmentTable {
         )
     }
 
-    /// The ids `name` selects: `object` (every part of it) or `object.part`.
+    /// The ids `name` selects: `object` (every part of it) or `object.part`
+    /// ([`SegmentLabels::ids_of`](skil_core::types::SegmentLabels::ids_of) over this table).
     pub fn ids_of(&self, name: &str) -> SimResult<Vec<u16>> {
-        let (object, part) = match name.split_once('.') {
-            Some((o, p)) => (o, Some(p)),
-            None => (name, None),
-        };
-        let of_object: Vec<&Segment> = self
-            .segments
-            .iter()
-            .filter(|s| s.object == object)
-            .collect();
-        if of_object.is_empty() {
-            let mut objects: Vec<&str> = self.segments.iter().map(|s| s.object.as_str()).collect();
-            objects.dedup();
-            return Err(SimError::unknown("object", object, objects));
-        }
-        match part {
-            None => Ok(of_object.iter().map(|s| s.id).collect()),
-            Some(p) => of_object
-                .iter()
-                .find(|s| s.part == p)
-                .map(|s| vec![s.id])
-                .ok_or_else(|| {
-                    SimError::unknown("part", name, of_object.iter().map(|s| s.part.as_str()))
-                }),
-        }
+        use skil_core::types::UnknownSegment;
+        self.labels().ids_of(name).map_err(|e| match e {
+            UnknownSegment::Object { object, known } => {
+                SimError::unknown("object", &object, known.iter().map(String::as_str))
+            }
+            UnknownSegment::Part { name, parts, .. } => {
+                SimError::unknown("part", &name, parts.iter().map(String::as_str))
+            }
+        })
     }
 }
 

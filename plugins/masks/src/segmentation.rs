@@ -65,7 +65,7 @@ impl SimSegmentation {
                 for (i, name) in names.iter().enumerate() {
                     let found = labels.ids_of(name).map_err(|e| PluginError::Param {
                         key: format!("{PREFIX}.objects[{i}]"),
-                        message: e,
+                        message: e.to_string(),
                     })?;
                     ids.extend(found);
                 }

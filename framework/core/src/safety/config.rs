@@ -4,53 +4,14 @@
 use nalgebra::Isometry3;
 
 use crate::kinematics::{Primitive, pose_from_xyz_rpy};
-
-/// An axis-aligned box in the robot base frame, metres.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct WorkspaceBox {
-    /// Minimum corner.
-    pub min: [f64; 3],
-    /// Maximum corner.
-    pub max: [f64; 3],
-}
+/// The spec's types are the guard's: one definition, parsed from `[safety]`.
+pub use crate::spec::{Obstacle, WorkspaceBox};
 
 impl WorkspaceBox {
     /// Whether point `p` lies inside or on the box.
     pub fn contains(&self, p: &nalgebra::Vector3<f64>) -> bool {
         (0..3).all(|i| p[i] >= self.min[i] && p[i] <= self.max[i])
     }
-}
-
-/// A static obstacle in the robot base frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Obstacle {
-    /// A box of full edge lengths `size` centred at `position`, rotated by `rpy`.
-    Box {
-        /// Edge lengths, metres.
-        size: [f64; 3],
-        /// Centre, metres.
-        position: [f64; 3],
-        /// Roll, pitch, yaw (URDF convention), radians.
-        rpy: [f64; 3],
-    },
-    /// A sphere.
-    Sphere {
-        /// Radius, metres.
-        radius: f64,
-        /// Centre, metres.
-        position: [f64; 3],
-    },
-    /// A cylinder along its local z.
-    Cylinder {
-        /// Radius, metres.
-        radius: f64,
-        /// Full length, metres.
-        length: f64,
-        /// Centre, metres.
-        position: [f64; 3],
-        /// Roll, pitch, yaw, radians.
-        rpy: [f64; 3],
-    },
 }
 
 impl Obstacle {

@@ -1,7 +1,7 @@
 //! The guard's configuration from a task spec's `[safety]`, `[scene.table]` and `[task]`.
 
-use super::{Obstacle, SafetyConfig, WorkspaceBox};
-use crate::spec::{ObstacleSpec, TaskSpec};
+use super::SafetyConfig;
+use crate::spec::TaskSpec;
 
 impl SafetyConfig {
     /// Fills the limits from `[safety]`, the tick period from `task.control_hz`, and the table
@@ -22,42 +22,11 @@ impl SafetyConfig {
             };
         };
         SafetyConfig {
-            workspace: s.workspace.map(|w| WorkspaceBox {
-                min: w.min,
-                max: w.max,
-            }),
+            workspace: s.workspace,
             margin: s.margin,
             max_ee_speed: s.max_ee_speed,
             max_joint_speed: s.max_joint_speed,
-            obstacles: s
-                .obstacles
-                .iter()
-                .map(|o| match *o {
-                    ObstacleSpec::Box {
-                        size,
-                        position,
-                        rpy,
-                    } => Obstacle::Box {
-                        size,
-                        position,
-                        rpy,
-                    },
-                    ObstacleSpec::Sphere { radius, position } => {
-                        Obstacle::Sphere { radius, position }
-                    }
-                    ObstacleSpec::Cylinder {
-                        radius,
-                        length,
-                        position,
-                        rpy,
-                    } => Obstacle::Cylinder {
-                        radius,
-                        length,
-                        position,
-                        rpy,
-                    },
-                })
-                .collect(),
+            obstacles: s.obstacles.clone(),
             table_height,
             tick_period: 1.0 / spec.task.control_hz,
             ..defaults
@@ -68,6 +37,7 @@ impl SafetyConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::safety::Obstacle;
 
     #[test]
     fn limits_table_and_period_come_from_the_spec() {

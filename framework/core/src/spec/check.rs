@@ -332,7 +332,7 @@ pub(super) fn structure(spec: &TaskSpec) -> Vec<SpecError> {
             let at =
                 |variant: &str, field: &str| format!("safety.obstacles[{i}].{variant}.{field}");
             match o {
-                super::ObstacleSpec::Box {
+                super::Obstacle::Box {
                     size,
                     position,
                     rpy,
@@ -341,11 +341,11 @@ pub(super) fn structure(spec: &TaskSpec) -> Vec<SpecError> {
                     e.within_each(position, limits::COORDINATE, &at("box", "position"));
                     e.within_each(rpy, limits::ANGLE_RAD, &at("box", "rpy"));
                 }
-                super::ObstacleSpec::Sphere { radius, position } => {
+                super::Obstacle::Sphere { radius, position } => {
                     e.within(*radius, limits::SIZE, &at("sphere", "radius"));
                     e.within_each(position, limits::COORDINATE, &at("sphere", "position"));
                 }
-                super::ObstacleSpec::Cylinder {
+                super::Obstacle::Cylinder {
                     radius,
                     length,
                     position,

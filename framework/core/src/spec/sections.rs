@@ -580,7 +580,7 @@ impl Default for EvalSpec {
 pub struct SafetySection {
     /// Box the TCP must stay in, base frame, metres.
     #[serde(default)]
-    pub workspace: Option<BoxRange>,
+    pub workspace: Option<WorkspaceBox>,
     /// Clearance kept from obstacles and between links, metres.
     #[serde(default = "defaults::margin")]
     pub margin: f64,
@@ -592,30 +592,32 @@ pub struct SafetySection {
     pub max_joint_speed: Option<f64>,
     /// Static obstacles besides the table.
     #[serde(default)]
-    pub obstacles: Vec<ObstacleSpec>,
+    pub obstacles: Vec<Obstacle>,
 }
 
-/// An axis-aligned box `{ min, max }`.
+/// An axis-aligned box `{ min, max }` in the robot base frame, metres: `[safety] workspace`,
+/// the box the guard keeps the TCP in (`skil_core::safety` adds its geometry).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct BoxRange {
+pub struct WorkspaceBox {
     /// Minimum corner, metres.
     pub min: [f64; 3],
     /// Maximum corner, metres.
     pub max: [f64; 3],
 }
 
-/// A primitive obstacle.
+/// A static primitive obstacle in the robot base frame: an entry of `[safety] obstacles`, as
+/// the guard uses it (`skil_core::safety` adds its solid and pose).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum ObstacleSpec {
+pub enum Obstacle {
     /// A box of full extents `size` centred at `position`, rotated by `rpy` (radians).
     Box {
         /// Full extents, metres.
         size: [f64; 3],
         /// Centre, metres.
         position: [f64; 3],
-        /// Roll, pitch, yaw, radians.
+        /// Roll, pitch, yaw (URDF convention), radians.
         #[serde(default)]
         rpy: [f64; 3],
     },

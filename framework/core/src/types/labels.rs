@@ -45,7 +45,7 @@ impl SegmentLabels {
 
     /// The ids `name` selects: `object` (all its parts) or `object.part`. The error names what
     /// is unknown and lists what exists.
-    pub fn ids_of(&self, name: &str) -> Result<Vec<u16>, String> {
+    pub fn ids_of(&self, name: &str) -> Result<Vec<u16>, UnknownSegment> {
         let (object, part) = match name.split_once('.') {
             Some((o, p)) => (o, Some(p)),
             None => (name, None),
@@ -58,12 +58,12 @@ impl SegmentLabels {
             .map(|(i, l)| (i as u16 + 1, l))
             .collect();
         if of_object.is_empty() {
-            let mut known: Vec<&str> = self.labels.iter().map(|l| l.object.as_str()).collect();
+            let mut known: Vec<String> = self.labels.iter().map(|l| l.object.clone()).collect();
             known.dedup();
-            return Err(format!(
-                "object `{object}` is not in the scene (known: {})",
-                known.join(", ")
-            ));
+            return Err(UnknownSegment::Object {
+                object: object.to_string(),
+                known,
+            });
         }
         match part {
             None => Ok(of_object.iter().map(|(id, _)| *id).collect()),
@@ -71,15 +71,36 @@ impl SegmentLabels {
                 .iter()
                 .find(|(_, l)| l.part == p)
                 .map(|(id, _)| vec![*id])
-                .ok_or_else(|| {
-                    let parts: Vec<&str> = of_object.iter().map(|(_, l)| l.part.as_str()).collect();
-                    format!(
-                        "part `{name}` is not in the scene (parts of `{object}`: {})",
-                        parts.join(", ")
-                    )
+                .ok_or_else(|| UnknownSegment::Part {
+                    name: name.to_string(),
+                    object: object.to_string(),
+                    parts: of_object.iter().map(|(_, l)| l.part.clone()).collect(),
                 }),
         }
     }
+}
+
+/// A name [`SegmentLabels::ids_of`] does not know, with what exists instead.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum UnknownSegment {
+    /// No segment belongs to the object.
+    #[error("object `{object}` is not in the scene (known: {})", known.join(", "))]
+    Object {
+        /// The object asked for.
+        object: String,
+        /// The objects there are, in id order.
+        known: Vec<String>,
+    },
+    /// The object has no such part.
+    #[error("part `{name}` is not in the scene (parts of `{object}`: {})", parts.join(", "))]
+    Part {
+        /// The `object.part` asked for.
+        name: String,
+        /// The object.
+        object: String,
+        /// The object's parts, in id order.
+        parts: Vec<String>,
+    },
 }
 
 #[cfg(test)]
@@ -105,11 +126,11 @@ mod tests {
         assert_eq!(l.get(1).unwrap().object, "table");
         assert!(l.get(0).is_none() && l.get(4).is_none());
         assert_eq!(
-            l.ids_of("mug").unwrap_err(),
+            l.ids_of("mug").unwrap_err().to_string(),
             "object `mug` is not in the scene (known: table, cup)"
         );
         assert_eq!(
-            l.ids_of("cup.spout").unwrap_err(),
+            l.ids_of("cup.spout").unwrap_err().to_string(),
             "part `cup.spout` is not in the scene (parts of `cup`: body, handle)"
         );
     }

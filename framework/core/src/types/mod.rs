@@ -22,7 +22,7 @@ pub use camera::{CameraExtrinsics, CameraFrame, CameraIntrinsics};
 pub use features::FeatureMap;
 pub use image::{DepthImage, Mask, Pixel, RgbImage, SegmentationImage};
 pub use keypoint::{DescriptorFrame, KeypointDescriptor};
-pub use labels::{SegmentLabel, SegmentLabels};
+pub use labels::{SegmentLabel, SegmentLabels, UnknownSegment};
 pub use observation::{ObsFrame, ObsWindow};
 pub use robot::{Command, GripperCommand, RobotState, TcpTarget};
 

@@ -12,9 +12,12 @@ use crate::{Element, FloatTensors, TensorIoError};
 /// Collects tensors and metadata, then encodes them ([`TensorWriter::to_bytes`]).
 #[derive(Debug, Default, Clone)]
 pub struct TensorWriter {
-    tensors: BTreeMap<String, (Dtype, Vec<usize>, Vec<u8>)>,
+    tensors: BTreeMap<String, Stored>,
     metadata: BTreeMap<String, String>,
 }
+
+/// A tensor as the writer keeps it: dtype, shape, little-endian bytes.
+type Stored = (Dtype, Vec<usize>, Vec<u8>);
 
 /// The JSON header: `__metadata__` first (when there is any), then the tensors in data order,
 /// the layout the `safetensors` crate writes.
@@ -100,8 +103,7 @@ impl TensorWriter {
     /// with spaces to a multiple of 8 bytes, then the tensors' data in header order.
     pub fn to_bytes(&self) -> Result<Vec<u8>, TensorIoError> {
         // The order the `safetensors` crate uses: descending dtype alignment, then name.
-        let mut order: Vec<(&String, &(Dtype, Vec<usize>, Vec<u8>))> =
-            self.tensors.iter().collect();
+        let mut order: Vec<(&String, &Stored)> = self.tensors.iter().collect();
         order.sort_by(|(ln, (ld, ..)), (rn, (rd, ..))| rd.cmp(ld).then(ln.cmp(rn)));
         let mut offset = 0;
         let mut infos = Vec::with_capacity(order.len());

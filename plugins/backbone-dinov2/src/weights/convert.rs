@@ -51,12 +51,12 @@ pub fn convert_onnx(bytes: &[u8]) -> Result<FloatTensors, WeightsError> {
     // Each Linear's weight: the MatMul whose output is added to its named bias.
     let biases: Vec<String> = out
         .keys()
-        .cloned()
         .filter(|n| {
             n.strip_suffix(".bias")
                 .and_then(|p| p.rsplit('.').next())
                 .is_some_and(|last| LINEARS.contains(&last))
         })
+        .cloned()
         .collect();
     for bias in biases {
         let onnx_bias = format!("backbone.{bias}");

@@ -25,6 +25,7 @@ mod plot;
 mod policy;
 mod train;
 mod trainable;
+mod train_state;
 
 pub use checkpoint::{CHECKPOINT_FORMAT, CHECKPOINT_VERSION, Checkpoint, CheckpointMeta};
 pub use config::{DIMENSIONS, EVAL_OVERRIDES, SkilPolicyConfig};
@@ -34,7 +35,7 @@ pub use model::SkilModel;
 pub use plot::{render_loss_curve, write_loss_curve};
 pub use policy::{PLUGIN_NAME, SkilPolicy, median_over_samples, register};
 pub use train::{
-    BEST_CHECKPOINT, LAST_CHECKPOINT, LOSS_CURVE, LossRecord, Progress, TrainOptions, TrainReport,
-    TrainSettings, TrainState, train,
+    BEST_CHECKPOINT, LAST_CHECKPOINT, LOSS_CURVE, Progress, TrainOptions, TrainReport, train,
 };
 pub use trainable::{SkilTrainable, register_trainable, spec_config};
+pub use train_state::{LossRecord, TrainSettings, TrainState};

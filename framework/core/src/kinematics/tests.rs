@@ -515,9 +515,10 @@ fn bare_urdf(n: usize, star: bool) -> String {
 }
 
 /// Seconds to turn a parsed URDF into a model (the tree checks, the default TCP, the k chains):
-/// the best of two runs, to damp the noise of a shared machine.
+/// the best of five runs, to damp the noise of a shared machine (a 5 000-link build takes a few
+/// milliseconds, so one preempted run would decide the ratio).
 fn model_build_seconds(robot: &urdf_rs::Robot) -> f64 {
-    (0..2)
+    (0..5)
         .map(|_| {
             let t = std::time::Instant::now();
             let tree = super::urdf::build_tree(robot, "bare.urdf").unwrap();

@@ -329,9 +329,16 @@ fn the_recorder_appends_each_tick_frame_state_and_action() {
     for t in 0..5 {
         assert_eq!(data.action_at(t), Some(&[0.1f32, -0.1][..]), "tick {t}");
     }
-    // The state is the one the tick's Sense read, before its action: joint a is not in the
-    // state vector, but the recorded TCP pose is the identity of RobotState::zeros.
-    assert_eq!(data.state_at(0), &[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
+    // The state is the one the tick's Sense read, before its action: the TCP pose of the
+    // arm's URDF (the tip 0.5 m out along x at home; joint b turns it back, so the orientation
+    // stays the identity), then after one action of +0.1 rad on joint a.
+    assert_eq!(data.state_at(0), &[0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
+    let after = data.state_at(1);
+    let expected = [0.5 * 0.1f32.cos(), 0.5 * 0.1f32.sin()];
+    assert!(
+        (after[0] - expected[0]).abs() < 1e-5 && (after[1] - expected[1]).abs() < 1e-5,
+        "tick 1 state {after:?}, expected the tip at {expected:?}"
+    );
     assert!(rt.take_recording().is_none(), "taken once");
     // The next episode starts a fresh recording; without recording on there is none.
     rt.reset_episode(setup()).unwrap();

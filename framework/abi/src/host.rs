@@ -19,8 +19,10 @@ use crate::types::{
 };
 use crate::{ABI_VERSION, DECLARATION_SYMBOL, LAYOUT_HASH};
 
+mod env;
 mod robot;
 
+pub use env::{BackendInstance, EnvironmentFactory, EnvironmentInstance};
 pub use robot::{FingerInfo, RobotBody, RobotFactory, RobotInstance};
 
 /// Why a library could not be loaded. `Display` names the file first.

@@ -2,7 +2,7 @@
 //!
 //! The C ABI of SKIL dynamic plugins: a third-party crate builds a `cdylib` that depends on this
 //! crate alone (no features, no other dependencies), implements safe traits
-//! ([`FeatureExtractor`], [`KeypointProposer`], [`Policy`], [`Robot`]) and calls
+//! ([`FeatureExtractor`], [`KeypointProposer`], [`Policy`], [`Robot`], [`Environment`]) and calls
 //! [`export_plugin!`]; the
 //! framework (feature `host`) opens the library with `host::Library::open`, checks it, and
 //! wraps its vtables in skil-core's plugin traits. A task spec names such a plugin by path:
@@ -12,6 +12,12 @@
 //! vtable), its defaults (home configuration, control period) and its action space
 //! (`action_to_command`, `action_towards`); the host builds its HAL, its kinematic model and
 //! its safety guard from the URDF, as for the robots compiled into SKIL.
+//!
+//! An [`Environment`] is reset, rendered ([`AbiCameraFrame`]: RGB `u8`, depth `f32`, optional
+//! `u16` segmentation, intrinsics and camera pose; freed by the vtable's `free_frame`), stepped
+//! and asked for its task status each tick; its `connect_robot` may hand back a
+//! [`JointBackend`] (its own vtable and handle, destroyed once by the host) so that the robot's
+//! commands move the joints of the plugin's world.
 //!
 //! ## What crosses the boundary
 //!
@@ -98,6 +104,9 @@
 
 #[macro_use]
 mod layout;
+mod env;
+mod env_shims;
+mod env_types;
 mod export;
 mod plugin;
 mod robot;
@@ -110,10 +119,20 @@ mod types;
 pub mod host;
 
 #[cfg(test)]
+mod env_tests;
+#[cfg(test)]
 mod robot_tests;
 #[cfg(test)]
 mod tests;
 
+pub use env::{
+    CameraFrame, Environment, EpisodeSetup, Intrinsics, JointBackend, NoBackend, RobotRef, Split,
+    TaskStatus,
+};
+pub use env_types::{
+    AbiCameraFrame, AbiEnvRobot, AbiEpisodeSetup, AbiIntrinsics, AbiJointBackend, AbiSplit,
+    AbiTaskStatus, AbiU8Buf, AbiU16Buf, EnvironmentVTable, JointBackendVTable,
+};
 pub use plugin::{
     ActionChunkBuf, BackboneId, Error, ErrorKind, FeatureBuf, FeatureExtractor, FeaturesRef,
     ImageRef, KeypointProposer, MaskRef, ObsRef, ParamValue, Params, Pixel, Policy, PolicyInfo,
@@ -134,7 +153,10 @@ pub use types::{
 
 /// Version of this ABI. Bump it whenever the meaning of any type, field, function or status
 /// changes; the layout hash catches layout changes on its own. Version 2 added robot plugins
-/// ([`RobotVTable`], `free_f64`).
+/// ([`RobotVTable`], `free_f64`) and environment plugins ([`EnvironmentVTable`],
+/// [`JointBackendVTable`], the `environment` slot of the declaration). Version 2 was never
+/// released with robots alone, so environments extend it rather than bumping to 3; once a
+/// version has shipped, any further change bumps it.
 pub const ABI_VERSION: u32 = 2;
 
 /// Fingerprint of the layout of every `#[repr(C)]` type of this crate (see the crate doc).

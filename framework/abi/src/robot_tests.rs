@@ -81,6 +81,7 @@ static DECLARATION: PluginDeclaration = PluginDeclaration::new(
     core::ptr::null(),
     core::ptr::null(),
     &VTABLE,
+    core::ptr::null(),
 );
 
 fn library() -> Library {

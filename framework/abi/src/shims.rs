@@ -11,6 +11,7 @@ use crate::plugin::{
     Error, ErrorKind, FeatureExtractor, FeaturesRef, ImageRef, KeypointProposer, MaskRef, ObsRef,
     Params, Policy,
 };
+use crate::env_types::EnvironmentVTable;
 use crate::robot_types::{AbiF64Buf, RobotVTable};
 use crate::types::{
     AbiActionChunk, AbiError, AbiExtractorInfo, AbiF32Buf, AbiFeatureView, AbiFeatures, AbiImage,
@@ -20,7 +21,7 @@ use crate::types::{
 };
 
 /// Hands a vector to the host as a pointer and length; reclaimed by [`free_boxed`].
-fn into_raw_parts<T>(v: Vec<T>) -> (*mut T, usize) {
+pub(crate) fn into_raw_parts<T>(v: Vec<T>) -> (*mut T, usize) {
     if v.is_empty() {
         return (core::ptr::null_mut(), 0);
     }
@@ -33,7 +34,7 @@ fn into_raw_parts<T>(v: Vec<T>) -> (*mut T, usize) {
 ///
 /// # Safety
 /// `ptr`/`len` must come from [`into_raw_parts`] of this library and not have been freed.
-unsafe fn free_boxed<T>(ptr: *mut T, len: usize) {
+pub(crate) unsafe fn free_boxed<T>(ptr: *mut T, len: usize) {
     if ptr.is_null() {
         return;
     }
@@ -443,6 +444,7 @@ impl PluginDeclaration {
         keypoint_proposer: *const KeypointProposerVTable,
         policy: *const PolicyVTable,
         robot: *const RobotVTable,
+        environment: *const EnvironmentVTable,
     ) -> Self {
         Self {
             header: DeclarationHeader {
@@ -460,6 +462,7 @@ impl PluginDeclaration {
             keypoint_proposer,
             policy,
             robot,
+            environment,
         }
     }
 }

@@ -401,6 +401,7 @@ static ROGUE: PluginDeclaration = PluginDeclaration::new(
     core::ptr::null(),
     core::ptr::null(),
     core::ptr::null(),
+    core::ptr::null(),
 );
 
 #[test]

@@ -9,6 +9,10 @@
 
 use core::ffi::c_void;
 
+use crate::env_types::{
+    AbiCameraFrame, AbiEnvRobot, AbiEpisodeSetup, AbiIntrinsics, AbiJointBackend, AbiSplit,
+    AbiTaskStatus, AbiU8Buf, AbiU16Buf, EnvironmentVTable, JointBackendVTable,
+};
 use crate::robot_types::{
     AbiCommand, AbiF64Buf, AbiFingerLayout, AbiGripperMode, AbiPose, AbiRobotDescription,
     AbiRobotState, AbiTcpTarget, RobotVTable,
@@ -453,6 +457,8 @@ abi_struct! {
         pub policy: *const PolicyVTable,
         /// The robot, or null.
         pub robot: *const RobotVTable,
+        /// The environment, or null.
+        pub environment: *const EnvironmentVTable,
     }
 }
 
@@ -501,6 +507,17 @@ pub(crate) const LAYOUT_HASH: u64 = crate::layout::combine(&[
     AbiCommand::LAYOUT,
     AbiTcpTarget::LAYOUT,
     RobotVTable::LAYOUT,
+    AbiSplit::LAYOUT,
+    AbiEpisodeSetup::LAYOUT,
+    AbiU8Buf::LAYOUT,
+    AbiU16Buf::LAYOUT,
+    AbiIntrinsics::LAYOUT,
+    AbiCameraFrame::LAYOUT,
+    AbiTaskStatus::LAYOUT,
+    AbiEnvRobot::LAYOUT,
+    JointBackendVTable::LAYOUT,
+    AbiJointBackend::LAYOUT,
+    EnvironmentVTable::LAYOUT,
     DeclarationHeader::LAYOUT,
     PluginDeclaration::LAYOUT,
 ]);

@@ -30,7 +30,7 @@ impl Library {
 
 /// # Safety
 /// As for `take_buf`, for a buffer of this plugin's `free_f64`.
-unsafe fn take_f64(
+pub(super) unsafe fn take_f64(
     decl: &PluginDeclaration,
     buf: AbiF64Buf,
     what: &str,

@@ -2,7 +2,7 @@
 //!
 //! [`load_library`] opens a library with [`skil_abi::host::Library`] (which checks the ABI version
 //! and layout hash and never unloads it) and returns one factory per exported kind (feature
-//! extractor, keypoint proposer, policy, robot). Each factory
+//! extractor, keypoint proposer, policy, robot, environment). Each factory
 //! hands the plugin its `params` table (flat typed entries plus the table's TOML text), and wraps
 //! the instance in an adapter that converts this crate's types to the ABI's flat buffers and
 //! back, checking every result the plugin returns before building a typed value from it.
@@ -12,6 +12,7 @@
 //! returns — including a panic caught at the boundary, reported as `panicked: <message>` — is
 //! [`PluginError::Failed`].
 
+mod env;
 mod robot;
 
 use std::path::Path;
@@ -25,7 +26,7 @@ use skil_abi::host::{
 use toml::{Table, Value};
 
 use super::{
-    AnyFactory, BackboneId, FeatureExtractor, KeypointProposer, ParamDoc, PluginContext,
+    AnyFactory, BackboneId, Environment, FeatureExtractor, KeypointProposer, ParamDoc, PluginContext,
     PluginError, PluginInfo, PluginKind, PluginOrigin, PluginResult, Policy, PolicyInfo, Robot,
 };
 use crate::types::{ActionChunk, FeatureMap, Mask, ObsWindow, Pixel, RgbImage, ShapeError};
@@ -117,6 +118,18 @@ fn exports(library: &Library) -> Vec<(PluginInfo, AnyFactory)> {
             Ok(Box::new(robot::DynRobot::new(name.clone(), &body, instance)) as Box<dyn Robot>)
         });
         out.push((info, AnyFactory::Robot(make)));
+    }
+    if let Some(factory) = library.environment() {
+        let info = plugin_info(PluginKind::Environment, factory.info(), library.path());
+        let name = info.name.clone();
+        let make = Arc::new(move |context: &PluginContext<'_>| {
+            let kind = PluginKind::Environment;
+            let instance = factory
+                .create(&host_params(context.params(), kind)?)
+                .map_err(|e| call_error(&name, kind, e))?;
+            Ok(Box::new(env::DynEnvironment::new(name.clone(), instance)) as Box<dyn Environment>)
+        });
+        out.push((info, AnyFactory::Environment(make)));
     }
     out
 }

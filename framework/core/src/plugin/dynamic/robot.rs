@@ -71,7 +71,7 @@ impl DynRobot {
     }
 }
 
-fn abi_pose(p: &Isometry3<f64>) -> AbiPose {
+pub(super) fn abi_pose(p: &Isometry3<f64>) -> AbiPose {
     let t = p.translation.vector;
     let q = p.rotation.coords; // [i, j, k, w]
     AbiPose::new([t.x, t.y, t.z], [q[0], q[1], q[2], q[3]])
@@ -79,7 +79,7 @@ fn abi_pose(p: &Isometry3<f64>) -> AbiPose {
 
 /// The pose of an ABI pose; its quaternion is normalised (a zero one gives NaN, which the HAL
 /// and the guard refuse as non-finite).
-fn pose(p: &AbiPose) -> Isometry3<f64> {
+pub(super) fn pose(p: &AbiPose) -> Isometry3<f64> {
     let [x, y, z, w] = p.rotation;
     Isometry3::from_parts(
         Translation3::new(p.position[0], p.position[1], p.position[2]),

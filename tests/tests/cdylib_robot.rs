@@ -2,6 +2,10 @@
 //! `examples/cdylib-robot` (a cdylib that depends only on skil-abi), loads it by the path that
 //! `tests/fixtures/cdylib_robot_task.toml` names, and drives it through the runtime. Its URDF
 //! feeds the HAL, the simulated arm and the safety guard, as an in-tree robot's does.
+//!
+//! The same library also exports an environment (`reach`), loaded by the path that
+//! `tests/fixtures/cdylib_env_task.toml` names: its frames come through `render`, its joint
+//! backend moves the arm, and its status ends the episode.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -15,7 +19,7 @@ use skil_core::runtime::{EpisodeEnd, Runtime, SensedState};
 use skil_core::safety::{CommandGuard, Rejection, SafetyConfig, SafetyGuard, Verdict};
 use skil_core::spec::TaskSpec;
 use skil_core::types::{ActionChunk, Command as RobotCommand, ObsWindow, TcpTarget};
-use skil_example_cdylib_robot::{HOME, tool_position};
+use skil_example_cdylib_robot::{GOAL, HOME, pixel_under, reach, tool_position};
 
 const PACKAGE: &str = "skil-example-cdylib-robot";
 
@@ -52,10 +56,14 @@ fn build_library() {
     }
 }
 
-fn spec() -> TaskSpec {
+fn load_spec(fixture: &str) -> TaskSpec {
     build_library();
-    let path = workspace_root().join("tests/fixtures/cdylib_robot_task.toml");
+    let path = workspace_root().join("tests/fixtures").join(fixture);
     TaskSpec::load(&path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn spec() -> TaskSpec {
+    load_spec("cdylib_robot_task.toml")
 }
 
 fn registry() -> Registry {
@@ -223,4 +231,76 @@ fn its_urdf_feeds_the_guard_limits_and_collisions_are_rejected() {
     ];
     let p = tool_position(&q);
     assert!((p[0] - goal.translation.vector.x).abs() < 1e-4, "{p:?}");
+}
+
+fn reach_runtime(action: [f32; 3]) -> Runtime {
+    let spec = load_spec("cdylib_env_task.toml");
+    Runtime::from_spec(&spec, &registry())
+        .unwrap_or_else(|e| panic!("{e}"))
+        .with_policy(Box::new(FixedJoints(action)))
+}
+
+#[test]
+fn the_library_environment_moves_the_arm_and_reports_success() {
+    let goal = GOAL.map(|x| x as f32);
+    let mut rt = reach_runtime(goal);
+    let summary = rt.run_episode(setup()).expect("episode");
+    // The largest joint move (yaw, 0.3 rad) takes three ticks at 1 rad/s and 0.1 s a tick;
+    // the status after the third tick's move is success.
+    assert_eq!(summary.end, EpisodeEnd::Success);
+    assert_eq!(summary.steps, 3);
+    assert_eq!(rt.metrics().counter("guard_reject"), 0);
+    assert_eq!(rt.metrics().stage("render").count as u64, summary.steps);
+    // The last tick sensed the arm before its last move: two ticks of motion from home.
+    let after_two = [0.2, 0.2, 1.0];
+    let q = sensed(&rt).joint_positions;
+    for (a, b) in q.iter().zip(after_two) {
+        assert!((a - b).abs() < 1e-6, "{q:?} vs {after_two:?}");
+    }
+    // The last frame came through `render` at that state: the tool's blue disc where the
+    // sensed joints put it, the floor at the constant depth plane, and the segmentation.
+    let frame = rt.latest_frame().expect("a frame");
+    assert_eq!((frame.rgb.width(), frame.rgb.height()), (reach::WIDTH, reach::HEIGHT));
+    let (u, v) = pixel_under(tool_position(&after_two));
+    let at = skil_core::types::Pixel::new(u as u32, v as u32);
+    assert_eq!(frame.rgb.rgb(at), reach::TOOL_COLOUR);
+    assert_eq!(frame.segmentation.as_ref().map(|s| s.id(at)), Some(2));
+    assert_eq!(frame.rgb.rgb(skil_core::types::Pixel::new(0, 0)), reach::FLOOR);
+    assert_eq!(frame.depth.depth(at), Some(reach::FLOOR_DEPTH));
+    assert!((frame.stamp - 0.1 * (summary.steps - 1) as f64).abs() < 1e-9, "{}", frame.stamp);
+}
+
+#[test]
+fn a_policy_that_holds_the_arm_times_out_in_the_library_environment() {
+    let mut rt = reach_runtime(HOME.map(|x| x as f32));
+    let summary = rt.run_episode(setup()).expect("episode");
+    assert_eq!(summary.end, EpisodeEnd::Timeout);
+    assert_eq!(summary.steps, 20);
+    let q = sensed(&rt).joint_positions;
+    for (a, b) in q.iter().zip(HOME) {
+        // Only the f32 rounding of the held action.
+        assert!((a - b).abs() < 1e-6, "the arm moved: {q:?}");
+    }
+    // The goal's red disc and the tool's blue one are both in the frame, apart.
+    let frame = rt.latest_frame().expect("a frame");
+    let (gu, gv) = pixel_under(tool_position(&GOAL));
+    let (tu, tv) = pixel_under(tool_position(&HOME));
+    assert_ne!((gu, gv), (tu, tv));
+    let goal_px = skil_core::types::Pixel::new(gu as u32, gv as u32);
+    let tool_px = skil_core::types::Pixel::new(tu as u32, tv as u32);
+    assert_eq!(frame.rgb.rgb(goal_px), reach::GOAL_COLOUR);
+    assert_eq!(frame.rgb.rgb(tool_px), reach::TOOL_COLOUR);
+}
+
+#[test]
+fn the_library_environment_is_an_environment_plugin_named_by_path() {
+    let spec = load_spec("cdylib_env_task.toml");
+    let path = spec.plugin_name(spec.task.environment.as_deref().expect("environment"));
+    let info = registry()
+        .resolve(PluginKind::Environment, &path)
+        .expect("resolve by path");
+    assert_eq!(info.name, "reach");
+    assert_eq!(info.params[0].name, "tolerance");
+    let canonical = std::fs::canonicalize(&path).expect("library exists");
+    assert_eq!(info.origin, PluginOrigin::Library(canonical));
 }

@@ -8,6 +8,13 @@
 //! outside the joint limits or into the table are refused by the guard, not by this crate.
 //!
 //! `action_towards` (what scripted experts call) solves the arm's position IK in closed form.
+//!
+//! The library also exports an environment, [`Reach`] (`[task] environment = "<same path>"`):
+//! a world of its own that moves the arm's joints through the joint backend it hands the host.
+
+pub mod reach;
+
+pub use reach::{GOAL, KinematicJoints, Reach, pixel_under};
 
 use skil_abi::{
     AbiParamDoc, Error, Params, Robot, RobotCommand, RobotDefaults, StateRef, TcpTarget,
@@ -128,7 +135,12 @@ impl Robot for Arm3 {
     }
 }
 
-skil_abi::export_robot_plugin!(Arm3);
+skil_abi::export_plugin! {
+    name: "arm3",
+    description: "a three-joint arm and a kinematic world to reach a goal in",
+    robot: Arm3,
+    environment: Reach,
+}
 
 #[cfg(test)]
 mod tests {

@@ -260,14 +260,24 @@ fn the_library_environment_moves_the_arm_and_reports_success() {
     // The last frame came through `render` at that state: the tool's blue disc where the
     // sensed joints put it, the floor at the constant depth plane, and the segmentation.
     let frame = rt.latest_frame().expect("a frame");
-    assert_eq!((frame.rgb.width(), frame.rgb.height()), (reach::WIDTH, reach::HEIGHT));
+    assert_eq!(
+        (frame.rgb.width(), frame.rgb.height()),
+        (reach::WIDTH, reach::HEIGHT)
+    );
     let (u, v) = pixel_under(tool_position(&after_two));
     let at = skil_core::types::Pixel::new(u as u32, v as u32);
     assert_eq!(frame.rgb.rgb(at), reach::TOOL_COLOUR);
     assert_eq!(frame.segmentation.as_ref().map(|s| s.id(at)), Some(2));
-    assert_eq!(frame.rgb.rgb(skil_core::types::Pixel::new(0, 0)), reach::FLOOR);
+    assert_eq!(
+        frame.rgb.rgb(skil_core::types::Pixel::new(0, 0)),
+        reach::FLOOR
+    );
     assert_eq!(frame.depth.depth(at), Some(reach::FLOOR_DEPTH));
-    assert!((frame.stamp - 0.1 * (summary.steps - 1) as f64).abs() < 1e-9, "{}", frame.stamp);
+    assert!(
+        (frame.stamp - 0.1 * (summary.steps - 1) as f64).abs() < 1e-9,
+        "{}",
+        frame.stamp
+    );
 }
 
 #[test]

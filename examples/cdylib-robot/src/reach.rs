@@ -146,7 +146,10 @@ impl Environment for Reach {
     fn status(&mut self) -> Result<TaskStatus, Error> {
         let j = lock(&self.joints);
         let reached = j.q.len() == GOAL.len()
-            && j.q.iter().zip(GOAL).all(|(q, g)| (q - g).abs() <= self.tolerance);
+            && j.q
+                .iter()
+                .zip(GOAL)
+                .all(|(q, g)| (q - g).abs() <= self.tolerance);
         Ok(TaskStatus {
             success: reached,
             failed: false,
@@ -188,7 +191,7 @@ impl JointBackend for KinematicJoints {
 
     fn write(&mut self, targets: &[f64], dt: f64) -> Result<(), Error> {
         let mut j = lock(&self.joints);
-        if targets.len() != j.q.len() || !(dt > 0.0) {
+        if targets.len() != j.q.len() || !dt.is_finite() || dt <= 0.0 {
             return Err(Error::invalid_input(format!(
                 "{} targets for {} joints over dt = {dt}",
                 targets.len(),
@@ -196,12 +199,11 @@ impl JointBackend for KinematicJoints {
             )));
         }
         let step = MAX_SPEED * dt;
-        let moved: Vec<f64> = j
-            .q
-            .iter()
-            .zip(targets)
-            .map(|(q, t)| q + (t - q).clamp(-step, step))
-            .collect();
+        let moved: Vec<f64> =
+            j.q.iter()
+                .zip(targets)
+                .map(|(q, t)| q + (t - q).clamp(-step, step))
+                .collect();
         j.qd = moved.iter().zip(&j.q).map(|(a, b)| (a - b) / dt).collect();
         j.q = moved;
         Ok(())

@@ -4,6 +4,7 @@
 
 use core::ffi::c_void;
 
+use crate::Environment;
 use crate::env::{EpisodeSetup, JointBackend, RobotRef};
 use crate::env_types::{
     AbiCameraFrame, AbiEnvRobot, AbiEpisodeSetup, AbiJointBackend, AbiTaskStatus, AbiU8Buf,
@@ -13,7 +14,6 @@ use crate::plugin::{Error, lent_slice};
 use crate::robot_types::AbiF64Buf;
 use crate::shims::{create, destroy, free_boxed, guard, instance, into_raw_parts, out_ptr};
 use crate::types::{AbiError, AbiF32Buf, AbiParams, AbiStatus, AbiStr};
-use crate::Environment;
 
 unsafe extern "C" fn en_create<T: Environment>(
     params: *const AbiParams,

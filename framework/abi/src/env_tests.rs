@@ -78,7 +78,9 @@ impl Environment for Echo {
         Ok(())
     }
     fn render(&mut self) -> Result<CameraFrame, Error> {
-        let setup = self.setup.ok_or_else(|| Error::new("render before reset"))?;
+        let setup = self
+            .setup
+            .ok_or_else(|| Error::new("render before reset"))?;
         if self.broken == 2 {
             panic!("render exploded");
         }
@@ -110,7 +112,7 @@ impl Environment for Echo {
     fn status(&mut self) -> Result<TaskStatus, Error> {
         let q = self.joints.lock().expect("lock");
         Ok(TaskStatus {
-            success: q.iter().any(|x| *x == 1.0),
+            success: q.contains(&1.0),
             failed: q.iter().any(|x| *x < 0.0),
         })
     }
@@ -185,7 +187,12 @@ fn setups_and_frames_cross_intact() {
     assert_eq!(f.depth, vec![42.0; 6]);
     assert_eq!(f.segmentation, None);
     assert_eq!(
-        (f.intrinsics.fx, f.intrinsics.fy, f.intrinsics.cx, f.intrinsics.cy),
+        (
+            f.intrinsics.fx,
+            f.intrinsics.fy,
+            f.intrinsics.cx,
+            f.intrinsics.cy
+        ),
         (10.0, 11.0, 1.0, 0.5)
     );
     assert_eq!(
@@ -214,7 +221,10 @@ fn malformed_frames_and_panics_are_errors_of_the_call() {
     // The shim refuses to send a frame whose buffers do not match its size.
     let err = env.render().unwrap_err();
     assert_eq!(err.kind, CallErrorKind::Failed);
-    assert!(err.message.contains("a 3×2 frame needs 18 RGB bytes"), "{err}");
+    assert!(
+        err.message.contains("a 3×2 frame needs 18 RGB bytes"),
+        "{err}"
+    );
     let mut params = HostParams::new();
     params.push("broken", crate::host::HostParam::Integer(2));
     let mut env = factory.create(&params).expect("create");
@@ -240,7 +250,10 @@ fn the_environment_hands_back_a_joint_backend_that_moves_its_world() {
         .expect("connect")
         .expect("a backend");
     assert_eq!(backend.name(), "echo-joints");
-    assert_eq!(backend.read().expect("read"), (vec![0.1, 0.2], vec![0.5, 0.5]));
+    assert_eq!(
+        backend.read().expect("read"),
+        (vec![0.1, 0.2], vec![0.5, 0.5])
+    );
     assert_eq!(
         env.status().expect("status"),
         TaskStatus {
@@ -259,7 +272,10 @@ fn the_environment_hands_back_a_joint_backend_that_moves_its_world() {
     );
     let err = backend.write(&[0.0, 0.0], 0.0).unwrap_err();
     assert_eq!(err.to_string(), "panicked: dt 0 ≤ 0");
-    assert_eq!(backend.read().expect("read after a panic").0, vec![-0.5, 0.0]);
+    assert_eq!(
+        backend.read().expect("read after a panic").0,
+        vec![-0.5, 0.0]
+    );
     // Dropping the host's handle destroys the plugin's backend, once.
     drop(backend);
     assert_eq!(BACKENDS_DROPPED.load(Ordering::SeqCst), dropped + 1);

@@ -7,11 +7,11 @@
 use core::ffi::c_void;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
+use crate::env_types::EnvironmentVTable;
 use crate::plugin::{
     Error, ErrorKind, FeatureExtractor, FeaturesRef, ImageRef, KeypointProposer, MaskRef, ObsRef,
     Params, Policy,
 };
-use crate::env_types::EnvironmentVTable;
 use crate::robot_types::{AbiF64Buf, RobotVTable};
 use crate::types::{
     AbiActionChunk, AbiError, AbiExtractorInfo, AbiF32Buf, AbiFeatureView, AbiFeatures, AbiImage,
@@ -436,6 +436,8 @@ impl PluginDeclaration {
     /// A declaration of this ABI version and layout with this library's `free_*` functions and
     /// the given vtables (null for kinds not exported). Used by
     /// [`export_plugin!`](crate::export_plugin).
+    // One pointer per plugin kind, filled positionally by the export macro.
+    #[allow(clippy::too_many_arguments)]
     pub const fn new(
         name: &'static str,
         description: &'static str,

@@ -26,8 +26,9 @@ use skil_abi::host::{
 use toml::{Table, Value};
 
 use super::{
-    AnyFactory, BackboneId, Environment, FeatureExtractor, KeypointProposer, ParamDoc, PluginContext,
-    PluginError, PluginInfo, PluginKind, PluginOrigin, PluginResult, Policy, PolicyInfo, Robot,
+    AnyFactory, BackboneId, Environment, FeatureExtractor, KeypointProposer, ParamDoc,
+    PluginContext, PluginError, PluginInfo, PluginKind, PluginOrigin, PluginResult, Policy,
+    PolicyInfo, Robot,
 };
 use crate::types::{ActionChunk, FeatureMap, Mask, ObsWindow, Pixel, RgbImage, ShapeError};
 

@@ -129,7 +129,10 @@ struct DynJointBackend {
 
 impl DynJointBackend {
     fn error(&self, e: skil_abi::host::CallError) -> PluginError {
-        PluginError::failed(format!("{} (joint backend `{}`)", self.plugin, self.name), e)
+        PluginError::failed(
+            format!("{} (joint backend `{}`)", self.plugin, self.name),
+            e,
+        )
     }
 }
 

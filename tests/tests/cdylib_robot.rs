@@ -314,3 +314,23 @@ fn the_library_environment_is_an_environment_plugin_named_by_path() {
     let canonical = std::fs::canonicalize(&path).expect("library exists");
     assert_eq!(info.origin, PluginOrigin::Library(canonical));
 }
+
+#[test]
+fn the_library_environment_refuses_a_robot_it_cannot_move_naming_the_key() {
+    // The same world with Franka's seven-joint arm: its `connect_robot` refuses, and the spec
+    // error names `task.environment` and the plugin's reason.
+    let mut spec = load_spec("cdylib_env_task.toml");
+    spec.robot.plugin = "franka".to_string();
+    spec.robot.params = toml::Table::new();
+    let registry = registry();
+    skil_robot_franka::register(&registry).expect("register franka");
+    let err = Runtime::from_spec(&spec, &registry)
+        .err()
+        .expect("the environment refuses the robot");
+    let message = err.to_string();
+    assert!(message.contains("task.environment"), "{message}");
+    assert!(
+        message.contains("reach moves a 3-joint arm") && message.contains("7 arm joints"),
+        "{message}"
+    );
+}

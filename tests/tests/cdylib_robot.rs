@@ -268,6 +268,11 @@ fn the_library_environment_moves_the_arm_and_reports_success() {
     let at = skil_core::types::Pixel::new(u as u32, v as u32);
     assert_eq!(frame.rgb.rgb(at), reach::TOOL_COLOUR);
     assert_eq!(frame.segmentation.as_ref().map(|s| s.id(at)), Some(2));
+    let labels = frame
+        .labels
+        .as_ref()
+        .expect("labels crossed with the frame");
+    assert_eq!(labels.ids_of("robot.tool").expect("known"), vec![2]);
     assert_eq!(
         frame.rgb.rgb(skil_core::types::Pixel::new(0, 0)),
         reach::FLOOR

@@ -8,7 +8,7 @@ use std::sync::{Arc, Mutex, PoisonError};
 
 use skil_abi::{
     AbiParamDoc, CameraFrame, Environment, EpisodeSetup, Error, Intrinsics, JointBackend, Params,
-    Pose, RobotRef, TaskStatus,
+    Pose, RobotRef, SegmentLabel, TaskStatus,
 };
 
 use crate::tool_position;
@@ -127,6 +127,16 @@ impl Environment for Reach {
             rgb,
             depth: vec![FLOOR_DEPTH; pixels],
             segmentation: Some(seg),
+            labels: Some(vec![
+                SegmentLabel {
+                    object: "goal".into(),
+                    part: "disc".into(),
+                },
+                SegmentLabel {
+                    object: "robot".into(),
+                    part: "tool".into(),
+                },
+            ]),
             intrinsics: Intrinsics {
                 fx: FOCAL,
                 fy: FOCAL,

@@ -55,6 +55,15 @@ impl EpisodeSetup {
 /// Pinhole intrinsics in pixels.
 pub type Intrinsics = crate::env_types::AbiIntrinsics;
 
+/// What one segment id is: an object and one of its parts (`cup` / `handle`).
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct SegmentLabel {
+    /// Object name.
+    pub object: String,
+    /// Part within the object.
+    pub part: String,
+}
+
 /// One RGB-D capture of an environment.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CameraFrame {
@@ -68,6 +77,8 @@ pub struct CameraFrame {
     pub depth: Vec<f32>,
     /// Row-major segment ids, `height × width`, when the world has them.
     pub segmentation: Option<Vec<u16>>,
+    /// The names of segment ids `1..=len`, when the world knows them.
+    pub labels: Option<Vec<SegmentLabel>>,
     /// The camera's intrinsics.
     pub intrinsics: Intrinsics,
     /// Pose of the camera frame (OpenCV axes) in the robot base frame.

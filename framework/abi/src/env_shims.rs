@@ -7,13 +7,13 @@ use core::ffi::c_void;
 use crate::Environment;
 use crate::env::{EpisodeSetup, JointBackend, RobotRef};
 use crate::env_types::{
-    AbiCameraFrame, AbiEnvRobot, AbiEpisodeSetup, AbiJointBackend, AbiTaskStatus, AbiU8Buf,
-    AbiU16Buf, EnvironmentVTable, JointBackendVTable,
+    AbiCameraFrame, AbiEnvRobot, AbiEpisodeSetup, AbiJointBackend, AbiLabelBuf, AbiSegmentLabel,
+    AbiTaskStatus, AbiU8Buf, AbiU16Buf, EnvironmentVTable, JointBackendVTable,
 };
 use crate::plugin::{Error, lent_slice};
 use crate::robot_types::AbiF64Buf;
 use crate::shims::{create, destroy, free_boxed, guard, instance, into_raw_parts, out_ptr};
-use crate::types::{AbiError, AbiF32Buf, AbiParams, AbiStatus, AbiStr};
+use crate::types::{AbiError, AbiF32Buf, AbiParams, AbiStatus, AbiStr, AbiString};
 
 unsafe extern "C" fn en_create<T: Environment>(
     params: *const AbiParams,
@@ -68,6 +68,17 @@ unsafe extern "C" fn en_render<T: Environment>(
         }
         let (rgb, rgb_len) = into_raw_parts(f.rgb);
         let (seg, seg_len) = into_raw_parts(f.segmentation.unwrap_or_default());
+        let has_labels = u8::from(f.labels.is_some());
+        let labels: Vec<AbiSegmentLabel> = f
+            .labels
+            .unwrap_or_default()
+            .into_iter()
+            .map(|l| AbiSegmentLabel {
+                object: AbiString::from_string(l.object),
+                part: AbiString::from_string(l.part),
+            })
+            .collect();
+        let (labels, labels_len) = into_raw_parts(labels);
         // SAFETY: `out` is non-null, aligned and writable.
         unsafe {
             out.write(AbiCameraFrame {
@@ -81,6 +92,11 @@ unsafe extern "C" fn en_render<T: Environment>(
                 segmentation: AbiU16Buf {
                     ptr: seg,
                     len: seg_len,
+                },
+                has_labels,
+                labels: AbiLabelBuf {
+                    ptr: labels,
+                    len: labels_len,
                 },
                 intrinsics: f.intrinsics,
                 camera_to_base: f.camera_to_base,
@@ -101,6 +117,14 @@ unsafe extern "C" fn en_free_frame(frame: AbiCameraFrame) {
         free_boxed(frame.rgb.ptr, frame.rgb.len);
         free_boxed(frame.depth.ptr, frame.depth.len);
         free_boxed(frame.segmentation.ptr, frame.segmentation.len);
+        if !frame.labels.ptr.is_null() {
+            let labels = core::ptr::slice_from_raw_parts_mut(frame.labels.ptr, frame.labels.len);
+            for l in &*labels {
+                free_boxed(l.object.ptr, l.object.len);
+                free_boxed(l.part.ptr, l.part.len);
+            }
+            free_boxed(frame.labels.ptr, frame.labels.len);
+        }
     }
 }
 

@@ -8,7 +8,7 @@ use std::sync::{Arc, Mutex};
 use crate::host::{CallErrorKind, HostParams, Library};
 use crate::{
     AbiParamDoc, CameraFrame, Environment, EnvironmentVTable, EpisodeSetup, Error, Intrinsics,
-    JointBackend, Params, PluginDeclaration, Pose, RobotRef, Split, TaskStatus,
+    JointBackend, Params, PluginDeclaration, Pose, RobotRef, SegmentLabel, Split, TaskStatus,
 };
 
 /// How many backends were destroyed.
@@ -92,6 +92,12 @@ impl Environment for Echo {
             rgb: (0..3 * n as u8).collect(),
             depth: vec![setup.seed as f32; n],
             segmentation: (setup.split == Split::Test).then(|| vec![7; n]),
+            labels: (setup.split == Split::Test).then(|| {
+                vec![SegmentLabel {
+                    object: "cup".into(),
+                    part: "handle".into(),
+                }]
+            }),
             intrinsics: Intrinsics {
                 fx: 10.0,
                 fy: 11.0,
@@ -185,7 +191,7 @@ fn setups_and_frames_cross_intact() {
     assert_eq!((f.width, f.height), (3, 2));
     assert_eq!(f.rgb, (0..18).collect::<Vec<u8>>());
     assert_eq!(f.depth, vec![42.0; 6]);
-    assert_eq!(f.segmentation, None);
+    assert_eq!((f.segmentation, f.labels), (None, None));
     assert_eq!(
         (
             f.intrinsics.fx,
@@ -204,6 +210,13 @@ fn setups_and_frames_cross_intact() {
     env.reset(&setup(Split::Test)).expect("reset");
     let f = env.render().expect("render");
     assert_eq!(f.segmentation, Some(vec![7; 6]));
+    assert_eq!(
+        f.labels,
+        Some(vec![SegmentLabel {
+            object: "cup".into(),
+            part: "handle".into()
+        }])
+    );
     let err = env.step(-1.0).unwrap_err();
     assert_eq!(
         (err.kind, err.message.as_str()),

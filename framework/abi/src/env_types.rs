@@ -5,7 +5,7 @@
 use core::ffi::c_void;
 
 use crate::robot_types::{AbiF64Buf, AbiPose};
-use crate::types::{AbiError, AbiF32Buf, AbiParamDoc, AbiParams, AbiStatus, AbiStr};
+use crate::types::{AbiError, AbiF32Buf, AbiParamDoc, AbiParams, AbiStatus, AbiStr, AbiString};
 
 abi_code! {
     /// Which instance set an episode's objects come from.
@@ -57,6 +57,29 @@ abi_struct! {
 }
 
 abi_struct! {
+    /// What one segment id is: an object and one of its parts (strings of the plugin, freed
+    /// with the frame that holds them).
+    #[derive(Debug)]
+    pub struct AbiSegmentLabel {
+        /// Object name, e.g. `cup`.
+        pub object: AbiString,
+        /// Part within the object, e.g. `handle`.
+        pub part: AbiString,
+    }
+}
+
+abi_struct! {
+    /// The labels of segment ids `1..=len`, allocated by the plugin (freed with the frame).
+    #[derive(Debug)]
+    pub struct AbiLabelBuf {
+        /// The label of id 1; null when empty.
+        pub ptr: *mut AbiSegmentLabel,
+        /// Number of labels.
+        pub len: usize,
+    }
+}
+
+abi_struct! {
     /// Pinhole intrinsics in pixels (the image size is the frame's).
     #[derive(Clone, Copy, Debug, PartialEq, Default)]
     pub struct AbiIntrinsics {
@@ -86,6 +109,10 @@ abi_struct! {
         pub depth: AbiF32Buf,
         /// Row-major segment ids, `height × width`, or empty when the world has none.
         pub segmentation: AbiU16Buf,
+        /// 1 when `labels` names the segment ids (an empty list included).
+        pub has_labels: u8,
+        /// The names of segment ids `1..=len`.
+        pub labels: AbiLabelBuf,
         /// The camera's intrinsics.
         pub intrinsics: AbiIntrinsics,
         /// Pose of the camera frame (OpenCV axes) in the robot base frame.
@@ -263,6 +290,11 @@ impl AbiCameraFrame {
         rgb: AbiU8Buf::EMPTY,
         depth: AbiF32Buf::EMPTY,
         segmentation: AbiU16Buf::EMPTY,
+        has_labels: 0,
+        labels: AbiLabelBuf {
+            ptr: core::ptr::null_mut(),
+            len: 0,
+        },
         intrinsics: AbiIntrinsics {
             fx: 0.0,
             fy: 0.0,

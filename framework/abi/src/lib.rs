@@ -14,7 +14,7 @@
 //! its safety guard from the URDF, as for the robots compiled into SKIL.
 //!
 //! An [`Environment`] is reset, rendered ([`AbiCameraFrame`]: RGB `u8`, depth `f32`, optional
-//! `u16` segmentation, intrinsics and camera pose; freed by the vtable's `free_frame`), stepped
+//! `u16` segmentation with its labels, intrinsics and camera pose; freed by the vtable's `free_frame`), stepped
 //! and asked for its task status each tick; its `connect_robot` may hand back a
 //! [`JointBackend`] (its own vtable and handle, destroyed once by the host) so that the robot's
 //! commands move the joints of the plugin's world.
@@ -126,12 +126,13 @@ mod robot_tests;
 mod tests;
 
 pub use env::{
-    CameraFrame, Environment, EpisodeSetup, Intrinsics, JointBackend, NoBackend, RobotRef, Split,
-    TaskStatus,
+    CameraFrame, Environment, EpisodeSetup, Intrinsics, JointBackend, NoBackend, RobotRef,
+    SegmentLabel, Split, TaskStatus,
 };
 pub use env_types::{
-    AbiCameraFrame, AbiEnvRobot, AbiEpisodeSetup, AbiIntrinsics, AbiJointBackend, AbiSplit,
-    AbiTaskStatus, AbiU8Buf, AbiU16Buf, EnvironmentVTable, JointBackendVTable,
+    AbiCameraFrame, AbiEnvRobot, AbiEpisodeSetup, AbiIntrinsics, AbiJointBackend, AbiLabelBuf,
+    AbiSegmentLabel, AbiSplit, AbiTaskStatus, AbiU8Buf, AbiU16Buf, EnvironmentVTable,
+    JointBackendVTable,
 };
 pub use plugin::{
     ActionChunkBuf, BackboneId, Error, ErrorKind, FeatureBuf, FeatureExtractor, FeaturesRef,

@@ -10,8 +10,9 @@
 use core::ffi::c_void;
 
 use crate::env_types::{
-    AbiCameraFrame, AbiEnvRobot, AbiEpisodeSetup, AbiIntrinsics, AbiJointBackend, AbiSplit,
-    AbiTaskStatus, AbiU8Buf, AbiU16Buf, EnvironmentVTable, JointBackendVTable,
+    AbiCameraFrame, AbiEnvRobot, AbiEpisodeSetup, AbiIntrinsics, AbiJointBackend, AbiLabelBuf,
+    AbiSegmentLabel, AbiSplit, AbiTaskStatus, AbiU8Buf, AbiU16Buf, EnvironmentVTable,
+    JointBackendVTable,
 };
 use crate::robot_types::{
     AbiCommand, AbiF64Buf, AbiFingerLayout, AbiGripperMode, AbiPose, AbiRobotDescription,
@@ -511,6 +512,8 @@ pub(crate) const LAYOUT_HASH: u64 = crate::layout::combine(&[
     AbiEpisodeSetup::LAYOUT,
     AbiU8Buf::LAYOUT,
     AbiU16Buf::LAYOUT,
+    AbiSegmentLabel::LAYOUT,
+    AbiLabelBuf::LAYOUT,
     AbiIntrinsics::LAYOUT,
     AbiCameraFrame::LAYOUT,
     AbiTaskStatus::LAYOUT,

@@ -11,13 +11,13 @@ use super::{
     CallError, ExportInfo, HostParams, Library, call, create_instance, export_info, static_str,
     take_buf,
 };
-use crate::env::{CameraFrame, EpisodeSetup, RobotRef, Split, TaskStatus};
+use crate::env::{CameraFrame, EpisodeSetup, RobotRef, SegmentLabel, Split, TaskStatus};
 use crate::env_types::{
-    AbiCameraFrame, AbiEnvRobot, AbiEpisodeSetup, AbiJointBackend, AbiSplit, AbiTaskStatus,
-    EnvironmentVTable, JointBackendVTable,
+    AbiCameraFrame, AbiEnvRobot, AbiEpisodeSetup, AbiJointBackend, AbiSegmentLabel, AbiSplit,
+    AbiTaskStatus, EnvironmentVTable, JointBackendVTable,
 };
 use crate::robot_types::AbiF64Buf;
-use crate::types::{AbiStr, PluginDeclaration};
+use crate::types::{AbiStr, AbiString, PluginDeclaration};
 
 impl Library {
     /// The environment, if the library exports one.
@@ -108,6 +108,10 @@ impl EnvironmentInstance {
             out.camera_to_base,
             out.stamp,
         );
+        let labels = (out.has_labels != 0).then_some((out.labels.ptr, out.labels.len));
+        // SAFETY: the labels are empty or allocated by the plugin in this call, and freed
+        // with the frame below.
+        let labels = labels.map(|(ptr, len)| unsafe { copy_labels(ptr, len) });
         let free_frame = self.vtable.free_frame;
         // SAFETY: the buffers are empty or allocated by the plugin in this call; each copy
         // frees nothing, the frame is freed once, below, by the library that made it.
@@ -122,6 +126,7 @@ impl EnvironmentInstance {
         unsafe { free_frame(out) };
         result?;
         let (rgb, depth, seg) = (copied.0?, copied.1?, copied.2?);
+        let labels = labels.transpose()?;
         let pixels = width as usize * height as usize;
         if pixels == 0
             || rgb.len() != 3 * pixels
@@ -143,6 +148,7 @@ impl EnvironmentInstance {
             rgb,
             depth,
             segmentation: (!seg.is_empty()).then_some(seg),
+            labels,
             intrinsics,
             camera_to_base,
             stamp,
@@ -218,6 +224,41 @@ impl Drop for EnvironmentInstance {
         // SAFETY: the handle was made by this vtable's `create` and is destroyed once.
         unsafe { (self.vtable.destroy)(self.handle.as_ptr()) }
     }
+}
+
+/// Copies a frame's labels without freeing them (the frame's `free_frame` does).
+///
+/// # Safety
+/// `ptr`/`len` must be empty or labels the plugin allocated for this frame, not yet freed.
+unsafe fn copy_labels(
+    ptr: *mut AbiSegmentLabel,
+    len: usize,
+) -> Result<Vec<SegmentLabel>, CallError> {
+    if len == 0 {
+        return Ok(Vec::new());
+    }
+    if ptr.is_null() || !ptr.is_aligned() {
+        return Err(CallError::protocol(format!(
+            "frame labels: null or misaligned buffer of length {len}"
+        )));
+    }
+    // SAFETY: a live plugin allocation of `len` labels (contract), checked non-null and aligned.
+    let labels = unsafe { std::slice::from_raw_parts(ptr, len) };
+    labels
+        .iter()
+        .map(|l| {
+            // SAFETY: the label strings are live plugin allocations of this frame; nothing is
+            // freed here.
+            let text = |s: &AbiString, what: &str| unsafe {
+                take_buf(s.ptr, s.len, what, || ())
+                    .map(|b| String::from_utf8_lossy(&b).into_owned())
+            };
+            Ok(SegmentLabel {
+                object: text(&l.object, "label object")?,
+                part: text(&l.part, "label part")?,
+            })
+        })
+        .collect()
 }
 
 /// A joint backend an environment plugin handed back; destroyed on drop.

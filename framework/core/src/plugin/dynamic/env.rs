@@ -3,6 +3,8 @@
 //! checked by the host side of the ABI and turned into this crate's images here, so a frame of
 //! the wrong size is an error naming the plugin, never a panic downstream.
 
+use std::sync::Arc;
+
 use skil_abi::host::{BackendInstance, EnvironmentInstance};
 
 use super::call_error;
@@ -13,7 +15,7 @@ use crate::plugin::{
 };
 use crate::types::{
     CameraExtrinsics, CameraFrame, CameraIntrinsics, DepthImage, RgbImage, RobotDescription,
-    SegmentationImage,
+    SegmentLabel, SegmentLabels, SegmentationImage,
 };
 
 /// An environment of a shared library.
@@ -66,7 +68,17 @@ impl Environment for DynEnvironment {
             rgb,
             depth,
             segmentation,
-            labels: None,
+            labels: f.labels.map(|labels| {
+                Arc::new(SegmentLabels::new(
+                    labels
+                        .into_iter()
+                        .map(|l| SegmentLabel {
+                            object: l.object,
+                            part: l.part,
+                        })
+                        .collect(),
+                ))
+            }),
             intrinsics: CameraIntrinsics {
                 fx: k.fx,
                 fy: k.fy,

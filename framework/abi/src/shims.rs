@@ -7,6 +7,7 @@
 use core::ffi::c_void;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
+use crate::env_types::EnvironmentVTable;
 use crate::plugin::{
     Error, ErrorKind, FeatureExtractor, FeaturesRef, ImageRef, KeypointProposer, MaskRef, ObsRef,
     Params, Policy,
@@ -20,7 +21,7 @@ use crate::types::{
 };
 
 /// Hands a vector to the host as a pointer and length; reclaimed by [`free_boxed`].
-fn into_raw_parts<T>(v: Vec<T>) -> (*mut T, usize) {
+pub(crate) fn into_raw_parts<T>(v: Vec<T>) -> (*mut T, usize) {
     if v.is_empty() {
         return (core::ptr::null_mut(), 0);
     }
@@ -33,7 +34,7 @@ fn into_raw_parts<T>(v: Vec<T>) -> (*mut T, usize) {
 ///
 /// # Safety
 /// `ptr`/`len` must come from [`into_raw_parts`] of this library and not have been freed.
-unsafe fn free_boxed<T>(ptr: *mut T, len: usize) {
+pub(crate) unsafe fn free_boxed<T>(ptr: *mut T, len: usize) {
     if ptr.is_null() {
         return;
     }
@@ -435,6 +436,8 @@ impl PluginDeclaration {
     /// A declaration of this ABI version and layout with this library's `free_*` functions and
     /// the given vtables (null for kinds not exported). Used by
     /// [`export_plugin!`](crate::export_plugin).
+    // One pointer per plugin kind, filled positionally by the export macro.
+    #[allow(clippy::too_many_arguments)]
     pub const fn new(
         name: &'static str,
         description: &'static str,
@@ -443,6 +446,7 @@ impl PluginDeclaration {
         keypoint_proposer: *const KeypointProposerVTable,
         policy: *const PolicyVTable,
         robot: *const RobotVTable,
+        environment: *const EnvironmentVTable,
     ) -> Self {
         Self {
             header: DeclarationHeader {
@@ -460,6 +464,7 @@ impl PluginDeclaration {
             keypoint_proposer,
             policy,
             robot,
+            environment,
         }
     }
 }

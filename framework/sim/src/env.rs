@@ -6,8 +6,8 @@ use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{ScheduleLabel, SingleThreadedExecutor};
 use skil_core::kinematics::RobotModel;
 use skil_core::plugin::{
-    Environment, EpisodeSetup, JointBackend, ParamReader, PluginError, PluginResult,
-    Registry, Split, TaskStatus, kind,
+    Environment, EpisodeSetup, JointBackend, ParamReader, PluginError, PluginResult, Registry,
+    Split, TaskStatus, kind,
 };
 use skil_core::runtime::SkilSet;
 use skil_core::spec::{Predicate, SpecError, SpecErrors, TaskSpec};

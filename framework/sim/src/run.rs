@@ -177,10 +177,7 @@ fn check_robot(spec: &TaskSpec, name: &str, robot: &dyn Robot) -> Result<(), Spe
     crate::robot::described_robot(&robot.description())
         .map(|_| ())
         .map_err(|e| {
-            spec.error_at(
-                "robot.plugin",
-                format!("`{name}` cannot be simulated: {e}"),
-            )
-            .into()
+            spec.error_at("robot.plugin", format!("`{name}` cannot be simulated: {e}"))
+                .into()
         })
 }

@@ -24,8 +24,8 @@ mod model;
 mod plot;
 mod policy;
 mod train;
-mod trainable;
 mod train_state;
+mod trainable;
 
 pub use checkpoint::{CHECKPOINT_FORMAT, CHECKPOINT_VERSION, Checkpoint, CheckpointMeta};
 pub use config::{DIMENSIONS, EVAL_OVERRIDES, SkilPolicyConfig};
@@ -37,5 +37,5 @@ pub use policy::{PLUGIN_NAME, SkilPolicy, median_over_samples, register};
 pub use train::{
     BEST_CHECKPOINT, LAST_CHECKPOINT, LOSS_CURVE, Progress, TrainOptions, TrainReport, train,
 };
-pub use trainable::{SkilTrainable, register_trainable, spec_config};
 pub use train_state::{LossRecord, TrainSettings, TrainState};
+pub use trainable::{SkilTrainable, register_trainable, spec_config};

@@ -469,7 +469,8 @@ pub fn policy_runtime(
         environment,
         policy: Some(policy),
     };
-    let rt = Runtime::from_spec_with(spec, registry, supplied).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let rt =
+        Runtime::from_spec_with(spec, registry, supplied).map_err(|e| anyhow::anyhow!("{e}"))?;
     // A policy that is not trainable declares nothing: it gets the keypoints, as `skil`'s did.
     let keypoints = pipeline
         .trainables()

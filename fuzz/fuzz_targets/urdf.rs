@@ -5,7 +5,7 @@
 use std::sync::LazyLock;
 
 use libfuzzer_sys::fuzz_target;
-use skil_core::kinematics::ModelLayout;
+use skil_kinematics::ModelLayout;
 use skil_tests::fuzz::{readers, seeds};
 
 static LAYOUTS: LazyLock<Vec<ModelLayout>> =

@@ -7,8 +7,8 @@
 
 use std::f64::consts::PI;
 
-use skil_core::kinematics::{IkOptions, RobotModel};
 use skil_core::rng::SplitMix64;
+use skil_kinematics::{IkOptions, RobotModel};
 
 /// A configuration at fractions `u` ∈ [0, 1] of each arm joint's range (continuous joints:
 /// ±π), 2 % inside the limits: a target exactly on a limit is reachable but the solver's

@@ -11,15 +11,15 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 
-use skil_core::hal::Hal;
 use skil_core::plugin::{
     EpisodeSetup, PluginKind, PluginOrigin, PluginResult, Policy, PolicyInfo, Registry, Split, kind,
 };
-use skil_core::runtime::{EpisodeEnd, Runtime, SensedState};
-use skil_core::safety::{CommandGuard, Rejection, SafetyConfig, SafetyGuard, Verdict};
 use skil_core::spec::TaskSpec;
 use skil_core::types::{ActionChunk, Command as RobotCommand, ObsWindow, TcpTarget};
 use skil_example_cdylib_robot::{GOAL, HOME, pixel_under, reach, tool_position};
+use skil_hal::Hal;
+use skil_runtime::{EpisodeEnd, Runtime, SensedState};
+use skil_safety::{CommandGuard, Rejection, SafetyConfig, SafetyGuard, Verdict};
 
 const PACKAGE: &str = "skil-example-cdylib-robot";
 

@@ -34,12 +34,12 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use skil_core::keypoints::{Matcher, Reference};
 use skil_core::plugin::{
     BackboneId, Environment, EpisodeSetup, FeatureExtractor, PluginResult, Registry, Split, kind,
 };
 use skil_core::spec::TaskSpec;
 use skil_core::types::{CameraFrame, FeatureMap, Pixel, RgbImage};
+use skil_keypoints::{Matcher, Reference};
 use skil_sim::{RayCamera, SimEnvironment};
 
 /// Keypoints per reference (the paper's and the task's N).

@@ -3,9 +3,9 @@
 use std::path::Path;
 
 use skil_core::plugin::{EpisodeSetup, PluginResult, Policy, PolicyInfo, Registry, Split};
-use skil_core::runtime::{Runtime, SensedState};
 use skil_core::spec::TaskSpec;
 use skil_core::types::{ActionChunk, ObsWindow};
+use skil_runtime::{Runtime, SensedState};
 
 /// Always asks for the same absolute TCP pose `[x y z qx qy qz qw width]`.
 struct FixedPose(Vec<f32>);

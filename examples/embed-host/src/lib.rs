@@ -2,7 +2,7 @@
 //!
 //! The host owns a two-joint arm simulated with a PD controller, a few entities of its own (a
 //! "light" that blinks, a tick counter) and its own schedule. It adds the framework's seven sets
-//! and systems to that schedule with [`skil_core::runtime::add_to_schedule`], writes the robot's
+//! and systems to that schedule with [`skil_runtime::add_to_schedule`], writes the robot's
 //! state into [`SensedState`] during `Sense`, and reads the guarded [`ActuatorCommand`] during
 //! `Step`, where it integrates its physics. The framework's policy and guard are plugins; the
 //! robot HAL is the host itself (no robot plugin is installed, so actions are joint targets).
@@ -10,12 +10,12 @@
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{ScheduleLabel, SingleThreadedExecutor};
 use skil_core::plugin::{EpisodeSetup, PluginResult, Policy, PolicyInfo, Split};
-use skil_core::runtime::{
+use skil_core::types::{ActionChunk, ObsWindow, RobotState};
+use skil_runtime::{
     ActuatorCommand, GuardStage, PolicyPlugin, RobotEntity, RuntimeConfig, SensedState, SkilSet,
     add_to_schedule, begin_episode, init_world,
 };
-use skil_core::safety::BasicGuard;
-use skil_core::types::{ActionChunk, ObsWindow, RobotState};
+use skil_safety::BasicGuard;
 
 /// The host's own schedule label.
 #[derive(ScheduleLabel, Debug, Clone, PartialEq, Eq, Hash)]

@@ -1,7 +1,7 @@
 //! Runs the embedded SKIL runtime inside the host world and prints the command stream.
 
-use skil_core::runtime::{Metrics, SkilSet};
 use skil_example_embed_host::{CommandLog, Host};
+use skil_runtime::{Metrics, SkilSet};
 
 fn main() {
     let mut host = Host::new([0.8, -0.5]);

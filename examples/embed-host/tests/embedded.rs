@@ -1,7 +1,7 @@
 //! The host world drives the framework; the command stream is what the policy and guard imply.
 
-use skil_core::runtime::{Metrics, SkilSet};
 use skil_example_embed_host::{CommandLog, Host, Light, PhysicsSteps};
+use skil_runtime::{Metrics, SkilSet};
 
 #[test]
 fn host_drives_framework_and_receives_the_guarded_command_stream() {

@@ -51,7 +51,7 @@ impl KnnCheckpoint {
     /// Writes `path` atomically (a killed run leaves the previous file or none).
     pub fn write(&self, path: &Path) -> anyhow::Result<()> {
         let json = serde_json::to_vec(self)?;
-        skil_core::dataset::write_atomic(path, &json)
+        skil_dataset::write_atomic(path, &json)
             .with_context(|| format!("writing {}", path.display()))
     }
 }

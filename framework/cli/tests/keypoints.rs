@@ -10,12 +10,12 @@ use std::process::Command;
 use std::sync::OnceLock;
 
 use skil_backbone_dinov2::weights;
-use skil_core::dataset::{
-    CameraMeta, Dataset, DatasetHeader, DatasetWriter, EpisodeData, EpisodeInfo, spec_hash,
-};
-use skil_core::keypoints::{DepthConfig, DescriptorCache, REFERENCE_FILE, Reference};
 use skil_core::plugin::{BackboneId, EpisodeSetup, Split};
 use skil_core::spec::TaskSpec;
+use skil_dataset::{
+    CameraMeta, Dataset, DatasetHeader, DatasetWriter, EpisodeData, EpisodeInfo, spec_hash,
+};
+use skil_keypoints::{DepthConfig, DescriptorCache, REFERENCE_FILE, Reference};
 
 const CUP: &str = "tasks/real/grasp_cup_handle.toml";
 

@@ -20,7 +20,7 @@ use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
-use skil_core::dataset::{Dataset, is_temporary};
+use skil_dataset::{Dataset, is_temporary};
 use skil_policy_skil::{BEST_CHECKPOINT, Checkpoint, LAST_CHECKPOINT};
 
 /// splitmix64: the seeded delays.
@@ -66,7 +66,7 @@ fn run(args: &[String]) -> (Output, Duration) {
 fn follow_up(args: &[String]) -> (Output, Duration) {
     let t0 = Instant::now();
     let o = skil_cmd(args)
-        .env("SKIL_LOG", "skil_core::dataset::atomic=debug,warn")
+        .env("SKIL_LOG", "skil_dataset::atomic=debug,warn")
         .output()
         .expect("skil runs");
     (o, t0.elapsed())
@@ -163,7 +163,7 @@ fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
 }
 
 fn dead_pid() -> u32 {
-    skil_core::dataset::unheld_pid()
+    skil_dataset::unheld_pid()
 }
 
 /// Leaves in `dir` what a writer killed while writing `name` leaves: its partial temporary.

@@ -8,12 +8,12 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use common::{root, skil, stderr, stdout, text};
-use skil_core::dataset::{
+use skil_core::plugin::{EpisodeSetup, Split};
+use skil_core::spec::TaskSpec;
+use skil_dataset::{
     CameraMeta, DatasetHeader, DatasetWriter, EpisodeData, EpisodeInfo, episode_file_name,
     spec_hash,
 };
-use skil_core::plugin::{EpisodeSetup, Split};
-use skil_core::spec::TaskSpec;
 
 const CUP: &str = "tasks/real/grasp_cup_handle.toml";
 

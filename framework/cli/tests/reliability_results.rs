@@ -48,7 +48,7 @@ fn task(rel: &str) -> Task {
 }
 
 fn spec_hash(t: &Task) -> String {
-    skil_core::dataset::spec_hash(&t.spec).expect("hash")
+    skil_dataset::spec_hash(&t.spec).expect("hash")
 }
 
 /// A policy of `config` trained for one step on random episodes, recording `spec_hash`;

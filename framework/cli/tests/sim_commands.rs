@@ -28,7 +28,7 @@ fn collect_writes_a_dataset_and_refuses_to_overwrite() {
         t.contains("2 episodes written") && t.contains("frames") && t.contains("MB"),
         "{t}"
     );
-    let data = skil_core::dataset::Dataset::open(&out).unwrap();
+    let data = skil_dataset::Dataset::open(&out).unwrap();
     assert_eq!(data.len(), 2);
     assert!(data.meta().episodes.iter().all(|e| e.success == Some(true)));
 
@@ -111,7 +111,7 @@ fn collected_and_evaluated_expert_episodes_are_identical_tick_by_tick() {
         demos.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", text(&o));
-    let demos = skil_core::dataset::Dataset::open(&demos).unwrap();
+    let demos = skil_dataset::Dataset::open(&demos).unwrap();
     let seed = demos.meta().episodes[0].seed.unwrap().to_string();
 
     let rollouts = dir.path().join("rollouts");
@@ -133,7 +133,7 @@ fn collected_and_evaluated_expert_episodes_are_identical_tick_by_tick() {
     ]);
     assert!(o.status.success(), "{}", text(&o));
     assert!(text(&o).contains("1/1 = 100 %"), "{}", text(&o));
-    let rollouts = skil_core::dataset::Dataset::open(&rollouts).unwrap();
+    let rollouts = skil_dataset::Dataset::open(&rollouts).unwrap();
 
     let (a, b) = (
         demos.load_episode(0).unwrap(),

@@ -8,8 +8,8 @@ use std::time::Instant;
 use anyhow::Context;
 use serde::Serialize;
 use skil_core::plugin::{EpisodeSetup, Split};
-use skil_core::runtime::{LatencyStats, Observations, SkilSet};
 use skil_core::types::ObsWindow;
+use skil_runtime::{LatencyStats, Observations, SkilSet};
 
 use crate::Pipeline;
 use crate::checkpoint_compat::CheckedCheckpoint;
@@ -114,10 +114,10 @@ pub fn bench(pipeline: &Pipeline, args: &BenchOptions) -> anyhow::Result<BenchRe
     let reference = args
         .reference
         .clone()
-        .unwrap_or_else(|| data.join(skil_core::keypoints::REFERENCE_FILE));
+        .unwrap_or_else(|| data.join(skil_keypoints::REFERENCE_FILE));
     let report = measure(pipeline, &spec, &checkpoint, &reference, args)?;
     if let Some(path) = &args.json {
-        skil_core::dataset::write_atomic(path, serde_json::to_string_pretty(&report)?.as_bytes())
+        skil_dataset::write_atomic(path, serde_json::to_string_pretty(&report)?.as_bytes())
             .with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(report)
@@ -135,7 +135,7 @@ fn measure(
     let descriptors = trainable.needs().contains(DatasetNeeds::DESCRIPTORS);
     let mut rt = policy_runtime(pipeline, spec, checkpoint, Some(reference))?;
     let mut episode = 0;
-    let begin = |rt: &mut skil_core::runtime::Runtime, episode: &mut u64| {
+    let begin = |rt: &mut skil_runtime::Runtime, episode: &mut u64| {
         let setup = EpisodeSetup {
             seed: args.seed + *episode,
             split: Split::Test,

@@ -19,8 +19,8 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use skil_core::dataset::spec_hash;
 use skil_core::spec::TaskSpec;
+use skil_dataset::spec_hash;
 
 use crate::Pipeline;
 

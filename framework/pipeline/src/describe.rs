@@ -1,6 +1,6 @@
 //! Describe: the descriptors of every frame of every episode, computed once and cached beside
 //! the dataset (`DIR/descriptors/<key>.safetensors`, keyed by backbone, weights and reference;
-//! see `skil_core::keypoints::cache`), where training finds them.
+//! see `skil_keypoints::cache`), where training finds them.
 //!
 //! Every episode file is checked against its hash in `meta.json` first, so a changed episode
 //! fails at once (as it does in training); only episodes that are new or changed are described.
@@ -8,10 +8,10 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use skil_core::dataset::Dataset;
-use skil_core::keypoints::{CacheStatus, DepthConfig, DepthEvents, DescriptorCache, Reference};
 use skil_core::plugin::{BackboneId, FeatureExtractor};
 use skil_core::spec::TaskSpec;
+use skil_dataset::Dataset;
+use skil_keypoints::{CacheStatus, DepthConfig, DepthEvents, DescriptorCache, Reference};
 
 use crate::Pipeline;
 use crate::report::{ProgressEvent, Reporter, Stage};

@@ -257,7 +257,7 @@ pub fn write_file(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("cannot create the folder {}", dir.display()))?;
     }
-    skil_core::dataset::write_atomic(path, bytes)?;
+    skil_dataset::write_atomic(path, bytes)?;
     Ok(())
 }
 

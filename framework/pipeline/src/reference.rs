@@ -6,8 +6,6 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use skil_core::dataset::Dataset;
-use skil_core::keypoints::{REFERENCE_FILE, Reference};
 use skil_core::plugin::{
     BackboneId, EpisodeSetup, KeypointProposer, MaskSource, Registry, Split, kind,
 };
@@ -15,6 +13,8 @@ use skil_core::spec::{KeypointsSection, TaskSpec};
 use skil_core::types::{
     CameraExtrinsics, CameraFrame, CameraIntrinsics, DepthImage, Mask, RgbImage,
 };
+use skil_dataset::Dataset;
+use skil_keypoints::{REFERENCE_FILE, Reference};
 
 use crate::Pipeline;
 use crate::overlay;

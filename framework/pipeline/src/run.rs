@@ -5,9 +5,9 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use skil_core::dataset::{Dataset, spec_hash};
 use skil_core::plugin::Split;
 use skil_core::spec::TaskSpec;
+use skil_dataset::{Dataset, spec_hash};
 
 use crate::Pipeline;
 use crate::collect::{CollectOptions, collect};

@@ -4,9 +4,9 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
-use skil_core::keypoints::{REFERENCE_FILE, Reference};
 use skil_core::plugin::{FeatureExtractor, Registry, kind};
 use skil_core::spec::{KeypointsSection, TaskSpec};
+use skil_keypoints::{REFERENCE_FILE, Reference};
 
 /// `runs/<task name>`: where outputs of a task go when no dataset folder is involved.
 pub fn run_dir(spec: &TaskSpec) -> PathBuf {

@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::Context;
-use skil_core::dataset::{Dataset, spec_hash};
 use skil_core::spec::TaskSpec;
+use skil_dataset::{Dataset, spec_hash};
 
 use crate::Pipeline;
 use crate::describe::descriptors;

@@ -21,9 +21,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::bail;
-use skil_core::dataset::Dataset;
 use skil_core::plugin::{Policy, Registry};
 use skil_core::spec::{PolicySection, TaskSpec};
+use skil_dataset::Dataset;
 
 /// Which parts of a dataset a policy reads, as a set (`DESCRIPTORS | TRAJECTORIES`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]

@@ -4,8 +4,8 @@
 
 use std::path::{Path, PathBuf};
 
-use skil_core::dataset::Dataset;
 use skil_core::plugin::Registry;
+use skil_dataset::Dataset;
 use skil_pipeline::{
     CollectOptions, Pipeline, TrainOptions, TrainableRegistry, collect, outputs, train,
 };

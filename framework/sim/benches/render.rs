@@ -7,11 +7,11 @@
 use std::path::Path;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use skil_core::kinematics::{FingerLayout, GripperLayout, ModelLayout, RobotModel};
 use skil_core::plugin::JointBackend;
 use skil_core::plugin::{Environment, EpisodeSetup, Split};
 use skil_core::spec::TaskSpec;
 use skil_core::types::CameraIntrinsics;
+use skil_kinematics::{FingerLayout, GripperLayout, ModelLayout, RobotModel};
 use skil_sim::{RayCamera, SimEnvironment};
 
 const HOME: [f64; 7] = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785];

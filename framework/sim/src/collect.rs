@@ -3,14 +3,14 @@
 
 use std::path::Path;
 
-use skil_core::dataset::{
+use skil_core::plugin::{EpisodeSetup, PluginError, RobotInfo, Split};
+use skil_core::spec::TaskSpec;
+use skil_core::types::SegmentLabels;
+use skil_dataset::{
     CameraMeta, DatasetError, DatasetHeader, DatasetMeta, DatasetWriter, EpisodeData, EpisodeInfo,
     spec_hash,
 };
-use skil_core::plugin::{EpisodeSetup, PluginError, RobotInfo, Split};
-use skil_core::runtime::{EpisodeEnd, RecordLayout, Runtime};
-use skil_core::spec::TaskSpec;
-use skil_core::types::SegmentLabels;
+use skil_runtime::{EpisodeEnd, RecordLayout, Runtime};
 
 use crate::expert::ExpertStatus;
 use crate::run::SimRun;

@@ -4,14 +4,14 @@
 
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{ScheduleLabel, SingleThreadedExecutor};
-use skil_core::kinematics::RobotModel;
 use skil_core::plugin::{
     Environment, EpisodeSetup, JointBackend, ParamReader, PluginError, PluginResult, Registry,
     Split, TaskStatus, kind,
 };
-use skil_core::runtime::SkilSet;
 use skil_core::spec::{Predicate, SpecError, SpecErrors, TaskSpec};
 use skil_core::types::{CameraFrame, RobotDescription};
+use skil_kinematics::RobotModel;
+use skil_runtime::SkilSet;
 
 use crate::camera::{RayCamera, RenderScene};
 use crate::error::{SimError, SimResult};

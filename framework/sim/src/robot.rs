@@ -14,10 +14,10 @@ use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use bevy_ecs::prelude::*;
 use nalgebra::Isometry3;
 use rapier3d::prelude::*;
-use skil_core::kinematics::convert_glam::{isometry_from_pose, isometry_to_pose, vector_to_glam};
-use skil_core::kinematics::{JointKind as UrdfJointKind, RobotModel};
 use skil_core::plugin::{JointBackend, PluginError, PluginResult};
 use skil_core::types::RobotDescription;
+use skil_kinematics::convert_glam::{isometry_from_pose, isometry_to_pose, vector_to_glam};
+use skil_kinematics::{JointKind as UrdfJointKind, RobotModel};
 
 use crate::colour::Rgb;
 use crate::error::{SimError, SimResult};
@@ -38,7 +38,7 @@ const DEFAULT_FINGER_FORCE: f64 = 40.0;
 
 /// The kinematic model of a described robot and its full home configuration.
 pub fn described_robot(robot: &RobotDescription) -> PluginResult<(RobotModel, Vec<f64>)> {
-    let fail = |e: skil_core::kinematics::KinematicsError| {
+    let fail = |e: skil_kinematics::KinematicsError| {
         PluginError::failed("sim", format!("robot `{}`: {e}", robot.urdf_source))
     };
     let model = RobotModel::from_description(robot).map_err(fail)?;
@@ -278,7 +278,7 @@ pub fn spawn_robot(
                     j.kind.as_str()
                 )));
             }
-            let limits = j.limits.unwrap_or(skil_core::kinematics::JointLimits {
+            let limits = j.limits.unwrap_or(skil_kinematics::JointLimits {
                 lower: 0.0,
                 upper: 0.0,
                 velocity: 0.0,

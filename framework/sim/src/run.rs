@@ -7,9 +7,9 @@
 use std::sync::MutexGuard;
 
 use skil_core::plugin::{EpisodeSetup, Policy, Registry, Robot, RobotInfo, kind};
-use skil_core::runtime::{Runtime, RuntimeError, Supplied};
 use skil_core::spec::{SpecErrors, TaskSpec};
 use skil_core::types::CameraFrame;
+use skil_runtime::{Runtime, RuntimeError, Supplied};
 
 use crate::env::SimEnvironment;
 use crate::expert::Expert;

@@ -1,5 +1,5 @@
 //! Primitive collider shapes of object parts, in the part's own frame (z up, like the URDF
-//! primitives of `skil_core::kinematics`), and their parry3d shapes.
+//! primitives of `skil_kinematics`), and their parry3d shapes.
 
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use parry3d::math::Vector;
@@ -121,7 +121,7 @@ impl PartShape {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use skil_core::kinematics::convert_glam::isometry_to_pose;
+    use skil_kinematics::convert_glam::isometry_to_pose;
 
     #[test]
     fn cylinder_runs_along_z() {

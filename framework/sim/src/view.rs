@@ -3,7 +3,7 @@
 
 use bevy_ecs::prelude::*;
 use nalgebra::Isometry3;
-use skil_core::kinematics::convert_glam::isometry_from_pose;
+use skil_kinematics::convert_glam::isometry_from_pose;
 
 use crate::camera::RenderItem;
 use crate::error::{SimError, SimResult};

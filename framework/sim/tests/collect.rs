@@ -5,9 +5,9 @@ mod common;
 use std::path::Path;
 
 use common::{registry, task_path};
-use skil_core::dataset::Dataset;
 use skil_core::plugin::{EpisodeSetup, Split};
 use skil_core::spec::TaskSpec;
+use skil_dataset::Dataset;
 use skil_sim::{CollectOptions, SimRun, collect, run_expert_episode};
 
 fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
@@ -109,7 +109,7 @@ fn an_expert_episode_ends_in_success_through_the_runtime() {
             break end;
         }
     };
-    assert_eq!(end, skil_core::runtime::EpisodeEnd::Success);
+    assert_eq!(end, skil_runtime::EpisodeEnd::Success);
     assert!(run.runtime().steps() < u64::from(run.max_steps()));
     assert!(run.runtime().last_action().is_some());
 }

@@ -13,7 +13,7 @@
 //!   gives byte-identical files however many metadata entries there are (the `safetensors`
 //!   crate keeps metadata in a `HashMap`).
 //!
-//! Writing a file is the caller's: `skil_core::dataset::write_atomic` renames a finished
+//! Writing a file is the caller's: `skil_dataset::write_atomic` renames a finished
 //! temporary into place.
 
 #![warn(missing_docs)]

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 use burn::tensor::Device;
 use serde::{Deserialize, Serialize};
-use skil_core::dataset::write_atomic;
+use skil_dataset::write_atomic;
 use skil_nn::NnError;
 use skil_nn::params::{NamedTensors, load_params};
 use skil_tensor_io::{Dtype, TensorFile, TensorWriter};

@@ -5,8 +5,8 @@ use burn::tensor::{Bool, Device, Tensor, TensorData};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use skil_core::dataset::EpisodeData;
-use skil_core::keypoints::EpisodeDescriptors;
+use skil_dataset::EpisodeData;
+use skil_keypoints::EpisodeDescriptors;
 use skil_nn::MinMaxNormalizer;
 
 use crate::{PolicyError, SkilPolicyConfig};

@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use image::{Rgb, RgbImage};
-use skil_core::dataset::write_atomic;
+use skil_dataset::write_atomic;
 
 use crate::{LossRecord, PolicyError};
 

@@ -252,7 +252,7 @@ pub fn train(
     let out = options.out_dir.clone();
     std::fs::create_dir_all(&out).map_err(|e| PolicyError::io(&out, e))?;
     // Partial checkpoints of a killed run go before anything is read or written here.
-    skil_core::dataset::remove_stale_temporaries(&out).map_err(|e| PolicyError::io(&out, e))?;
+    skil_dataset::remove_stale_temporaries(&out).map_err(|e| PolicyError::io(&out, e))?;
     let last_path = out.join(LAST_CHECKPOINT);
     let best_path = out.join(BEST_CHECKPOINT);
 

@@ -56,7 +56,7 @@ fn settings() -> TrainSettings {
 }
 
 fn dead_pid() -> u32 {
-    skil_core::dataset::unheld_pid()
+    skil_dataset::unheld_pid()
 }
 
 fn names(dir: &std::path::Path) -> Vec<String> {

@@ -11,7 +11,7 @@ mod plugin;
 #[cfg(test)]
 mod tests;
 
-use skil_core::kinematics::{KinematicsError, ModelLayout, RobotModel};
+use skil_kinematics::{KinematicsError, ModelLayout, RobotModel};
 
 pub use plugin::{Allegro, AllegroConfig};
 

@@ -1,14 +1,12 @@
 //! The `allegro-sim` action space: DexArt's 22-d action mapped to arm and hand joint targets.
 
 use nalgebra::{DMatrix, DVector};
-use skil_core::hal::{
-    LIMIT_SLACK, backend_param, common_param_docs, joint_vector_param, positive_param,
-};
-use skil_core::kinematics::{JointLimits, RobotModel};
 use skil_core::plugin::{
     ParamDoc, ParamReader, PluginError, PluginResult, Registry, Robot, RobotInfo, kind,
 };
 use skil_core::types::{Command, RobotDescription, RobotHome, RobotState, TcpTarget};
+use skil_hal::{LIMIT_SLACK, backend_param, common_param_docs, joint_vector_param, positive_param};
+use skil_kinematics::{JointLimits, RobotModel};
 
 use super::{HOME, NAME, URDF, URDF_PATH};
 
@@ -94,7 +92,7 @@ impl AllegroConfig {
 }
 
 /// The xArm6 + Allegro action space with DexArt's semantics (the HAL around it is
-/// [`skil_core::hal::Hal`]).
+/// [`skil_hal::Hal`]).
 #[derive(Debug)]
 pub struct Allegro {
     model: RobotModel,

@@ -2,10 +2,10 @@
 
 use nalgebra::Vector3;
 use proptest::prelude::*;
-use skil_core::hal::Hal;
 use skil_core::plugin::{Registry, kind};
-use skil_core::safety::{CommandGuard, SafetyConfig, SafetyGuard, Verdict};
 use skil_core::types::Command;
+use skil_hal::Hal;
+use skil_safety::{CommandGuard, SafetyConfig, SafetyGuard, Verdict};
 
 use super::*;
 

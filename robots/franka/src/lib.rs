@@ -6,7 +6,7 @@
 //! defaults, and the paper's real-robot action space: an absolute TCP pose plus gripper width, or
 //! a delta mode.
 //!
-//! Lifecycle, state and commands are skil-core's one HAL (`skil_core::hal::Hal`), built from
+//! Lifecycle, state and commands are skil-core's one HAL (`skil_hal::Hal`), built from
 //! this plugin's description; physics and a real driver plug in behind its
 //! [`skil_core::plugin::JointBackend`].
 
@@ -15,9 +15,7 @@ mod plugin;
 #[cfg(test)]
 mod tests;
 
-use skil_core::kinematics::{
-    FingerLayout, GripperLayout, KinematicsError, ModelLayout, RobotModel,
-};
+use skil_kinematics::{FingerLayout, GripperLayout, KinematicsError, ModelLayout, RobotModel};
 
 pub use plugin::{ActionMode, Franka, FrankaConfig};
 

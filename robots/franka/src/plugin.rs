@@ -1,16 +1,14 @@
 //! The `franka` action space: absolute or delta TCP poses mapped to joint targets through IK.
 
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
-use skil_core::hal::{
-    LIMIT_SLACK, backend_param, common_param_docs, joint_vector_param, positive_param,
-};
-use skil_core::kinematics::{IkOptions, RobotModel};
 use skil_core::plugin::{
     ParamDoc, ParamReader, PluginError, PluginResult, Registry, Robot, RobotInfo, kind,
 };
 use skil_core::types::{
     Command, GripperCommand, RobotDescription, RobotHome, RobotState, TcpTarget,
 };
+use skil_hal::{LIMIT_SLACK, backend_param, common_param_docs, joint_vector_param, positive_param};
+use skil_kinematics::{IkOptions, RobotModel};
 
 use super::{HOME, MAX_WIDTH, NAME, URDF, URDF_PATH};
 
@@ -137,7 +135,7 @@ impl FrankaConfig {
     }
 }
 
-/// The Panda's action space (the HAL around it is [`skil_core::hal::Hal`]).
+/// The Panda's action space (the HAL around it is [`skil_hal::Hal`]).
 #[derive(Debug)]
 pub struct Franka {
     model: RobotModel,

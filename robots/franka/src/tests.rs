@@ -2,10 +2,10 @@
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use proptest::prelude::*;
-use skil_core::hal::Hal;
 use skil_core::plugin::{Lifecycle, Registry, kind};
-use skil_core::safety::{CommandGuard, SafetyConfig, SafetyGuard, Verdict};
 use skil_core::types::{Command, GripperCommand};
+use skil_hal::Hal;
+use skil_safety::{CommandGuard, SafetyConfig, SafetyGuard, Verdict};
 
 use super::*;
 
@@ -159,7 +159,7 @@ fn bad_actions_and_commands_are_errors() {
         panic!("IK failure accepted")
     };
     assert!(
-        matches!(reason, skil_core::safety::Rejection::IkFailed { .. }),
+        matches!(reason, skil_safety::Rejection::IkFailed { .. }),
         "{reason:?}"
     );
     assert!(reason.to_string().starts_with("IK failed"), "{reason}");

@@ -15,9 +15,7 @@ mod plugin;
 mod tests;
 
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
-use skil_core::kinematics::{
-    FingerLayout, GripperLayout, KinematicsError, ModelLayout, RobotModel,
-};
+use skil_kinematics::{FingerLayout, GripperLayout, KinematicsError, ModelLayout, RobotModel};
 
 pub use plugin::{Sawyer, SawyerConfig};
 

@@ -1,16 +1,14 @@
 //! The `sawyer-sim` action space: MetaWorld's 4-d action mapped to joint targets through IK.
 
 use nalgebra::{Isometry3, Translation3, Vector3};
-use skil_core::hal::{
-    LIMIT_SLACK, backend_param, common_param_docs, joint_vector_param, positive_param,
-};
-use skil_core::kinematics::{IkOptions, RobotModel};
 use skil_core::plugin::{
     ParamDoc, ParamReader, PluginError, PluginResult, Registry, Robot, RobotInfo, kind,
 };
 use skil_core::types::{
     Command, GripperCommand, RobotDescription, RobotHome, RobotState, TcpTarget,
 };
+use skil_hal::{LIMIT_SLACK, backend_param, common_param_docs, joint_vector_param, positive_param};
+use skil_kinematics::{IkOptions, RobotModel};
 
 use super::{
     ACTION_SCALE, HOME, MAX_WIDTH, NAME, URDF, URDF_PATH, WORKSPACE_MAX, WORKSPACE_MIN,
@@ -132,7 +130,7 @@ impl SawyerConfig {
 }
 
 /// The Sawyer's action space with MetaWorld's semantics (the HAL around it is
-/// [`skil_core::hal::Hal`]).
+/// [`skil_hal::Hal`]).
 #[derive(Debug)]
 pub struct Sawyer {
     model: RobotModel,

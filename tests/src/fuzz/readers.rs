@@ -5,10 +5,10 @@
 
 use std::path::Path;
 
-use skil_core::dataset::{Dataset, META_FILE};
-use skil_core::kinematics::{ModelLayout, RobotModel, UrdfTree, describe};
 use skil_core::plugin::Registry;
 use skil_core::spec::TaskSpec;
+use skil_dataset::{Dataset, META_FILE};
+use skil_kinematics::{ModelLayout, RobotModel, UrdfTree, describe};
 use skil_policy_skil::SkilPolicy;
 use skil_sim::SimRun;
 

@@ -4,14 +4,12 @@
 use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Vector3};
-use skil_core::dataset::{
-    CameraMeta, DatasetHeader, DatasetWriter, EpisodeData, EpisodeInfo, META_FILE,
-};
-use skil_core::kinematics::ModelLayout;
 use skil_core::types::{
     CameraExtrinsics, CameraFrame, CameraIntrinsics, DepthImage, RgbImage, SegmentLabel,
     SegmentLabels, SegmentationImage,
 };
+use skil_dataset::{CameraMeta, DatasetHeader, DatasetWriter, EpisodeData, EpisodeInfo, META_FILE};
+use skil_kinematics::ModelLayout;
 use skil_policy_skil::{Checkpoint, PolicyNormalizer, SkilModel, SkilPolicyConfig, TrainEpisode};
 
 /// The repository root.

@@ -1,6 +1,6 @@
 //! `skil describe SPEC --dataset DIR`: the descriptors of every frame of every episode, computed
 //! once and cached beside the dataset (`DIR/descriptors/<key>.safetensors`, keyed by backbone,
-//! weights and reference; see `skil_core::keypoints::cache`), where training finds them.
+//! weights and reference; see `skil_keypoints::cache`), where training finds them.
 //!
 //! Every episode file is checked against its hash in `meta.json` first, so a changed episode fails
 //! at once (as it does in `skil train`); only episodes that are new or changed are described.
@@ -8,7 +8,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use skil_core::keypoints::CacheStatus;
+use skil_keypoints::CacheStatus;
 use skil_pipeline::{DescribeOptions, Pipeline};
 
 /// Arguments of `skil describe`.

@@ -9,10 +9,10 @@ use std::time::Instant;
 
 use anyhow::Context;
 use indicatif::ProgressBar;
-use skil_core::dataset::Dataset;
-use skil_core::keypoints::Matcher;
 use skil_core::plugin::Registry;
 use skil_core::types::Pixel;
+use skil_dataset::Dataset;
+use skil_keypoints::Matcher;
 use skil_pipeline::overlay;
 use skil_pipeline::spec::{dt, extractor, load_reference, load_spec, reference_path};
 

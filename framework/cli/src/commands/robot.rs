@@ -4,10 +4,10 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use skil_core::kinematics::{
+use skil_core::plugin::{Registry, kind};
+use skil_kinematics::{
     ModelLayout, RobotModel, describe, fk_report, ik_report, pose_from_xyz_wxyz,
 };
-use skil_core::plugin::{Registry, kind};
 
 /// Arguments of `skil robot`.
 #[derive(clap::Args, Debug)]

@@ -95,7 +95,7 @@ pub struct RobotInfo {
 
 /// A robot plugin: its body ([`Robot::description`]: URDF, TCP and gripper layout, home, control
 /// period) and its action space. Lifecycle, state and command interfaces and the joint backend
-/// are the host's one HAL (`skil_core::hal::Hal`), built around the plugin from its description.
+/// are the host's one HAL (`skil_hal::Hal`), built around the plugin from its description.
 pub trait Robot: Send {
     /// Name and dimensions.
     fn info(&self) -> RobotInfo;
@@ -177,7 +177,7 @@ pub trait Environment: Send {
     fn status(&mut self) -> PluginResult<TaskStatus>;
     /// Puts the robot `robot` describes into the environment and returns the joint backend that
     /// should execute its commands (a simulator's own joints), or `None` to keep the HAL's
-    /// backend. Called once by [`crate::runtime::Runtime::from_spec`]; the default changes
+    /// backend. Called once by `skil_runtime::Runtime::from_spec`; the default changes
     /// nothing.
     fn connect_robot(
         &mut self,

@@ -596,7 +596,7 @@ pub struct SafetySection {
 }
 
 /// An axis-aligned box `{ min, max }` in the robot base frame, metres: `[safety] workspace`,
-/// the box the guard keeps the TCP in (`skil_core::safety` adds its geometry).
+/// the box the guard keeps the TCP in (`skil_safety` adds its geometry).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WorkspaceBox {
@@ -607,7 +607,7 @@ pub struct WorkspaceBox {
 }
 
 /// A static primitive obstacle in the robot base frame: an entry of `[safety] obstacles`, as
-/// the guard uses it (`skil_core::safety` adds its solid and pose).
+/// the guard uses it (`skil_safety` adds its solid and pose).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Obstacle {
@@ -640,6 +640,24 @@ pub enum Obstacle {
         #[serde(default)]
         rpy: [f64; 3],
     },
+}
+
+impl WorkspaceBox {
+    /// Whether point `p` lies inside or on the box.
+    pub fn contains(&self, p: &nalgebra::Vector3<f64>) -> bool {
+        (0..3).all(|i| p[i] >= self.min[i] && p[i] <= self.max[i])
+    }
+}
+
+impl Obstacle {
+    /// `box`, `sphere` or `cylinder`, for messages.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Obstacle::Box { .. } => "box",
+            Obstacle::Sphere { .. } => "sphere",
+            Obstacle::Cylinder { .. } => "cylinder",
+        }
+    }
 }
 
 mod defaults {

@@ -43,7 +43,8 @@ pub struct ShapeError {
 }
 
 impl ShapeError {
-    pub(crate) fn new(
+    /// A shape error: `what` had `actual` where `expected` was required.
+    pub fn new(
         what: impl Into<String>,
         expected: impl std::fmt::Display,
         actual: impl std::fmt::Display,

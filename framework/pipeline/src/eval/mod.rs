@@ -10,12 +10,12 @@ mod report;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use skil_core::dataset::DatasetWriter;
-use skil_core::keypoints::{DepthConfig, KeypointPerception};
 use skil_core::plugin::{Environment, EpisodeSetup, PluginContext, Split, kind};
-use skil_core::runtime::{EpisodeEnd, LatestFrame, RecordLayout, RobotPlugin, Runtime, Supplied};
 use skil_core::spec::TaskSpec;
 use skil_core::types::RgbImage;
+use skil_dataset::DatasetWriter;
+use skil_keypoints::{DepthConfig, KeypointPerception};
+use skil_runtime::{EpisodeEnd, LatestFrame, RecordLayout, RobotPlugin, Runtime, Supplied};
 
 pub use report::{
     Cell, EpisodeResult, EvalReport, InstanceCell, REPORT_JSON, REPORT_MD, STAGES, StageLatency,
@@ -346,7 +346,7 @@ pub fn evaluate(
                         frames.push(f.rgb.clone());
                     }
                     if let Some(end) = end {
-                        break (end, rt.world().resource::<skil_core::runtime::Clock>().tick);
+                        break (end, rt.world().resource::<skil_runtime::Clock>().tick);
                     }
                 },
             };

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use serde::Serialize;
-use skil_core::runtime::{LatencySummary, Metrics};
+use skil_runtime::{LatencySummary, Metrics};
 
 /// File name of the JSON report in its folder.
 pub const REPORT_JSON: &str = "report.json";
@@ -235,8 +235,8 @@ pub fn write_report(r: &EvalReport, dir: &Path) -> anyhow::Result<(PathBuf, Path
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let json = dir.join(REPORT_JSON);
     let md = dir.join(REPORT_MD);
-    skil_core::dataset::write_atomic(&json, serde_json::to_string_pretty(r)?.as_bytes())?;
-    skil_core::dataset::write_atomic(&md, markdown(r).as_bytes())?;
+    skil_dataset::write_atomic(&json, serde_json::to_string_pretty(r)?.as_bytes())?;
+    skil_dataset::write_atomic(&md, markdown(r).as_bytes())?;
     Ok((json, md))
 }
 

@@ -1,7 +1,7 @@
 //! Reading the position of an object's joint from the poses of its two bodies.
 
 use nalgebra::Isometry3;
-use skil_core::kinematics::convert_glam::isometry_from_pose;
+use skil_kinematics::convert_glam::isometry_from_pose;
 
 use super::{ObjectJoint, Physics};
 use crate::objects::JointKind;

@@ -5,7 +5,7 @@ use std::sync::Arc;
 use bevy_ecs::prelude::*;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion};
 use rapier3d::prelude::*;
-use skil_core::kinematics::convert_glam::{isometry_to_pose, vector_to_glam};
+use skil_kinematics::convert_glam::{isometry_to_pose, vector_to_glam};
 
 use super::friction::{FrictionJoint, FrictionJoints};
 use super::{ObjectJoint, Physics, SceneObject, SimBody};

@@ -6,7 +6,7 @@ use std::sync::Arc;
 use bevy_ecs::prelude::*;
 use nalgebra::{Isometry3, Vector3};
 use rapier3d::prelude::Vector as GVec;
-use skil_core::kinematics::convert_glam::isometry_from_pose;
+use skil_kinematics::convert_glam::isometry_from_pose;
 use toml::Table;
 
 use super::*;

@@ -4,10 +4,10 @@
 use std::path::Path;
 
 use nalgebra::{Isometry3, Vector3};
-use skil_core::kinematics::{FingerLayout, GripperLayout, IkOptions, ModelLayout, RobotModel};
 use skil_core::plugin::JointBackend;
 use skil_core::plugin::{EpisodeSetup, Split};
 use skil_core::spec::TaskSpec;
+use skil_kinematics::{FingerLayout, GripperLayout, IkOptions, ModelLayout, RobotModel};
 
 use crate::env::SimEnvironment;
 

@@ -153,7 +153,7 @@ mod tests {
     use super::*;
     use crate::load::sha256_hex;
     use crate::weights::cache_path;
-    use skil_core::dataset::write_atomic;
+    use skil_dataset::write_atomic;
 
     #[test]
     fn list_shows_cached_files_with_their_recorded_hash() {

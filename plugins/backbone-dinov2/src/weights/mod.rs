@@ -19,8 +19,8 @@
 
 use std::path::{Path, PathBuf};
 
-use skil_core::dataset::DatasetError;
-use skil_core::dataset::atomic::TemporaryDir;
+use skil_dataset::DatasetError;
+use skil_dataset::atomic::TemporaryDir;
 
 use crate::config::DinoV2Config;
 use crate::load::{LoadError, checksum_path, load_safetensors_bytes, sha256_hex};
@@ -230,7 +230,7 @@ pub fn fetch_with(
     })?;
     std::fs::create_dir_all(home).map_err(cache_folder(home, "create"))?;
     // What a killed fetch left (its download folder, partial files) goes, even on a cache hit.
-    skil_core::dataset::remove_stale_temporaries(home).map_err(dataset_io(home))?;
+    skil_dataset::remove_stale_temporaries(home).map_err(dataset_io(home))?;
     let target = cache_path(name, home);
     if let (Ok(bytes), Ok(recorded)) = (
         std::fs::read(&target),
@@ -255,7 +255,7 @@ pub fn fetch_with(
     load_safetensors_bytes(&config, &bytes, &target, &device)?;
     let sha = sha256_hex(&bytes);
     let write = |path: &Path, bytes: &[u8]| {
-        skil_core::dataset::write_atomic(path, bytes).map_err(dataset_io(path))
+        skil_dataset::write_atomic(path, bytes).map_err(dataset_io(path))
     };
     write(&target, &bytes)?;
     write(
@@ -350,7 +350,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let home = dir.path().join("cache");
         std::fs::create_dir(&home).unwrap();
-        let dead = skil_core::dataset::unheld_pid();
+        let dead = skil_dataset::unheld_pid();
         // A fetch killed mid-download, and one killed while writing the converted file.
         let download = home.join(format!(".fetch-dinov2-small.tmp-{dead}"));
         std::fs::create_dir(&download).unwrap();

@@ -1,0 +1,164 @@
+//! Writing a dataset folder, one episode at a time.
+
+use std::path::{Path, PathBuf};
+
+use sha2::{Digest, Sha256};
+
+use super::episode::EpisodeData;
+use super::meta::{DatasetHeader, DatasetMeta, EpisodeInfo, EpisodeMeta, episode_file_name};
+use super::{DatasetError, META_FILE, remove_stale_temporaries, write_atomic};
+use skil_core::spec::TaskSpec;
+
+/// Hex sha256 of the text of a spec and every file it `extends`, most derived first (each file's
+/// length, then its bytes, so two chains cannot collide by moving text between files). Paths are
+/// not hashed: the same spec in another folder has the same hash.
+pub fn spec_hash(spec: &TaskSpec) -> Result<String, DatasetError> {
+    let mut h = Sha256::new();
+    for path in spec.files() {
+        let text = std::fs::read(path).map_err(|e| DatasetError::io(path, e))?;
+        h.update((text.len() as u64).to_le_bytes());
+        h.update(&text);
+    }
+    Ok(hex(&h.finalize()))
+}
+
+pub(super) fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Writes episodes into a dataset folder. `meta.json` is rewritten (atomically) after every
+/// episode, so the folder is a complete dataset of the episodes written so far at every moment.
+#[derive(Debug)]
+pub struct DatasetWriter {
+    dir: PathBuf,
+    meta: DatasetMeta,
+}
+
+impl DatasetWriter {
+    /// Creates `dir` (and its parents) for a new dataset. The temporaries of killed writers are
+    /// removed first; a folder that still holds files is refused unless `overwrite`; then the
+    /// previous dataset's `meta.json` and episode files are removed (other files are left alone).
+    pub fn create(
+        dir: &Path,
+        header: DatasetHeader,
+        overwrite: bool,
+    ) -> Result<Self, DatasetError> {
+        std::fs::create_dir_all(dir).map_err(|e| DatasetError::io(dir, e))?;
+        remove_stale_temporaries(dir)?;
+        let entries: Vec<PathBuf> = std::fs::read_dir(dir)
+            .map_err(|e| DatasetError::io(dir, e))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .collect();
+        if !entries.is_empty() {
+            if !overwrite {
+                return Err(DatasetError::NotEmpty {
+                    path: dir.to_path_buf(),
+                    entries: entries.len(),
+                });
+            }
+            for p in entries.iter().filter(|p| is_dataset_file(p)) {
+                std::fs::remove_file(p).map_err(|e| DatasetError::io(p, e))?;
+            }
+        }
+        let writer = Self {
+            dir: dir.to_path_buf(),
+            meta: DatasetMeta::new(header),
+        };
+        writer.write_meta()?;
+        Ok(writer)
+    }
+
+    /// The dataset folder.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// The metadata written so far.
+    pub fn meta(&self) -> &DatasetMeta {
+        &self.meta
+    }
+
+    /// Appends an episode: its file first, then the updated `meta.json`. Returns its entry.
+    pub fn write_episode(
+        &mut self,
+        episode: &EpisodeData,
+        info: EpisodeInfo,
+    ) -> Result<&EpisodeMeta, DatasetError> {
+        let index = self.meta.episodes.len();
+        let file = episode_file_name(index);
+        let path = self.dir.join(&file);
+        self.check(episode, &path)?;
+        let bytes = episode.to_bytes(&path)?;
+        let sha256 = hex(&Sha256::digest(&bytes));
+        write_atomic(&path, &bytes)?;
+        self.meta.episodes.push(EpisodeMeta {
+            embodiment: info.embodiment,
+            file,
+            frames: episode.frames(),
+            has_actions: episode.action_dim().is_some(),
+            has_segmentation: episode.has_segmentation(),
+            index,
+            labels: info.labels,
+            seed: info.seed,
+            sha256,
+            situation: info.situation,
+            split: info.split,
+            success: info.success,
+        });
+        self.write_meta()?;
+        Ok(&self.meta.episodes[index])
+    }
+
+    /// Ends writing and returns the final metadata.
+    pub fn finish(self) -> DatasetMeta {
+        self.meta
+    }
+
+    fn check(&self, ep: &EpisodeData, path: &Path) -> Result<(), DatasetError> {
+        let cam = &self.meta.camera;
+        if (ep.width(), ep.height()) != (cam.width, cam.height) {
+            return Err(DatasetError::shape(
+                format!("{} images", path.display()),
+                format!("{}×{} (the dataset's camera)", cam.width, cam.height),
+                format!("{}×{}", ep.width(), ep.height()),
+            ));
+        }
+        if ep.state_dim() != self.meta.dims.state {
+            return Err(DatasetError::shape(
+                format!("{} state", path.display()),
+                format!("{} values (the dataset's state size)", self.meta.dims.state),
+                format!("{} values", ep.state_dim()),
+            ));
+        }
+        if let Some(a) = ep.action_dim()
+            && a != self.meta.dims.action
+        {
+            return Err(DatasetError::shape(
+                format!("{} action", path.display()),
+                format!(
+                    "{} values (the dataset's action size)",
+                    self.meta.dims.action
+                ),
+                format!("{a} values"),
+            ));
+        }
+        Ok(())
+    }
+
+    fn write_meta(&self) -> Result<(), DatasetError> {
+        let path = self.dir.join(META_FILE);
+        let mut json = serde_json::to_vec_pretty(&self.meta)
+            .map_err(|e| DatasetError::format(&path, e.to_string()))?;
+        json.push(b'\n');
+        write_atomic(&path, &json)
+    }
+}
+
+/// Whether `p` is a file a previous dataset in this folder wrote.
+fn is_dataset_file(p: &Path) -> bool {
+    let Some(name) = p.file_name().and_then(|n| n.to_str()) else {
+        return false;
+    };
+    p.is_file()
+        && (name == META_FILE || (name.starts_with("episode_") && name.ends_with(".safetensors")))
+}

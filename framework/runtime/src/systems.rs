@@ -1,0 +1,271 @@
+//! The framework's systems, one per stage of the tick. Each does nothing when the plugin it
+//! drives is absent, so a host can provide that part itself.
+
+use std::time::Instant;
+
+use bevy_ecs::prelude::*;
+
+use super::state::*;
+use super::{Metrics, SkilSet};
+use skil_core::types::{Command, ObsFrame};
+use skil_safety::Verdict;
+
+fn fault(faults: &mut Faults, set: SkilSet, message: impl std::fmt::Display) {
+    faults.0.push(Fault {
+        set,
+        message: message.to_string(),
+    });
+}
+
+/// Whether the current episode still runs.
+fn running(episode: &Episode) -> bool {
+    episode.end.is_none()
+}
+
+/// `Sense`: the robot plugin's state into [`SensedState`].
+pub(super) fn sense_robot(
+    robot: Option<ResMut<RobotPlugin>>,
+    mut sensed: Query<&mut SensedState, With<RobotEntity>>,
+    clock: Res<Clock>,
+    mut faults: ResMut<Faults>,
+) {
+    let (Some(mut robot), Ok(mut sensed)) = (robot, sensed.single_mut()) else {
+        return;
+    };
+    match robot.get().state() {
+        Ok(mut s) => {
+            s.stamp = clock.time;
+            sensed.0 = s;
+        }
+        Err(e) => fault(&mut faults, SkilSet::Sense, format!("robot state: {e}")),
+    }
+}
+
+/// `Sense`: the environment's camera render into [`LatestFrame`].
+pub(super) fn sense_camera(
+    env: Option<ResMut<EnvironmentPlugin>>,
+    mut frames: Query<&mut LatestFrame, With<CameraEntity>>,
+    mut metrics: ResMut<Metrics>,
+    clock: Res<Clock>,
+    mut faults: ResMut<Faults>,
+) {
+    let (Some(mut env), Ok(mut frame)) = (env, frames.single_mut()) else {
+        return;
+    };
+    let t0 = Instant::now();
+    match env.get().render() {
+        Ok(mut f) => {
+            f.stamp = clock.time;
+            frame.0 = Some(f);
+        }
+        Err(e) => fault(&mut faults, SkilSet::Sense, format!("camera render: {e}")),
+    }
+    metrics.record_stage("render", t0.elapsed().as_secs_f64());
+}
+
+/// `Perceive`: descriptors of the latest frame.
+pub(super) fn perceive(
+    perception: Option<ResMut<PerceptionStage>>,
+    mut cameras: Query<(&LatestFrame, &mut LatestDescriptors), With<CameraEntity>>,
+    mut metrics: ResMut<Metrics>,
+    mut faults: ResMut<Faults>,
+) {
+    let (Some(mut perception), Ok((frame, mut out))) = (perception, cameras.single_mut()) else {
+        return;
+    };
+    let Some(frame) = &frame.0 else {
+        return;
+    };
+    let t0 = Instant::now();
+    let perception = perception.get();
+    match perception.perceive(frame) {
+        Ok(d) => out.0 = Some(d),
+        Err(e) => fault(&mut faults, SkilSet::Perceive, format!("perception: {e}")),
+    }
+    perception.record_metrics(&mut metrics);
+    metrics.record_stage("perception", t0.elapsed().as_secs_f64());
+}
+
+/// `Decide`: append the observation, refill the action queue from the policy when it is empty,
+/// and map the next action to a [`ProposedCommand`].
+#[allow(clippy::too_many_arguments)]
+pub(super) fn decide(
+    policy: Option<ResMut<PolicyPlugin>>,
+    robot: Option<ResMut<RobotPlugin>>,
+    mut robots: Query<
+        (
+            &SensedState,
+            &mut ProposedCommand,
+            Option<&mut DecidedAction>,
+        ),
+        With<RobotEntity>,
+    >,
+    cameras: Query<&LatestDescriptors, With<CameraEntity>>,
+    mut obs: ResMut<Observations>,
+    mut queue: ResMut<ActionQueue>,
+    episode: Res<Episode>,
+    clock: Res<Clock>,
+    mut metrics: ResMut<Metrics>,
+    mut faults: ResMut<Faults>,
+) {
+    let Ok((state, mut proposed, decided)) = robots.single_mut() else {
+        return;
+    };
+    proposed.0 = None;
+    // Hosts that spawn their own robot entity may leave the decided action out.
+    let mut decided = decided.map(|d| d.into_inner());
+    if let Some(d) = decided.as_mut() {
+        d.0 = None;
+    }
+    if !running(&episode) {
+        return;
+    }
+    obs.0.push(ObsFrame {
+        descriptors: cameras.single().ok().and_then(|d| d.0.clone()),
+        robot_state: state.0.vector(),
+        stamp: clock.time,
+    });
+    obs.0.set_latest_state(state.0.clone());
+    if queue.0.is_empty()
+        && let Some(mut policy) = policy
+    {
+        let t0 = Instant::now();
+        match policy.get().act(&obs.0) {
+            Ok(chunk) => queue.0.extend(chunk.iter().map(<[f32]>::to_vec)),
+            Err(e) => fault(&mut faults, SkilSet::Decide, format!("policy: {e}")),
+        }
+        metrics.record_stage("policy", t0.elapsed().as_secs_f64());
+    }
+    let Some(action) = queue.0.pop_front() else {
+        return;
+    };
+    if let Some(d) = decided {
+        d.0 = Some(action.clone());
+    }
+    let command = match robot {
+        Some(mut robot) => robot.get().action_to_command(&action, &state.0),
+        // Without a robot plugin the action is read as joint position targets.
+        None => Ok(Command {
+            joint_targets: action.iter().map(|&a| a as f64).collect(),
+            hand_targets: Vec::new(),
+            ee_target: None,
+            gripper: None,
+        }),
+    };
+    match command {
+        Ok(c) => proposed.0 = Some(c),
+        Err(e) => fault(
+            &mut faults,
+            SkilSet::Decide,
+            format!("action to command: {e}"),
+        ),
+    }
+}
+
+/// `Guard`: the safety check. Accepted or clamped commands go to [`ActuatorCommand`]; a rejected
+/// command holds the last safe one.
+pub(super) fn guard(
+    mut guard: ResMut<GuardStage>,
+    mut robots: Query<(&SensedState, &ProposedCommand, &mut ActuatorCommand), With<RobotEntity>>,
+    mut last_safe: ResMut<LastSafeCommand>,
+    mut last_rejection: ResMut<LastRejection>,
+    mut metrics: ResMut<Metrics>,
+) {
+    let Ok((state, proposed, mut out)) = robots.single_mut() else {
+        return;
+    };
+    let Some(cmd) = &proposed.0 else {
+        out.0 = last_safe.0.clone();
+        return;
+    };
+    let t0 = Instant::now();
+    let verdict = guard.get().check(&state.0, cmd);
+    metrics.record_stage("guard", t0.elapsed().as_secs_f64());
+    let safe = match verdict {
+        Verdict::Accept => cmd.clone(),
+        Verdict::Clamp { command, reason } => {
+            metrics.count("guard_clamp");
+            tracing::debug!(%reason, "guard clamped a command");
+            command
+        }
+        Verdict::Reject { reason } => {
+            metrics.count("guard_reject");
+            tracing::warn!(%reason, "guard rejected a command; holding the last safe one");
+            last_rejection.0 = Some(reason.to_string());
+            out.0 = Some(
+                last_safe
+                    .0
+                    .clone()
+                    .unwrap_or_else(|| Command::hold(&state.0)),
+            );
+            return;
+        }
+    };
+    last_safe.0 = Some(safe.clone());
+    out.0 = Some(safe);
+}
+
+/// `Act`: the guarded command to the robot plugin.
+pub(super) fn act(
+    robot: Option<ResMut<RobotPlugin>>,
+    robots: Query<&ActuatorCommand, With<RobotEntity>>,
+    mut faults: ResMut<Faults>,
+) {
+    let (Some(mut robot), Ok(ActuatorCommand(Some(cmd)))) = (robot, robots.single()) else {
+        return;
+    };
+    if let Err(e) = robot.get().command(cmd) {
+        fault(&mut faults, SkilSet::Act, format!("robot command: {e}"));
+    }
+}
+
+/// `Step`: advance the environment by one control period.
+pub(super) fn step_environment(
+    env: Option<ResMut<EnvironmentPlugin>>,
+    clock: Res<Clock>,
+    mut metrics: ResMut<Metrics>,
+    mut faults: ResMut<Faults>,
+) {
+    let Some(mut env) = env else {
+        return;
+    };
+    let t0 = Instant::now();
+    if let Err(e) = env.get().step(clock.dt) {
+        fault(&mut faults, SkilSet::Step, format!("environment step: {e}"));
+    }
+    metrics.record_stage("physics", t0.elapsed().as_secs_f64());
+}
+
+/// `Evaluate`: success predicate, step limit, faults; then advance the clock.
+pub(super) fn evaluate(
+    env: Option<ResMut<EnvironmentPlugin>>,
+    mut episode: ResMut<Episode>,
+    mut clock: ResMut<Clock>,
+    mut faults: ResMut<Faults>,
+    mut metrics: ResMut<Metrics>,
+) {
+    if !running(&episode) {
+        return;
+    }
+    if let Some(mut env) = env {
+        match env.get().status() {
+            Ok(s) if s.success => episode.end = Some(EpisodeEnd::Success),
+            Ok(s) if s.failed => episode.end = Some(EpisodeEnd::Failed),
+            Ok(_) => {}
+            Err(e) => fault(&mut faults, SkilSet::Evaluate, format!("task status: {e}")),
+        }
+    }
+    if let Some(first) = faults.0.first() {
+        let reason = format!("{} set: {}", first.set.name(), first.message);
+        for f in faults.0.drain(..) {
+            metrics.count("plugin_error");
+            tracing::error!(set = f.set.name(), message = %f.message, "plugin error; episode fails");
+        }
+        episode.end = Some(EpisodeEnd::Fault(reason));
+    }
+    clock.tick += 1;
+    clock.time = clock.tick as f64 * clock.dt;
+    if episode.end.is_none() && clock.tick >= episode.max_steps {
+        episode.end = Some(EpisodeEnd::Timeout);
+    }
+}

@@ -1,0 +1,475 @@
+//! [`SafetyGuard`]: the URDF- and parry3d-based [`CommandGuard`].
+//!
+//! Order of the checks, cheapest first: numbers and lengths; joint limits (clamp within a
+//! tolerance, reject beyond); IK success (the command's `ee_target` against the FK of its joint
+//! targets); per-tick joint speed and TCP speed (scale the motion down: clamp); the workspace box
+//! and collisions at every sample of the joint-space path (reject).
+//!
+//! The path is sampled finely enough that no point of any link moves more than a third of the
+//! margin between samples (a bound from the joint changes and each joint's lever arm), so a
+//! path whose samples all keep the margin keeps at least a third of it everywhere, also between
+//! two moving links: an accepted command's swept path does not collide.
+
+use nalgebra::Isometry3;
+
+use skil_core::types::{Command, GripperCommand, RobotState};
+use skil_kinematics::{JointKind, JointLimits, RobotModel};
+
+use super::collision::CollisionWorld;
+use super::config::SafetyConfig;
+use super::{CommandGuard, Rejection, Verdict};
+
+/// Most samples one command's path may need; a longer motion is rejected (it cannot be a single
+/// tick of a sane controller, and checking it would blow the guard's time budget).
+pub const MAX_SWEEP_STEPS: usize = 4096;
+
+/// Finest sampling resolution (metres of link motion per sample) when the margin is tiny.
+const MIN_RESOLUTION: f64 = 1e-3;
+
+/// Counts of the guard's verdicts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct GuardStats {
+    /// Commands accepted as they were.
+    pub accepted: u64,
+    /// Commands changed to be safe.
+    pub clamped: u64,
+    /// Commands refused.
+    pub rejected: u64,
+}
+
+/// Checks each command against the robot model and the scene; see the module docs.
+#[derive(Debug, Clone)]
+pub struct SafetyGuard {
+    model: RobotModel,
+    config: SafetyConfig,
+    world: CollisionWorld,
+    limits: Vec<JointLimits>,
+    /// Largest change per tick of each joint (full order); infinite for the gripper fingers,
+    /// whose speed is the gripper's business.
+    step_limits: Vec<f64>,
+    /// Upper bound on the speed of any link point per unit speed of each joint (full order).
+    lever: Vec<f64>,
+    /// Metres of link motion allowed between two samples.
+    resolution: f64,
+    poses: Vec<Isometry3<f64>>,
+    stats: GuardStats,
+}
+
+/// For each joint of the full configuration: how fast any point of a link below it can move per
+/// unit speed of the joint (1 for prismatic joints; for revolute ones, the longest path from the
+/// joint's origin through the joint origins below it to the farthest solid).
+fn lever_arms(model: &RobotModel) -> Vec<f64> {
+    let tree = model.tree();
+    let reach: Vec<f64> = tree
+        .links
+        .iter()
+        .map(|l| l.collisions.iter().map(|c| c.reach()).fold(0.0, f64::max))
+        .collect();
+    let travel = |j: usize| -> f64 {
+        let joint = &tree.joints[j];
+        let t = joint.origin.translation.vector.norm();
+        match (joint.kind, joint.limits) {
+            (JointKind::Prismatic, Some(l)) => t + l.lower.abs().max(l.upper.abs()),
+            _ => t,
+        }
+    };
+    model
+        .movable_joints()
+        .iter()
+        .map(|&j| {
+            if tree.joints[j].kind == JointKind::Prismatic {
+                return 1.0;
+            }
+            let mut longest: f64 = 0.0;
+            for (d, r) in reach.iter().enumerate() {
+                let path = tree.joints_to(d);
+                let Some(pos) = path.iter().position(|&k| k == j) else {
+                    continue;
+                };
+                let length: f64 = path[pos + 1..].iter().map(|&k| travel(k)).sum();
+                longest = longest.max(length + r);
+            }
+            longest
+        })
+        .collect()
+}
+
+impl SafetyGuard {
+    /// A guard for `model` enforcing `config`; the error names the bad config field.
+    pub fn new(model: RobotModel, config: SafetyConfig) -> Result<Self, String> {
+        config.validate()?;
+        let mut world = CollisionWorld::new(
+            &model,
+            &config.obstacles,
+            config.table_height,
+            config.margin,
+        );
+        for (i, [a, b]) in config.allowed_contacts.iter().enumerate() {
+            let find = |name: &str| {
+                model.tree().link_index(name).ok_or_else(|| {
+                    format!(
+                        "safety `allowed_contacts[{i}]`: robot `{}` has no link `{name}`",
+                        model.name()
+                    )
+                })
+            };
+            world.allow_contact(find(a)?, find(b)?);
+        }
+        let limits = model.full_limits();
+        let fingers: Vec<usize> = model
+            .gripper()
+            .map(|g| g.joints.clone())
+            .unwrap_or_default();
+        let step_limits = model
+            .movable_joints()
+            .iter()
+            .zip(&limits)
+            .map(|(j, l)| {
+                if fingers.contains(j) {
+                    return f64::INFINITY;
+                }
+                let speed = config
+                    .max_joint_speed
+                    .map_or(l.velocity, |s| s.min(l.velocity));
+                speed * config.tick_period
+            })
+            .collect();
+        let lever = lever_arms(&model);
+        let resolution = (config.margin / 3.0).max(MIN_RESOLUTION);
+        Ok(Self {
+            limits,
+            step_limits,
+            lever,
+            resolution,
+            world,
+            config,
+            model,
+            poses: Vec::new(),
+            stats: GuardStats::default(),
+        })
+    }
+
+    /// The model the guard checks against.
+    pub fn model(&self) -> &RobotModel {
+        &self.model
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &SafetyConfig {
+        &self.config
+    }
+
+    /// The collision scene (pairs checked, links tested against the table).
+    pub fn world(&self) -> &CollisionWorld {
+        &self.world
+    }
+
+    /// Verdict counts so far.
+    pub fn stats(&self) -> GuardStats {
+        self.stats
+    }
+
+    /// Samples the guard takes along the joint-space path from `from` to `to` (full
+    /// configurations).
+    /// (Pairs within the margin at `from` can make the actual sweep finer.)
+    pub fn sweep_steps(&self, from: &[f64], to: &[f64]) -> usize {
+        self.steps_at(from, to, self.resolution)
+    }
+
+    fn tcp_path_length(&self, from: &[f64], to: &[f64], steps: usize) -> Result<f64, Rejection> {
+        let n = self.model.arm_dof();
+        let mut q = from[..n].to_vec();
+        let mut last = self.model.tcp_pose(&q)?;
+        let mut length = 0.0;
+        for s in 1..=steps {
+            let t = s as f64 / steps as f64;
+            for (i, x) in q.iter_mut().enumerate() {
+                *x = from[i] + t * (to[i] - from[i]);
+            }
+            let p = self.model.tcp_pose(&q)?;
+            length += (p.translation.vector - last.translation.vector).norm();
+            last = p;
+        }
+        Ok(length)
+    }
+
+    /// Samples for the path from `from` to `to` at `resolution` metres of link motion per sample.
+    fn steps_at(&self, from: &[f64], to: &[f64], resolution: f64) -> usize {
+        let motion: f64 = from
+            .iter()
+            .zip(to)
+            .zip(&self.lever)
+            .map(|((a, b), l)| (b - a).abs() * l)
+            .sum();
+        ((motion / resolution).ceil() as usize).max(1)
+    }
+
+    /// Checks every sample of the path from `from` to `to` for the workspace box and collisions.
+    ///
+    /// Pairs already within the margin at `from` may stay there if they do not come closer (a
+    /// robot resting near the table can lift off); the path is then sampled finely enough that
+    /// such a pair cannot touch between samples either.
+    fn sweep(&mut self, from: &[f64], to: &[f64]) -> Result<(), Rejection> {
+        let mut poses = std::mem::take(&mut self.poses);
+        self.model.link_poses_into(from, &mut poses)?;
+        let tolerated = self.world.within_margin(&poses);
+        let closest = tolerated
+            .iter()
+            .map(|(_, d)| f64::from(*d))
+            .fold(f64::INFINITY, f64::min);
+        if closest <= 0.0 {
+            let (k, _) = tolerated[0];
+            self.poses = poses;
+            return Err(Rejection::InContact {
+                what: self.world.describe(k),
+            });
+        }
+        let resolution = self.resolution.min(closest / 3.0);
+        let steps = self.steps_at(from, to, resolution);
+        if steps > MAX_SWEEP_STEPS {
+            self.poses = poses;
+            return Err(Rejection::MotionTooLarge {
+                steps,
+                max: MAX_SWEEP_STEPS,
+            });
+        }
+        let tcp = self.model.tcp_index();
+        let mut q = from.to_vec();
+        let result = (|| {
+            for s in 1..=steps {
+                let t = s as f64 / steps as f64;
+                for (i, x) in q.iter_mut().enumerate() {
+                    *x = from[i] + t * (to[i] - from[i]);
+                }
+                self.model.link_poses_into(&q, &mut poses)?;
+                if let Some(w) = &self.config.workspace {
+                    let p = poses[tcp].translation.vector;
+                    if !w.contains(&p) {
+                        return Err(Rejection::Workspace {
+                            min: w.min,
+                            max: w.max,
+                            at: [p.x, p.y, p.z],
+                            fraction: t,
+                        });
+                    }
+                }
+                if let Some(v) = self.world.first_violation_except(&poses, &tolerated) {
+                    return Err(Rejection::Collision {
+                        what: v.what,
+                        distance: v.distance,
+                        margin: self.config.margin,
+                        fraction: t,
+                    });
+                }
+            }
+            Ok(())
+        })();
+        self.poses = poses;
+        result
+    }
+
+    /// The verdict, as `Ok(None)` (accept), `Ok(Some(..))` (clamp) or `Err(reason)` (reject).
+    fn judge(
+        &mut self,
+        state: &RobotState,
+        command: &Command,
+    ) -> Result<Option<(Command, String)>, Rejection> {
+        let m = &self.model;
+        if !command.is_finite() {
+            return Err(Rejection::NonFinite);
+        }
+        if command.joint_targets.len() != m.arm_dof() {
+            return Err(Rejection::JointCount {
+                got: command.joint_targets.len(),
+                expected: m.arm_dof(),
+            });
+        }
+        let n_hand = m.hand_joints().len();
+        if !command.hand_targets.is_empty() && command.hand_targets.len() != n_hand {
+            return Err(Rejection::HandCount {
+                got: command.hand_targets.len(),
+                expected: n_hand,
+            });
+        }
+        let current = m
+            .full_configuration(
+                &state.joint_positions,
+                state.gripper_width,
+                &state.hand_joints,
+            )
+            .map_err(Rejection::State)?;
+        let mut reasons: Vec<String> = Vec::new();
+        let tol = self.config.joint_limit_tolerance;
+        let width = match (command.gripper, m.gripper()) {
+            (None, _) => state.gripper_width,
+            (Some(_), None) => {
+                return Err(Rejection::NoGripper {
+                    robot: m.name().to_string(),
+                });
+            }
+            (Some(GripperCommand::Width(w)), Some(g)) => {
+                if w < -tol || w > g.max_width + tol {
+                    return Err(Rejection::GripperWidth {
+                        width: w,
+                        max: g.max_width,
+                    });
+                }
+                Some(w)
+            }
+            (Some(GripperCommand::Effort(e)), Some(g)) => {
+                if !(-1.0..=1.0).contains(&e) {
+                    return Err(Rejection::GripperEffort(e));
+                }
+                Some(g.width_for_effort(e))
+            }
+        };
+        let hand: &[f64] = if command.hand_targets.is_empty() {
+            &state.hand_joints
+        } else {
+            &command.hand_targets
+        };
+        let mut target = m
+            .full_configuration(&command.joint_targets, width, hand)
+            .map_err(Rejection::Command)?;
+
+        // Joint limits: clamp small excursions (rounding, IK at the boundary), refuse large ones.
+        let mut clamped_joints = Vec::new();
+        for (i, (&j, l)) in m.movable_joints().iter().zip(&self.limits).enumerate() {
+            let x = target[i];
+            if x < l.lower - tol || x > l.upper + tol {
+                return Err(Rejection::JointLimit {
+                    joint: m.joints()[j].name.clone(),
+                    target: x,
+                    lower: l.lower,
+                    upper: l.upper,
+                });
+            }
+            let c = l.clamp(x);
+            if c != x {
+                clamped_joints.push(m.joints()[j].name.clone());
+                target[i] = c;
+            }
+        }
+        if !clamped_joints.is_empty() {
+            reasons.push(format!(
+                "clamped into joint limits: {}",
+                clamped_joints.join(", ")
+            ));
+        }
+
+        // IK success: the joint targets must put the TCP where the command says it goes.
+        if let Some(goal) = &command.ee_target {
+            let reached = m.tcp_pose(&command.joint_targets)?;
+            let dp = (reached.translation.vector - goal.translation.vector).norm();
+            let da = reached.rotation.angle_to(&goal.rotation);
+            if dp > self.config.ik_position_tolerance || da > self.config.ik_angle_tolerance {
+                return Err(Rejection::IkFailed {
+                    position_error: dp,
+                    angle_error: da,
+                });
+            }
+        }
+
+        // Per-tick joint speed: scale the whole motion so its direction is kept.
+        let mut alpha: f64 = 1.0;
+        for ((a, b), limit) in current.iter().zip(&target).zip(&self.step_limits) {
+            let d = (b - a).abs();
+            if d > *limit {
+                alpha = alpha.min(limit / d);
+            }
+        }
+        let fingers: Vec<bool> = m
+            .movable_joints()
+            .iter()
+            .map(|j| m.gripper().is_some_and(|g| g.joints.contains(j)))
+            .collect();
+        let scaled = |alpha: f64| -> Vec<f64> {
+            current
+                .iter()
+                .zip(&target)
+                .zip(&fingers)
+                .map(|((a, b), f)| if *f { *b } else { a + alpha * (b - a) })
+                .collect()
+        };
+        let mut goal = if alpha < 1.0 {
+            reasons.push(format!(
+                "joint speed limit: motion scaled to {:.1} %",
+                100.0 * alpha
+            ));
+            scaled(alpha)
+        } else {
+            target.clone()
+        };
+
+        // Per-tick TCP speed, as path length over the tick. Scaling the joint motion shortens the
+        // path roughly in proportion, so a few corrections converge.
+        if let Some(v) = self.config.max_ee_speed {
+            let allowed = v * self.config.tick_period;
+            let before = alpha;
+            for _ in 0..8 {
+                let steps = self.sweep_steps(&current, &goal);
+                let length = self.tcp_path_length(&current, &goal, steps)?;
+                if length <= allowed {
+                    break;
+                }
+                alpha *= 0.98 * allowed / length;
+                goal = scaled(alpha);
+            }
+            let steps = self.sweep_steps(&current, &goal);
+            let length = self.tcp_path_length(&current, &goal, steps)?;
+            if length > allowed * (1.0 + 1e-9) {
+                return Err(Rejection::TcpSpeed {
+                    limit: v,
+                    speed: length / self.config.tick_period,
+                });
+            }
+            if alpha < before {
+                reasons.push(format!(
+                    "TCP speed limit {v} m/s: motion scaled to {:.1} %",
+                    100.0 * alpha
+                ));
+            }
+        }
+
+        self.sweep(&current, &goal)?;
+
+        if reasons.is_empty() {
+            return Ok(None);
+        }
+        let (arm, _, hand) = self.model.split_configuration(&goal);
+        let safe = Command {
+            joint_targets: arm.to_vec(),
+            hand_targets: if command.hand_targets.is_empty() {
+                Vec::new()
+            } else {
+                hand.to_vec()
+            },
+            ee_target: match command.ee_target {
+                Some(_) => Some(self.model.tcp_pose(arm)?),
+                None => None,
+            },
+            gripper: command.gripper,
+        };
+        Ok(Some((safe, reasons.join("; "))))
+    }
+}
+
+impl CommandGuard for SafetyGuard {
+    fn check(&mut self, state: &RobotState, command: &Command) -> Verdict {
+        match self.judge(state, command) {
+            Ok(None) => {
+                self.stats.accepted += 1;
+                Verdict::Accept
+            }
+            Ok(Some((command, reason))) => {
+                self.stats.clamped += 1;
+                Verdict::Clamp { command, reason }
+            }
+            Err(reason) => {
+                self.stats.rejected += 1;
+                tracing::debug!(%reason, "safety guard rejected a command");
+                Verdict::Reject { reason }
+            }
+        }
+    }
+}

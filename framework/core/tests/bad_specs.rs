@@ -83,18 +83,6 @@ const CASES: &[(&str, Option<&str>, Option<usize>, &str)] = &[
         Some(1),
         "cannot read the file",
     ),
-    (
-        "bad_enum.toml",
-        Some("expert.phase[0].gripper"),
-        Some(9),
-        "unknown variant `squeeze`, expected `open` or `close`",
-    ),
-    (
-        "unknown_object.toml",
-        Some("success.all[0].object"),
-        Some(13),
-        "no object named `mug` in [scene] (objects: cup)",
-    ),
 ];
 
 #[test]

@@ -9,11 +9,13 @@ impl SafetyConfig {
     /// table without a position; no table plane when the spec has no table).
     pub fn from_spec(spec: &TaskSpec) -> Self {
         let defaults = SafetyConfig::default();
-        let table_height = spec
-            .scene
-            .as_ref()
-            .and_then(|s| s.table.as_ref())
-            .map(|t| t.position.map_or(0.0, |p| p[2]));
+        // The table is the one fact of the environment's world the guard needs; it is read by key
+        // so the guard does not depend on the simulator that owns `[scene]`.
+        let table_height = spec.section_value("scene.table").map(|_| {
+            spec.section_value("scene.table.position[2]")
+                .and_then(|z| z.as_float().or_else(|| z.as_integer().map(|i| i as f64)))
+                .unwrap_or(0.0)
+        });
         let Some(s) = &spec.safety else {
             return SafetyConfig {
                 table_height,

@@ -8,7 +8,7 @@ use skil_core::plugin::{
     Environment, EpisodeSetup, JointBackend, ParamReader, PluginError, PluginResult, Registry,
     Split, TaskStatus, kind,
 };
-use skil_core::spec::{Predicate, SpecError, SpecErrors, TaskSpec};
+use skil_core::spec::{SpecError, SpecErrors, TaskSpec};
 use skil_core::types::{CameraFrame, RobotDescription};
 use skil_kinematics::RobotModel;
 use skil_runtime::SkilSet;
@@ -20,6 +20,7 @@ use crate::physics::{StepRequest, step_physics};
 use crate::robot::{RobotAttachment, SimJointBackend, SimRobot, spawn_robot};
 use crate::scene::{BuiltScene, CurrentScene, SceneConfig};
 use crate::segment::{SegmentKind, SegmentTable};
+use crate::spec::{Predicate, SimSpec};
 use crate::success::SuccessCheck;
 use crate::view::SceneView;
 
@@ -62,7 +63,8 @@ impl SimEnvironment {
     /// name, and that the camera sees the scene; errors are located in the spec's files.
     pub fn from_spec(spec: &TaskSpec) -> Result<Self, SpecErrors> {
         let located = |e: SimError| -> SpecErrors { locate(spec, e).into() };
-        let config = SceneConfig::from_spec(spec).map_err(located)?;
+        let sim = SimSpec::from_task(spec)?;
+        let config = SceneConfig::from_spec(spec, &sim).map_err(located)?;
         let camera = RayCamera::from_spec(spec).map_err(located)?;
         let world = World::new();
         let mut schedule = Schedule::new(SimTick);
@@ -81,12 +83,12 @@ impl SimEnvironment {
             },
             frame: 0,
             robot: None,
-            success: SuccessCheck::new(spec.success.as_ref()),
+            success: SuccessCheck::new(sim.success.as_ref()),
         };
         // A trial episode: the names the spec uses must exist in the scene it builds.
         let setup = env.setup.clone();
         env.build(&setup).map_err(located)?;
-        let errors = check_references(spec, &env.world);
+        let errors = check_references(spec, &sim, &env.world);
         if !errors.is_empty() {
             return Err(SpecErrors(errors));
         }
@@ -310,7 +312,7 @@ pub fn locate(spec: &TaskSpec, e: SimError) -> SpecError {
 }
 
 /// Every frame, part, joint and object name the spec uses that the built scene lacks.
-fn check_references(spec: &TaskSpec, world: &World) -> Vec<SpecError> {
+fn check_references(spec: &TaskSpec, sim: &SimSpec, world: &World) -> Vec<SpecError> {
     let view = SceneView::new(world);
     let segments = &world.resource::<CurrentScene>().0.segments;
     let mut errors = Vec::new();
@@ -319,7 +321,7 @@ fn check_references(spec: &TaskSpec, world: &World) -> Vec<SpecError> {
             errors.push(spec.error_at(&key, e.to_string()));
         }
     };
-    if let Some(expert) = &spec.expert {
+    if let Some(expert) = &sim.expert {
         for (i, ph) in expert.phase.iter().enumerate() {
             if let Some(m) = &ph.move_to {
                 frame(&m.frame, format!("expert.phase[{i}].move_to.frame"));
@@ -333,7 +335,7 @@ fn check_references(spec: &TaskSpec, world: &World) -> Vec<SpecError> {
         }
     }
     let mut joints = Vec::new();
-    if let Some(success) = &spec.success {
+    if let Some(success) = &sim.success {
         for (list, preds) in [("all", &success.all), ("any", &success.any)] {
             for (i, p) in preds.iter().enumerate() {
                 let key = format!("success.{list}[{i}]");

@@ -11,9 +11,9 @@
 //! are done. Moves go at `speed` (m/s) along a straight line, and end when the measured TCP is
 //! within `tolerance` of the goal.
 
+use crate::spec::{ExpertSection, GripperSpec, PhaseSpec, WaitCondition};
 use bevy_ecs::prelude::*;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
-use skil_core::spec::{ExpertSection, GripperSpec, PhaseSpec, WaitCondition};
 use skil_core::types::{RobotState, TcpTarget};
 
 use crate::contact::is_held;

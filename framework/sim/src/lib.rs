@@ -19,6 +19,7 @@ pub mod scene;
 pub mod segment;
 pub mod shape;
 pub mod shared;
+pub mod spec;
 pub mod success;
 pub mod view;
 
@@ -36,5 +37,6 @@ pub use run::SimRun;
 pub use scene::{BuiltScene, SceneConfig};
 pub use segment::{Segment, SegmentKind, SegmentTable};
 pub use shared::SimHandle;
+pub use spec::SimSpec;
 pub use success::SuccessCheck;
 pub use view::SceneView;

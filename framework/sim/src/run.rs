@@ -8,6 +8,8 @@ use std::sync::MutexGuard;
 
 use skil_core::plugin::{EpisodeSetup, Policy, Registry, Robot, RobotInfo, kind};
 use skil_core::spec::{SpecErrors, TaskSpec};
+
+use crate::spec::SimSpec;
 use skil_core::types::CameraFrame;
 use skil_runtime::{Runtime, RuntimeError, Supplied};
 
@@ -61,6 +63,7 @@ impl SimRun {
         policy: Option<Box<dyn Policy>>,
     ) -> Result<Self, SpecErrors> {
         let env = SimEnvironment::from_spec(spec)?;
+        let expert_section = SimSpec::from_task(spec)?.expert;
         let robot_plugin = spec.plugin_name(&spec.robot.plugin);
         // An instance of the robot plugin for its action space (the expert's TCP targets become
         // actions through it) and to check, with errors at `robot.plugin`, what the simulator
@@ -75,8 +78,7 @@ impl SimRun {
         let mut expert = None;
         let policy = match policy {
             Some(p) => Some(p),
-            None => spec
-                .expert
+            None => expert_section
                 .as_ref()
                 .filter(|e| !e.phase.is_empty())
                 .map(|e| {

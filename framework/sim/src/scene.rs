@@ -12,7 +12,9 @@ use nalgebra::{Isometry3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use skil_core::plugin::{EpisodeSetup, Split};
-use skil_core::spec::{ColourSpec, PositionRange, SituationSpec, TaskSpec};
+use skil_core::spec::TaskSpec;
+
+use crate::spec::{ColourSpec, PositionRange, SimSpec, SituationSpec};
 use toml::Table;
 
 use crate::colour::Rgb;
@@ -53,7 +55,7 @@ pub struct ObjectConfig {
 impl ObjectConfig {
     /// The instance seeds of `split`.
     pub fn instances(&self, split: Split) -> &[u64] {
-        skil_core::spec::split_instances(&self.train, &self.test, split)
+        crate::spec::split_instances(&self.train, &self.test, split)
     }
 }
 
@@ -98,8 +100,8 @@ pub struct CurrentScene(pub BuiltScene);
 impl SceneConfig {
     /// Reads `[scene]` of `spec` (and the control rate for the default physics step). Errors
     /// name the key: an unknown category or parameter, or a spec without a scene.
-    pub fn from_spec(spec: &TaskSpec) -> SimResult<Self> {
-        let scene = spec
+    pub fn from_spec(spec: &TaskSpec, sim: &SimSpec) -> SimResult<Self> {
+        let scene = sim
             .scene
             .as_ref()
             .ok_or_else(|| SimError::spec("scene", "the simulator needs a [scene] section"))?;
@@ -224,7 +226,7 @@ impl SceneConfig {
             let drawn = poses.random_range(0..list.len());
             let instance = setup
                 .instance
-                .map_or(list[drawn], |i| skil_core::spec::instance_at(list, i));
+                .map_or(list[drawn], |i| crate::spec::instance_at(list, i));
             let bp = Arc::new(o.category.generate(instance)?);
             let (x, y) = match &o.position {
                 Some(p) => (draw(&mut poses, p.x), draw(&mut poses, p.y)),

@@ -1,8 +1,8 @@
 //! The spec's `[success]` predicates, evaluated on the simulated world: `all` must all hold and,
 //! when given, one of `any` must hold.
 
+use crate::spec::{JointLimitSide, Predicate, SuccessSection};
 use bevy_ecs::prelude::*;
-use skil_core::spec::{JointLimitSide, Predicate, SuccessSection};
 
 use crate::contact::is_held;
 use crate::error::SimResult;

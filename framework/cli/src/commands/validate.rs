@@ -1,9 +1,10 @@
 //! `skil validate SPEC…`: every check the other commands make before they start, so that a spec
 //! which validates is not refused later for a reason found here. A spec the simulator runs (one
-//! with a `[scene]`, or `task.environment = "sim"`) is also built as `render` and `collect` build
-//! it: its objects and their parameters, the robot, the safety guard, every frame, part and
-//! joint the expert and the success predicates name, and a first camera frame that must see the
-//! scene.
+//! with a `[scene]` or another environment section, or `task.environment = "sim"`) is also
+//! parsed by the simulator (its `[scene]`, `[expert]` and `[success]`) and built as `render`
+//! and `collect` build it: its objects and their parameters, the robot, the safety guard, every
+//! frame, part and joint the expert and the success predicates name, and a first camera frame
+//! that must see the scene.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -32,9 +33,14 @@ fn check(path: &std::path::Path, registry: &Registry) -> Result<TaskSpec, SpecEr
     Ok(spec)
 }
 
-/// Whether `render` and `collect` would build the simulator of `spec`.
+/// Whether `render` and `collect` would build the simulator of `spec`: it names the simulator,
+/// or names no environment and has environment sections (the simulator is the default one, and
+/// it reports the sections it does not read, such as a misspelt `[polciy]`).
 fn simulated(spec: &TaskSpec) -> bool {
-    spec.scene.is_some() || spec.task.environment.as_deref() == Some(skil_sim::PLUGIN_NAME)
+    match spec.task.environment.as_deref() {
+        Some(name) => name == skil_sim::PLUGIN_NAME,
+        None => spec.section_names().next().is_some(),
+    }
 }
 
 /// Validates every spec, printing each error; fails if any spec is invalid.

@@ -1,35 +1,53 @@
 //! Semantic checks run after parsing: counts, horizons, sizes, ranges, cross-references between
 //! sections, referenced files, and plugin names.
 
-use std::collections::BTreeSet;
 use std::path::Path;
 
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
 use super::limits::{self, Limit};
-use super::{CameraSection, ColourSpec, Predicate, SceneSection, SpecError, TaskSpec};
+use super::{CameraSection, SpecError, TaskSpec};
 use crate::plugin::{PluginKind, Registry, is_library_path};
 use crate::types::{CameraExtrinsics, CameraIntrinsics};
 
-/// Collects errors located in the spec's files.
-struct Errors<'a> {
+/// Collects errors located in the spec's files: the checks of the framework's sections, and of
+/// an environment's own sections (the simulator checks `[scene]` with it).
+pub struct SpecChecks<'a> {
     spec: &'a TaskSpec,
     list: Vec<SpecError>,
 }
 
-impl Errors<'_> {
-    fn add(&mut self, key: &str, message: impl Into<String>) {
+/// The framework's name inside this module.
+type Errors<'a> = SpecChecks<'a>;
+
+impl<'a> SpecChecks<'a> {
+    /// No errors yet, about `spec`.
+    pub fn new(spec: &'a TaskSpec) -> Self {
+        Self {
+            spec,
+            list: Vec::new(),
+        }
+    }
+
+    /// The errors found.
+    pub fn into_errors(self) -> Vec<SpecError> {
+        self.list
+    }
+
+    /// An error about `key` (a dotted path).
+    pub fn add(&mut self, key: &str, message: impl Into<String>) {
         self.list.push(self.spec.error_at(key, message));
     }
 
-    fn require(&mut self, ok: bool, key: &str, message: impl Into<String>) {
+    /// An error about `key` unless `ok`.
+    pub fn require(&mut self, ok: bool, key: &str, message: impl Into<String>) {
         if !ok {
             self.add(key, message);
         }
     }
 
     /// `value` at `key` must lie within `limit`.
-    fn within(&mut self, value: f64, limit: Limit, key: &str) {
+    pub fn within(&mut self, value: f64, limit: Limit, key: &str) {
         self.require(
             limit.contains(value),
             key,
@@ -38,7 +56,7 @@ impl Errors<'_> {
     }
 
     /// Every component of the vector at `key` must lie within `limit` (errors name the index).
-    fn within_each(&mut self, values: &[f64], limit: Limit, key: &str) -> bool {
+    pub fn within_each(&mut self, values: &[f64], limit: Limit, key: &str) -> bool {
         let before = self.list.len();
         for (i, v) in values.iter().enumerate() {
             self.within(*v, limit, &format!("{key}[{i}]"));
@@ -47,7 +65,7 @@ impl Errors<'_> {
     }
 
     /// A `[min, max]` range at `key`: both ends within `limit`, and min ≤ max.
-    fn range(&mut self, r: [f64; 2], limit: Limit, key: &str) {
+    pub fn range(&mut self, r: [f64; 2], limit: Limit, key: &str) {
         if self.within_each(&r, limit, key) {
             self.require(
                 r[0] <= r[1],
@@ -62,7 +80,7 @@ impl Errors<'_> {
 
     /// An axis-aligned box of the base frame at `key`: corners within [`limits::COORDINATE`]
     /// and min ≤ max on every axis.
-    fn boxed(&mut self, min: &[f64; 3], max: &[f64; 3], key: &str, strict: bool) {
+    pub fn boxed(&mut self, min: &[f64; 3], max: &[f64; 3], key: &str, strict: bool) {
         let ok_min = self.within_each(min, limits::COORDINATE, &format!("{key}.min"));
         let ok_max = self.within_each(max, limits::COORDINATE, &format!("{key}.max"));
         if ok_min && ok_max {
@@ -83,20 +101,11 @@ impl Errors<'_> {
             );
         }
     }
-
-    fn colour(&mut self, c: &Option<ColourSpec>, key: &str) {
-        if let Some(ColourSpec::Rgb(rgb)) = c {
-            self.within_each(rgb, limits::UNIT_INTERVAL, key);
-        }
-    }
 }
 
 /// Checks that need no plugin registry.
 pub(super) fn structure(spec: &TaskSpec) -> Vec<SpecError> {
-    let mut e = Errors {
-        spec,
-        list: Vec::new(),
-    };
+    let mut e = Errors::new(spec);
     let t = &spec.task;
     e.require(!t.name.trim().is_empty(), "task.name", "must not be empty");
     e.require(t.max_steps >= 1, "task.max_steps", "must be ≥ 1, found 0");
@@ -110,123 +119,19 @@ pub(super) fn structure(spec: &TaskSpec) -> Vec<SpecError> {
     if let Some(cam) = &spec.camera {
         camera(&mut e, cam);
     }
-    let objects: BTreeSet<&str> = spec
-        .scene
-        .iter()
-        .flat_map(|s| s.objects.iter().map(|o| o.name.as_str()))
-        .collect();
-    if let Some(scene) = &spec.scene {
-        self::scene(&mut e, scene);
-    }
-    // Only cross-check object names when the spec has a scene to refer to.
-    let object_known = |e: &mut Errors, frame: &str, key: &str| {
-        if spec.scene.is_none() {
-            return;
-        }
-        let object = frame.split('.').next().unwrap_or(frame);
-        if !objects.contains(object) {
-            let known: Vec<&str> = objects.iter().copied().collect();
-            e.add(
-                key,
-                format!(
-                    "no object named `{object}` in [scene] (objects: {})",
-                    if known.is_empty() {
-                        "none".into()
-                    } else {
-                        known.join(", ")
-                    }
-                ),
-            );
-        }
-    };
-    if let Some(expert) = &spec.expert {
-        for (i, ph) in expert.phase.iter().enumerate() {
-            let key = format!("expert.phase[{i}]");
-            let acts = ph.move_to.is_some() as u8 + ph.move_by.is_some() as u8;
-            e.require(
-                acts <= 1,
-                &key,
-                format!(
-                    "phase `{}` has both move_to and move_by; use one per phase",
-                    ph.name
-                ),
-            );
-            e.require(
-                acts + ph.gripper.is_some() as u8 + ph.wait.is_some() as u8 >= 1,
-                &key,
-                format!(
-                    "phase `{}` does nothing: give it move_to, move_by, gripper or wait",
-                    ph.name
-                ),
-            );
-            if let Some(m) = &ph.move_to {
-                object_known(&mut e, &m.frame, &format!("{key}.move_to.frame"));
-                e.within_each(&m.offset, limits::OFFSET, &format!("{key}.move_to.offset"));
-                e.within(
-                    m.yaw_deg,
-                    limits::YAW_DEG,
-                    &format!("{key}.move_to.yaw_deg"),
-                );
-            }
-            if let Some(by) = &ph.move_by {
-                e.within_each(by, limits::OFFSET, &format!("{key}.move_by"));
-            }
-            if let Some(s) = ph.speed {
-                e.within(s, limits::TCP_SPEED, &format!("{key}.speed"));
-            }
-            if let Some(tol) = ph.tolerance {
-                e.within(tol, limits::TOLERANCE, &format!("{key}.tolerance"));
-            }
-            if let Some(w) = &ph.wait {
-                e.require(
-                    w.timeout_steps >= 1,
-                    &format!("{key}.wait.timeout_steps"),
-                    "must be ≥ 1",
-                );
-                if let Some(obj) = &w.object {
-                    object_known(&mut e, obj, &format!("{key}.wait.object"));
-                }
-            }
-        }
-    }
-    if let Some(success) = &spec.success {
-        e.require(
-            !(success.all.is_empty() && success.any.is_empty()),
-            "success",
-            "needs at least one predicate in `all` or `any`",
-        );
-        for (list, preds) in [("all", &success.all), ("any", &success.any)] {
-            for (i, p) in preds.iter().enumerate() {
-                let key = format!("success.{list}[{i}]");
-                for (obj, sub) in predicate_objects(p) {
-                    object_known(&mut e, obj, &format!("{key}.{sub}"));
-                }
-                predicate_numbers(&mut e, p, &key);
-            }
-        }
-    }
     if let Some(kp) = &spec.keypoints {
         e.require(
             kp.count >= 1,
             "keypoints.count",
             "must be ≥ 1 (the paper uses 10–30 keypoints)",
         );
-        if let Some(mask) = &kp.mask {
-            for (i, obj) in mask
-                .params
-                .get("objects")
-                .and_then(|v| v.as_array())
-                .into_iter()
-                .flatten()
-                .enumerate()
-            {
-                if let Some(name) = obj.as_str() {
-                    object_known(&mut e, name, &format!("keypoints.mask.objects[{i}]"));
-                }
-            }
-            if let Some(p) = mask.params.get("path").and_then(|v| v.as_str()) {
-                file_exists(&mut e, spec, Path::new(p), "keypoints.mask.path");
-            }
+        if let Some(p) = kp
+            .mask
+            .as_ref()
+            .and_then(|m| m.params.get("path"))
+            .and_then(|v| v.as_str())
+        {
+            file_exists(&mut e, spec, Path::new(p), "keypoints.mask.path");
         }
         if let Some(r) = &kp.reference {
             let sources =
@@ -413,120 +318,6 @@ fn camera(e: &mut Errors, cam: &CameraSection) {
             limits::UNIT_INTERVAL,
             "camera.depth_noise.dropout",
         );
-    }
-}
-
-fn scene(e: &mut Errors, scene: &SceneSection) {
-    e.colour(&scene.background, "scene.background");
-    if let Some(t) = &scene.table {
-        e.within_each(&t.size, limits::SIZE, "scene.table.size");
-        if let Some(p) = &t.position {
-            e.within_each(p, limits::COORDINATE, "scene.table.position");
-        }
-        e.colour(&t.colour, "scene.table.colour");
-    }
-    if let Some(p) = &scene.physics {
-        e.within(p.dt, limits::PHYSICS_STEP, "scene.physics.dt");
-        e.require(p.substeps >= 1, "scene.physics.substeps", "must be ≥ 1");
-    }
-    let mut seen = BTreeSet::new();
-    for (i, o) in scene.objects.iter().enumerate() {
-        let key = format!("scene.objects[{i}]");
-        e.require(
-            seen.insert(o.name.as_str()),
-            &format!("{key}.name"),
-            format!("object name `{}` is used twice", o.name),
-        );
-        e.require(
-            !o.name.contains('.') && !o.name.is_empty(),
-            &format!("{key}.name"),
-            "object names must be non-empty and contain no `.` (it separates object and part)",
-        );
-        if let Some(p) = &o.position {
-            e.range(p.x, limits::COORDINATE, &format!("{key}.position.x"));
-            e.range(p.y, limits::COORDINATE, &format!("{key}.position.y"));
-            if let Some(z) = p.z {
-                e.range(z, limits::COORDINATE, &format!("{key}.position.z"));
-            }
-        }
-        if let Some(y) = o.yaw_deg {
-            e.range(y, limits::YAW_DEG, &format!("{key}.yaw_deg"));
-        }
-        let overlap: Vec<u64> = o
-            .train_instances
-            .iter()
-            .filter(|s| o.test_instances.contains(s))
-            .copied()
-            .collect();
-        e.require(
-            overlap.is_empty(),
-            &format!("{key}.test_instances"),
-            format!("instances {overlap:?} are in both the train and the test set"),
-        );
-    }
-    for (k, s) in &scene.situations {
-        let key = format!("scene.situations.{k}");
-        e.require(
-            matches!(k.as_str(), "0" | "1" | "2" | "3"),
-            &key,
-            format!("situations are numbered 0–3 as in the paper, found `{k}`"),
-        );
-        e.colour(&s.table_colour, &format!("{key}.table_colour"));
-        e.colour(&s.background, &format!("{key}.background"));
-    }
-}
-
-/// The numbers of a success predicate at `key` (`success.all[i]`); the variant is the key of
-/// the predicate's table.
-fn predicate_numbers(e: &mut Errors, p: &Predicate, key: &str) {
-    match p {
-        Predicate::ObjectInRegion { margin, .. } => {
-            e.within(
-                *margin,
-                limits::DISTANCE,
-                &format!("{key}.object_in_region.margin"),
-            );
-        }
-        Predicate::PartInBox { min, max, .. } => {
-            e.boxed(min, max, &format!("{key}.part_in_box"), false);
-        }
-        Predicate::JointAbove {
-            threshold,
-            normalised,
-            ..
-        } => {
-            let limit = if *normalised {
-                limits::UNIT_INTERVAL
-            } else {
-                limits::JOINT_VALUE
-            };
-            e.within(*threshold, limit, &format!("{key}.joint_above.threshold"));
-        }
-        Predicate::JointAtLimit { tolerance, .. } => {
-            e.within(
-                *tolerance,
-                limits::DISTANCE,
-                &format!("{key}.joint_at_limit.tolerance"),
-            );
-        }
-        Predicate::Lifted { height, .. } => {
-            e.within(*height, limits::SIZE, &format!("{key}.lifted.height"));
-        }
-        Predicate::Grasped(_) | Predicate::NotGrasped(_) => {}
-    }
-}
-
-fn predicate_objects(p: &Predicate) -> Vec<(&str, &'static str)> {
-    match p {
-        Predicate::ObjectInRegion { object, region, .. } => {
-            vec![(object.as_str(), "object"), (region.as_str(), "region")]
-        }
-        Predicate::PartInBox { part, .. } => vec![(part.as_str(), "part")],
-        Predicate::JointAbove { object, .. }
-        | Predicate::JointAtLimit { object, .. }
-        | Predicate::Lifted { object, .. } => vec![(object.as_str(), "object")],
-        Predicate::Grasped(o) => vec![(o.as_str(), "grasped")],
-        Predicate::NotGrasped(o) => vec![(o.as_str(), "not_grasped")],
     }
 }
 

@@ -154,47 +154,70 @@ pub(crate) fn locate_error(files: &[SourceFile], key: &[KeySegment], message: St
 }
 
 /// Deserializes the merged table into the typed spec, with the key path of the first type error.
+/// Top-level sections the framework does not define are set aside first (they belong to the
+/// environment, which reads them with [`TaskSpec::section`]).
 pub(crate) fn deserialize(merged: Merged) -> Result<(TaskSpec, Vec<SourceFile>), SpecErrors> {
-    let Merged { table, files } = merged;
-    let result: Result<TaskSpec, serde_path_to_error::Error<toml::de::Error>> =
-        serde_path_to_error::deserialize(Value::Table(table));
-    match result {
-        Ok(spec) => Ok((spec, files)),
-        Err(err) => {
-            let mut path: Vec<KeySegment> = err
-                .path()
-                .iter()
-                .filter_map(|s| match s {
-                    serde_path_to_error::Segment::Map { key } => Some(KeySegment::Key(key.clone())),
-                    serde_path_to_error::Segment::Seq { index } => Some(KeySegment::Index(*index)),
-                    serde_path_to_error::Segment::Enum { variant } => {
-                        Some(KeySegment::Key(variant.clone()))
-                    }
-                    serde_path_to_error::Segment::Unknown => None,
-                })
-                .collect();
-            let message = err.inner().message().trim().to_string();
-            // serde reports unknown and missing keys at their parent; point at the key itself.
-            if let Some(name) = backticked(&message, "unknown field `")
-                && path.last() != Some(&KeySegment::Key(name.clone()))
-            {
-                path.push(KeySegment::Key(name));
-            } else if let Some(name) = backticked(&message, "unknown variant `") {
-                // A variant is a key only in table form (`{ liftd = {…} }`), not as a string value.
-                let mut with = path.clone();
-                with.push(KeySegment::Key(name));
-                if files.iter().any(|f| f.locate_exact(&with).is_some()) {
-                    path = with;
-                }
-            }
-            let message = if message.starts_with("missing field") && path.is_empty() {
-                format!("{message} (a required section)")
-            } else {
-                message
-            };
-            Err(locate_error(&files, &path, message).into())
+    let Merged { mut table, files } = merged;
+    let foreign: Vec<String> = table
+        .keys()
+        .filter(|k| !TaskSpec::SECTIONS.contains(&k.as_str()))
+        .cloned()
+        .collect();
+    let mut sections = Table::new();
+    for k in foreign {
+        if let Some(v) = table.remove(&k) {
+            sections.insert(k, v);
         }
     }
+    match deserialize_at::<TaskSpec>(Value::Table(table), &[], &files) {
+        Ok(mut spec) => {
+            spec.sections = sections;
+            Ok((spec, files))
+        }
+        Err(e) => Err(e.into()),
+    }
+}
+
+/// Deserializes `value`, found at key path `prefix` of the spec, into `T`; a type error is
+/// located at its full key path in the file that set it.
+pub(crate) fn deserialize_at<T: serde::de::DeserializeOwned>(
+    value: Value,
+    prefix: &[KeySegment],
+    files: &[SourceFile],
+) -> Result<T, SpecError> {
+    let result: Result<T, serde_path_to_error::Error<toml::de::Error>> =
+        serde_path_to_error::deserialize(value);
+    result.map_err(|err| {
+        let mut path: Vec<KeySegment> = prefix.to_vec();
+        path.extend(err.path().iter().filter_map(|s| match s {
+            serde_path_to_error::Segment::Map { key } => Some(KeySegment::Key(key.clone())),
+            serde_path_to_error::Segment::Seq { index } => Some(KeySegment::Index(*index)),
+            serde_path_to_error::Segment::Enum { variant } => {
+                Some(KeySegment::Key(variant.clone()))
+            }
+            serde_path_to_error::Segment::Unknown => None,
+        }));
+        let message = err.inner().message().trim().to_string();
+        // serde reports unknown and missing keys at their parent; point at the key itself.
+        if let Some(name) = backticked(&message, "unknown field `")
+            && path.last() != Some(&KeySegment::Key(name.clone()))
+        {
+            path.push(KeySegment::Key(name));
+        } else if let Some(name) = backticked(&message, "unknown variant `") {
+            // A variant is a key only in table form (`{ liftd = {…} }`), not as a string value.
+            let mut with = path.clone();
+            with.push(KeySegment::Key(name));
+            if files.iter().any(|f| f.locate_exact(&with).is_some()) {
+                path = with;
+            }
+        }
+        let message = if message.starts_with("missing field") && path.is_empty() {
+            format!("{message} (a required section)")
+        } else {
+            message
+        };
+        locate_error(files, &path, message)
+    })
 }
 
 fn backticked(message: &str, prefix: &str) -> Option<String> {

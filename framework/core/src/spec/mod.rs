@@ -8,6 +8,13 @@
 //! # Ok::<(), skil_core::spec::SpecErrors>(())
 //! ```
 //!
+//! The framework defines `[task]`, `[robot]`, `[camera]`, `[features]`, `[keypoints]`,
+//! `[policy]` and `[safety]` ([`TaskSpec::SECTIONS`]). Any other top-level section belongs to
+//! the environment: it is kept as written and read by the environment with
+//! [`TaskSpec::section`], whose errors are located like these (the simulator's `[scene]`,
+//! `[expert]` and `[success]` are parsed and checked by `skil-sim`). The environment reports
+//! the sections it does not read ([`TaskSpec::unclaimed_sections`]).
+//!
 //! Every number is checked where the spec is read: floats must be finite (anywhere, plugin
 //! `params` included) and the typed keys must lie within the documented [`limits`].
 //!
@@ -29,6 +36,7 @@ use std::sync::Arc;
 
 use serde::Deserialize;
 
+pub use check::SpecChecks;
 pub use error::{SpecError, SpecErrors};
 pub use sections::*;
 pub use source::{KeySegment, MAX_SPEC_BYTES, SourceFile, format_path, parse_path};
@@ -47,15 +55,6 @@ pub struct TaskSpec {
     /// `[camera]`.
     #[serde(default)]
     pub camera: Option<CameraSection>,
-    /// `[scene]` (simulation).
-    #[serde(default)]
-    pub scene: Option<SceneSection>,
-    /// `[expert]` (simulation).
-    #[serde(default)]
-    pub expert: Option<ExpertSection>,
-    /// `[success]`.
-    #[serde(default)]
-    pub success: Option<SuccessSection>,
     /// `[features]`: the feature extractor plugin.
     #[serde(default)]
     pub features: Option<PluginRef>,
@@ -68,6 +67,10 @@ pub struct TaskSpec {
     /// `[safety]`.
     #[serde(default)]
     pub safety: Option<SafetySection>,
+    /// The top-level sections the framework does not define, as written: the environment's
+    /// own (the simulator's `[scene]`, `[expert]`, `[success]`), read with [`TaskSpec::section`].
+    #[serde(skip)]
+    sections: toml::Table,
     #[serde(skip)]
     sources: Sources,
 }
@@ -84,6 +87,17 @@ impl PartialEq for Sources {
 }
 
 impl TaskSpec {
+    /// The top-level sections the framework defines; any other belongs to the environment.
+    pub const SECTIONS: &'static [&'static str] = &[
+        "task",
+        "robot",
+        "camera",
+        "features",
+        "keypoints",
+        "policy",
+        "safety",
+    ];
+
     /// Reads, merges and structurally checks the spec at `path` (no plugin lookups; see
     /// [`TaskSpec::check_plugins`]). Returns every problem found.
     pub fn load(path: &Path) -> Result<Self, SpecErrors> {
@@ -186,6 +200,70 @@ impl TaskSpec {
     /// An error about `key` (a dotted path), located in the file that sets it.
     pub fn error_at(&self, key: &str, message: impl Into<String>) -> SpecError {
         load::locate_error(&self.sources.0, &parse_path(key), message.into())
+    }
+
+    /// The environment's section `[name]`, deserialized into `T`; `None` when the spec has no
+    /// such section. A type error names the file, line, column and full key path, as the
+    /// framework's own sections' errors do.
+    pub fn section<T: serde::de::DeserializeOwned>(
+        &self,
+        name: &str,
+    ) -> Result<Option<T>, SpecError> {
+        match self.sections.get(name) {
+            None => Ok(None),
+            Some(v) => load::deserialize_at(
+                v.clone(),
+                &[KeySegment::Key(name.to_string())],
+                &self.sources.0,
+            )
+            .map(Some),
+        }
+    }
+
+    /// The raw value at dotted key path `key` of an environment section (`scene.table`), for a
+    /// part of the framework that needs one number of the environment's world without parsing
+    /// its section.
+    pub fn section_value(&self, key: &str) -> Option<&toml::Value> {
+        let mut path = parse_path(key).into_iter();
+        let Some(KeySegment::Key(first)) = path.next() else {
+            return None;
+        };
+        let mut value = self.sections.get(&first)?;
+        for seg in path {
+            value = match seg {
+                KeySegment::Key(k) => value.as_table()?.get(&k)?,
+                KeySegment::Index(i) => value.as_array()?.get(i)?,
+            };
+        }
+        Some(value)
+    }
+
+    /// The names of the environment's sections in the spec.
+    pub fn section_names(&self) -> impl Iterator<Item = &str> {
+        self.sections.keys().map(String::as_str)
+    }
+
+    /// An error for every environment section not in `claimed` (the sections the environment
+    /// reads), located at the section: a misspelt `[polciy]` is reported, not ignored.
+    pub fn unclaimed_sections(&self, environment: &str, claimed: &[&str]) -> Vec<SpecError> {
+        self.section_names()
+            .filter(|name| !claimed.contains(name))
+            .map(|name| {
+                self.error_at(
+                    name,
+                    format!(
+                        "unknown section `[{name}]`: the framework reads {} and the environment \
+                         `{environment}` reads {}",
+                        Self::SECTIONS.join(", "),
+                        if claimed.is_empty() {
+                            "none".to_string()
+                        } else {
+                            claimed.join(", ")
+                        }
+                    ),
+                )
+            })
+            .collect()
     }
 
     /// The camera model of `[camera]`, if the section exists.

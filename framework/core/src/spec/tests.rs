@@ -215,50 +215,12 @@ fn non_finite_numbers_in_a_base_point_into_the_base() {
 
 #[test]
 fn numbers_outside_their_limits_are_refused_with_the_limit() {
-    let cases = [
-        (
-            "[scene]\ntable = { size = [1e9, 1.0, 0.04] }\n",
-            "scene.table.size[0]",
-            Some(6),
-            "must lie in (0, 10] m, found 1000000000",
-        ),
-        (
-            "[scene]\ntable = { size = [1.0, 1.0, 0.04], position = [0.5, 0.0, -1e4] }\n",
-            "scene.table.position[2]",
-            Some(6),
-            "must lie in [-100, 100] m, found -10000",
-        ),
-        (
-            "[scene]\n[[scene.objects]]\nname = \"a\"\ncategory = \"cup\"\nyaw_deg = [0.0, 1e5]\n",
-            "scene.objects[0].yaw_deg[1]",
-            Some(9),
-            "must lie in [-360, 360] degrees, found 100000",
-        ),
-        (
-            "[scene]\n[[scene.objects]]\nname = \"a\"\ncategory = \"cup\"\n[[expert.phase]]\nname = \"p\"\nmove_to = { frame = \"a\", offset = [0.0, 0.0, 50.0] }\n",
-            "expert.phase[0].move_to.offset[2]",
-            Some(11),
-            "must lie in [-10, 10] m, found 50",
-        ),
-        (
-            "[[expert.phase]]\nname = \"p\"\nmove_by = [0.0, 0.0, 0.1]\nspeed = 100.0\n",
-            "expert.phase[0].speed",
-            Some(8),
-            "must lie in (0, 10] m/s, found 100",
-        ),
-        (
-            "[success]\nall = [{ lifted = { object = \"a\", height = 0.0 } }]\n",
-            "success.all[0].lifted.height",
-            Some(6),
-            "must lie in (0, 10] m, found 0",
-        ),
-        (
-            "[safety]\nobstacles = [{ sphere = { radius = 0.1, position = [0.0, 1e3, 0.0] } }]\n",
-            "safety.obstacles[0].sphere.position[1]",
-            Some(6),
-            "must lie in [-100, 100] m, found 1000",
-        ),
-    ];
+    let cases = [(
+        "[safety]\nobstacles = [{ sphere = { radius = 0.1, position = [0.0, 1e3, 0.0] } }]\n",
+        "safety.obstacles[0].sphere.position[1]",
+        Some(6),
+        "must lie in [-100, 100] m, found 1000",
+    )];
     let rate = (
         MINIMAL.replace("name = \"t\"\n", "name = \"t\"\ncontrol_hz = 1e6\n"),
         "task.control_hz",
@@ -277,6 +239,46 @@ fn numbers_outside_their_limits_are_refused_with_the_limit() {
             "{key}: {errs:?}"
         );
     }
+}
+
+/// Sections the framework does not define are kept, as written, for the environment.
+#[test]
+fn environment_sections_are_kept_for_the_environment() {
+    let s = parse(&format!(
+        "{MINIMAL}[scene]\ntable = {{ size = [1.0, 1.0, 0.04], position = [0.5, 0.0, 0.02] }}\n[polciy]\nplugin = \"x\"\n"
+    ))
+    .unwrap();
+    assert_eq!(s.section_names().collect::<Vec<_>>(), ["polciy", "scene"]);
+    assert_eq!(
+        s.section_value("scene.table.position[2]")
+            .and_then(|v| v.as_float()),
+        Some(0.02)
+    );
+    let e = s.unclaimed_sections("sim", &["scene"]);
+    assert_eq!(e.len(), 1);
+    assert_eq!(e[0].key.as_deref(), Some("polciy"));
+    assert_eq!(e[0].line, Some(7));
+    assert!(
+        e[0].message.contains("unknown section `[polciy]`"),
+        "{}",
+        e[0]
+    );
+    #[derive(Debug, serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    #[allow(dead_code)]
+    struct Table {
+        size: [f64; 3],
+        position: [String; 3],
+    }
+    #[derive(Debug, serde::Deserialize)]
+    #[allow(dead_code)]
+    struct Scene {
+        table: Table,
+    }
+    let e = s.section::<Scene>("scene").unwrap_err();
+    assert_eq!(e.key.as_deref(), Some("scene.table.position[0]"));
+    assert_eq!(e.line, Some(6));
+    assert!(s.section::<Scene>("expert").unwrap().is_none());
 }
 
 #[test]

@@ -16,6 +16,7 @@ use skil_core::types::RgbImage;
 use skil_dataset::DatasetWriter;
 use skil_keypoints::{DepthConfig, KeypointPerception};
 use skil_runtime::{EpisodeEnd, LatestFrame, RecordLayout, RobotPlugin, Runtime, Supplied};
+use skil_sim::SimSpec;
 
 pub use report::{
     Cell, EpisodeResult, EvalReport, InstanceCell, REPORT_JSON, REPORT_MD, STAGES, StageLatency,
@@ -237,16 +238,10 @@ fn gif_name(split: Split, situation: u8, seed: u64) -> String {
     format!("{split}_s{situation}_seed{seed}.gif")
 }
 
-/// The number of object instances `split` cycles through: the longest instance list of the
-/// spec's objects (1 when none has several).
+/// The number of object instances `split` cycles through (see
+/// [`SimSpec::split_instance_count`]; 1 for a spec the simulator does not read).
 pub fn split_instance_count(spec: &TaskSpec, split: Split) -> usize {
-    spec.scene
-        .iter()
-        .flat_map(|s| &s.objects)
-        .map(|o| o.instances(split).len())
-        .max()
-        .unwrap_or(1)
-        .max(1)
+    SimSpec::from_task(spec).map_or(1, |s| s.split_instance_count(split))
 }
 
 /// Fails when `first` is no instance index of every split in `splits`: later episodes wrap
@@ -417,19 +412,10 @@ pub fn evaluate(
     })
 }
 
-/// `name instance` of every task object with several instances in `split`, in episode setups
-/// with `instance: Some(index)` (empty when no object has a choice).
+/// `name instance` of every task object with several instances in `split` (see
+/// [`SimSpec::instance_names`]).
 fn instance_names(spec: &TaskSpec, split: Split, index: usize) -> String {
-    spec.scene
-        .iter()
-        .flat_map(|s| &s.objects)
-        .filter_map(|o| {
-            let list = o.instances(split);
-            (list.len() > 1)
-                .then(|| format!("{} {}", o.name, skil_core::spec::instance_at(list, index)))
-        })
-        .collect::<Vec<_>>()
-        .join(", ")
+    SimSpec::from_task(spec).map_or_else(|_| String::new(), |s| s.instance_names(split, index))
 }
 
 /// The runtime that evaluates a checkpoint: the spec's robot and guard, the simulator (when

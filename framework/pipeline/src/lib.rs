@@ -37,7 +37,9 @@ pub mod report;
 pub mod run;
 pub mod spec;
 pub mod train;
-pub mod trainable;
+/// The trainable-policy interface (the `skil-trainable` crate, which a policy plugin depends on
+/// without depending on the pipeline).
+pub use skil_trainable as trainable;
 
 use skil_core::plugin::Registry;
 

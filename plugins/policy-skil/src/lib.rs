@@ -11,7 +11,7 @@
 //! - [`Checkpoint`]: the checkpoint file (safetensors + JSON metadata).
 //! - [`SkilPolicy`]: inference as a `skil_core::plugin::Policy`; [`register`] adds it to a
 //!   plugin registry as `skil`.
-//! - [`SkilTrainable`]: SKIL as a `skil_pipeline::TrainablePolicy` (`skil train`, `eval`,
+//! - [`SkilTrainable`]: SKIL as a `skil_trainable::TrainablePolicy` (`skil train`, `eval`,
 //!   `bench`, `run`); [`register_trainable`] adds it to the pipeline's trainable policies.
 
 #![warn(missing_docs)]

@@ -7,10 +7,9 @@ use std::path::Path;
 use anyhow::Context;
 use skil_core::plugin::{Registry, kind};
 use skil_core::spec::{PolicySection, TaskSpec};
-use skil_pipeline::trainable::CheckpointFit;
-use skil_pipeline::{
-    DatasetNeeds, InferenceVariant, PolicyTrainer, TrainProgress, TrainRun, TrainSummary,
-    TrainablePolicy, TrainableRegistry, TrainerSetup, TrainingData,
+use skil_trainable::{
+    CheckpointFit, DatasetNeeds, InferenceVariant, PolicyTrainer, TrainProgress, TrainRun,
+    TrainSummary, TrainablePolicy, TrainableRegistry, TrainerSetup, TrainingData,
 };
 
 use crate::{

@@ -16,11 +16,12 @@ use skil_runtime::SkilSet;
 use crate::camera::{RayCamera, RenderScene};
 use crate::error::{SimError, SimResult};
 use crate::objects::mix;
-use crate::physics::{StepRequest, step_physics};
+use crate::physics::StepRequest;
 use crate::robot::{RobotAttachment, SimJointBackend, SimRobot, spawn_robot};
 use crate::scene::{BuiltScene, CurrentScene, SceneConfig};
 use crate::segment::{SegmentKind, SegmentTable};
 use crate::spec::{Predicate, SimSpec};
+use crate::step::step_physics;
 use crate::success::SuccessCheck;
 use crate::view::SceneView;
 

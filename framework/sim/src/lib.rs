@@ -20,6 +20,7 @@ pub mod segment;
 pub mod shape;
 pub mod shared;
 pub mod spec;
+pub mod step;
 pub mod success;
 pub mod view;
 

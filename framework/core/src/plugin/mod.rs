@@ -38,7 +38,10 @@ mod error;
 mod kinds;
 mod params;
 mod registry;
+mod spec_check;
 
+/// Re-exported: plugin names in specs are checked against it.
+pub use crate::spec::is_library_path;
 pub use context::PluginContext;
 pub use error::{PluginError, PluginResult};
 pub use kinds::{
@@ -47,6 +50,5 @@ pub use kinds::{
 };
 pub use params::{ParamDoc, ParamReader};
 pub use registry::{
-    AnyFactory, Factory, Kind, PluginInfo, PluginKind, PluginOrigin, Registry, is_library_path,
-    kind,
+    AnyFactory, Factory, Kind, PluginInfo, PluginKind, PluginOrigin, Registry, kind,
 };

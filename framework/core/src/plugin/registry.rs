@@ -7,6 +7,8 @@ use std::sync::{Arc, RwLock};
 
 use toml::Table;
 
+use crate::spec::is_library_path;
+
 use super::{
     Environment, FeatureExtractor, KeypointProposer, MaskSource, ParamDoc, PluginContext,
     PluginError, PluginResult, Policy, Robot,
@@ -174,17 +176,6 @@ pub mod kind {
 struct Entry {
     info: PluginInfo,
     factory: AnyFactory,
-}
-
-/// Whether a plugin name in a spec is a path to a shared library rather than a registered name.
-pub fn is_library_path(name: &str) -> bool {
-    let p = Path::new(name);
-    name.contains('/')
-        || name.contains('\\')
-        || matches!(
-            p.extension().and_then(|e| e.to_str()),
-            Some("so" | "dylib" | "dll")
-        )
 }
 
 /// Factories by kind and name.

@@ -7,7 +7,6 @@ use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vect
 
 use super::limits::{self, Limit};
 use super::{CameraSection, SpecError, TaskSpec};
-use crate::plugin::{PluginKind, Registry, is_library_path};
 use crate::types::{CameraExtrinsics, CameraIntrinsics};
 
 /// Collects errors located in the spec's files: the checks of the framework's sections, and of
@@ -332,46 +331,6 @@ fn file_exists(e: &mut Errors, spec: &TaskSpec, p: &Path, key: &str) {
             ),
         );
     }
-}
-
-/// Checks every plugin name against the registry; library paths are loaded and their ABI checked.
-pub(super) fn plugins(spec: &TaskSpec, registry: &Registry) -> Vec<SpecError> {
-    let mut named: Vec<(PluginKind, &str, &str)> = vec![(
-        PluginKind::Robot,
-        spec.robot.plugin.as_str(),
-        "robot.plugin",
-    )];
-    if let Some(env) = &spec.task.environment {
-        named.push((PluginKind::Environment, env, "task.environment"));
-    }
-    if let Some(f) = &spec.features {
-        named.push((PluginKind::FeatureExtractor, &f.plugin, "features.plugin"));
-    }
-    if let Some(k) = &spec.keypoints {
-        named.push((
-            PluginKind::KeypointProposer,
-            &k.proposer,
-            "keypoints.proposer",
-        ));
-        if let Some(m) = &k.mask {
-            named.push((PluginKind::MaskSource, &m.source, "keypoints.mask.source"));
-        }
-    }
-    if let Some(p) = &spec.policy {
-        named.push((PluginKind::Policy, &p.plugin, "policy.plugin"));
-    }
-    let mut errors = Vec::new();
-    for (kind, name, key) in named {
-        let resolved = spec.plugin_name(name);
-        if is_library_path(name) && !Path::new(&resolved).is_file() {
-            errors.push(spec.error_at(key, format!("plugin library not found: {resolved}")));
-            continue;
-        }
-        if let Err(err) = registry.resolve(kind, &resolved) {
-            errors.push(spec.error_at(key, err.to_string()));
-        }
-    }
-    errors
 }
 
 /// The camera model of a `[camera]` section; `None` when its pose is degenerate.

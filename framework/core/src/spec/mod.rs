@@ -41,8 +41,18 @@ pub use error::{SpecError, SpecErrors};
 pub use sections::*;
 pub use source::{KeySegment, MAX_SPEC_BYTES, SourceFile, format_path, parse_path};
 
-use crate::plugin::Registry;
 use crate::types::{CameraExtrinsics, CameraIntrinsics};
+
+/// Whether a plugin name in a spec is a path to a shared library rather than a registered name.
+pub fn is_library_path(name: &str) -> bool {
+    let p = Path::new(name);
+    name.contains('/')
+        || name.contains('\\')
+        || matches!(
+            p.extension().and_then(|e| e.to_str()),
+            Some("so" | "dylib" | "dll")
+        )
+}
 
 /// A parsed, merged and structurally checked task spec.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -142,24 +152,6 @@ impl TaskSpec {
         }
     }
 
-    /// Reads the spec and checks it completely, including that every plugin it names is
-    /// registered in `registry` or is a loadable shared library.
-    pub fn validate(path: &Path, registry: &Registry) -> Result<Self, SpecErrors> {
-        let spec = Self::load(path)?;
-        spec.check_plugins(registry)?;
-        Ok(spec)
-    }
-
-    /// Checks that every plugin the spec names exists (loading shared libraries it names).
-    pub fn check_plugins(&self, registry: &Registry) -> Result<(), SpecErrors> {
-        let errors = check::plugins(self, registry);
-        if errors.is_empty() {
-            Ok(())
-        } else {
-            Err(SpecErrors(errors))
-        }
-    }
-
     /// The file the spec was loaded from (the most derived one).
     pub fn path(&self) -> &Path {
         self.sources
@@ -190,7 +182,7 @@ impl TaskSpec {
     /// A plugin name as the registry should see it: library paths resolved with
     /// [`TaskSpec::resolve_path`], registered names unchanged.
     pub fn plugin_name(&self, name: &str) -> String {
-        if crate::plugin::is_library_path(name) {
+        if is_library_path(name) {
             self.resolve_path(Path::new(name)).display().to_string()
         } else {
             name.to_string()

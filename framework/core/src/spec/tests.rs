@@ -1,4 +1,5 @@
 use super::*;
+use crate::plugin::Registry;
 
 fn parse(text: &str) -> Result<TaskSpec, SpecErrors> {
     TaskSpec::parse_str(text, Path::new("mem.toml"))

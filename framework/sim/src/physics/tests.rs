@@ -13,6 +13,7 @@ use super::*;
 use crate::colour::Rgb;
 use crate::objects::category;
 use crate::segment::{SegmentKind, SegmentTable};
+use crate::step::step_physics;
 
 /// A world with a 1 m × 1 m table whose top is z = 0 and the given physics step.
 fn world(dt: f64) -> (World, SegmentTable) {

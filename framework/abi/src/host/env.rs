@@ -6,11 +6,11 @@
 use core::ffi::c_void;
 use std::ptr::NonNull;
 
+use super::calls::{call, static_str, take_buf};
+use super::error::CallError;
+use super::library::{ExportInfo, Library, create_instance, export_info};
+use super::params::HostParams;
 use super::robot::take_f64;
-use super::{
-    CallError, ExportInfo, HostParams, Library, call, create_instance, export_info, static_str,
-    take_buf,
-};
 use crate::env::{CameraFrame, EpisodeSetup, RobotRef, SegmentLabel, Split, TaskStatus};
 use crate::env_types::{
     AbiCameraFrame, AbiEnvRobot, AbiEpisodeSetup, AbiJointBackend, AbiSegmentLabel, AbiSplit,

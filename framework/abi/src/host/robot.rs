@@ -5,10 +5,10 @@
 use core::ffi::c_void;
 use std::ptr::NonNull;
 
-use super::{
-    CallError, ExportInfo, HostParams, Library, call, create_instance, export_info, static_slice,
-    static_str, take_buf, take_f32,
-};
+use super::calls::{call, static_slice, static_str, take_buf, take_f32};
+use super::error::CallError;
+use super::library::{ExportInfo, Library, create_instance, export_info};
+use super::params::HostParams;
 use crate::robot::{GripperCommand, RobotCommand, RobotDefaults, StateRef};
 use crate::robot_types::{
     AbiCommand, AbiF64Buf, AbiGripperMode, AbiPose, AbiRobotDescription, AbiRobotState,

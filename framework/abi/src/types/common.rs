@@ -1,6 +1,9 @@
 //! The types every plugin kind shares: status and parameter-kind codes, strings, the
 //! plugin-owned `f32` and pixel buffers, the error of a call, and parameters with their docs.
 
+#[cfg(doc)]
+use super::PluginDeclaration;
+
 abi_code! {
     /// Result code of every vtable call. Anything but [`AbiStatus::OK`] comes with an
     /// [`AbiError`] filled in by the plugin.

@@ -3,6 +3,8 @@
 
 use core::ffi::c_void;
 
+#[cfg(doc)]
+use super::PluginDeclaration;
 use super::common::{
     AbiError, AbiF32Buf, AbiParamDoc, AbiParams, AbiPixelBuf, AbiStatus, AbiStr, AbiString,
 };

@@ -4,6 +4,8 @@
 
 use sha2::{Digest, Sha256};
 
+#[cfg(doc)]
+use super::DescriptorCache;
 use super::error::CacheError;
 use super::format::hex;
 use crate::DepthEvents;

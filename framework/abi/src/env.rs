@@ -2,9 +2,9 @@
 //! methods take and return, and the [`JointBackend`] an environment hands back so that the
 //! robot's commands move the joints of its own world.
 
-use crate::env_types::{AbiEnvRobot, AbiEpisodeSetup, AbiSplit};
 use crate::plugin::{Error, Params, lent_slice};
 use crate::robot::Pose;
+use crate::types::env::{AbiEnvRobot, AbiEpisodeSetup, AbiSplit};
 use crate::types::{AbiParamDoc, AbiStr};
 
 /// Which instance set an episode's objects come from.
@@ -53,7 +53,7 @@ impl EpisodeSetup {
 }
 
 /// Pinhole intrinsics in pixels.
-pub type Intrinsics = crate::env_types::AbiIntrinsics;
+pub type Intrinsics = crate::types::env::AbiIntrinsics;
 
 /// What one segment id is: an object and one of its parts (`cup` / `handle`).
 #[derive(Debug, Clone, PartialEq, Eq, Default)]

@@ -6,13 +6,13 @@ use core::ffi::c_void;
 
 use crate::Environment;
 use crate::env::{EpisodeSetup, JointBackend, RobotRef};
-use crate::env_types::{
+use crate::plugin::{Error, lent_slice};
+use crate::shims::{create, destroy, free_boxed, guard, instance, into_raw_parts, out_ptr};
+use crate::types::env::{
     AbiCameraFrame, AbiEnvRobot, AbiEpisodeSetup, AbiJointBackend, AbiLabelBuf, AbiSegmentLabel,
     AbiTaskStatus, AbiU8Buf, AbiU16Buf, EnvironmentVTable, JointBackendVTable,
 };
-use crate::plugin::{Error, lent_slice};
-use crate::robot_types::AbiF64Buf;
-use crate::shims::{create, destroy, free_boxed, guard, instance, into_raw_parts, out_ptr};
+use crate::types::robot::AbiF64Buf;
 use crate::types::{AbiError, AbiF32Buf, AbiParams, AbiStatus, AbiStr, AbiString};
 
 unsafe extern "C" fn en_create<T: Environment>(

@@ -106,12 +106,10 @@
 mod layout;
 mod env;
 mod env_shims;
-mod env_types;
 mod export;
 mod plugin;
 mod robot;
 mod robot_shims;
-mod robot_types;
 mod shims;
 mod types;
 
@@ -129,11 +127,6 @@ pub use env::{
     CameraFrame, Environment, EpisodeSetup, Intrinsics, JointBackend, NoBackend, RobotRef,
     SegmentLabel, Split, TaskStatus,
 };
-pub use env_types::{
-    AbiCameraFrame, AbiEnvRobot, AbiEpisodeSetup, AbiIntrinsics, AbiJointBackend, AbiLabelBuf,
-    AbiSegmentLabel, AbiSplit, AbiTaskStatus, AbiU8Buf, AbiU16Buf, EnvironmentVTable,
-    JointBackendVTable,
-};
 pub use plugin::{
     ActionChunkBuf, BackboneId, Error, ErrorKind, FeatureBuf, FeatureExtractor, FeaturesRef,
     ImageRef, KeypointProposer, MaskRef, ObsRef, ParamValue, Params, Pixel, Policy, PolicyInfo,
@@ -141,7 +134,12 @@ pub use plugin::{
 pub use robot::{
     FingerLayout, GripperCommand, Pose, Robot, RobotCommand, RobotDefaults, StateRef, TcpTarget,
 };
-pub use robot_types::{
+pub use types::env::{
+    AbiCameraFrame, AbiEnvRobot, AbiEpisodeSetup, AbiIntrinsics, AbiJointBackend, AbiLabelBuf,
+    AbiSegmentLabel, AbiSplit, AbiTaskStatus, AbiU8Buf, AbiU16Buf, EnvironmentVTable,
+    JointBackendVTable,
+};
+pub use types::robot::{
     AbiCommand, AbiF64Buf, AbiFingerLayout, AbiGripperMode, AbiPose, AbiRobotDescription,
     AbiRobotState, AbiTcpTarget, RobotVTable,
 };

@@ -7,8 +7,8 @@
 //! safety guard from the URDF, exactly as for the robots compiled into SKIL.
 
 use crate::plugin::{Error, Params, lent_slice};
-use crate::robot_types::{AbiFingerLayout, AbiPose, AbiRobotState, AbiTcpTarget};
 use crate::types::AbiParamDoc;
+use crate::types::robot::{AbiFingerLayout, AbiPose, AbiRobotState, AbiTcpTarget};
 
 /// A pose in the robot base frame: position (metres) and unit quaternion `[x, y, z, w]`.
 pub type Pose = AbiPose;

@@ -5,11 +5,11 @@ use core::ffi::c_void;
 
 use crate::plugin::lent_slice;
 use crate::robot::{GripperCommand, Robot, StateRef};
-use crate::robot_types::{
+use crate::shims::{create, destroy, guard, instance, out_ptr};
+use crate::types::robot::{
     AbiCommand, AbiF64Buf, AbiGripperMode, AbiRobotDescription, AbiRobotState, AbiTcpTarget,
     RobotVTable,
 };
-use crate::shims::{create, destroy, guard, instance, out_ptr};
 use crate::types::{AbiError, AbiF32Buf, AbiParams, AbiStatus, AbiStr};
 
 unsafe extern "C" fn ro_create<T: Robot>(

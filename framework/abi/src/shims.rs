@@ -7,12 +7,12 @@
 use core::ffi::c_void;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
-use crate::env_types::EnvironmentVTable;
 use crate::plugin::{
     Error, ErrorKind, FeatureExtractor, FeaturesRef, ImageRef, KeypointProposer, MaskRef, ObsRef,
     Params, Policy,
 };
-use crate::robot_types::{AbiF64Buf, RobotVTable};
+use crate::types::env::EnvironmentVTable;
+use crate::types::robot::{AbiF64Buf, RobotVTable};
 use crate::types::{
     AbiActionChunk, AbiError, AbiExtractorInfo, AbiF32Buf, AbiFeatureView, AbiFeatures, AbiImage,
     AbiMask, AbiObsWindow, AbiParams, AbiPixel, AbiPixelBuf, AbiPolicyInfo, AbiStatus, AbiStr,

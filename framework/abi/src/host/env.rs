@@ -12,11 +12,11 @@ use super::library::{ExportInfo, Library, create_instance, export_info};
 use super::params::HostParams;
 use super::robot::take_f64;
 use crate::env::{CameraFrame, EpisodeSetup, RobotRef, SegmentLabel, Split, TaskStatus};
-use crate::env_types::{
+use crate::types::env::{
     AbiCameraFrame, AbiEnvRobot, AbiEpisodeSetup, AbiJointBackend, AbiSegmentLabel, AbiSplit,
     AbiTaskStatus, EnvironmentVTable, JointBackendVTable,
 };
-use crate::robot_types::AbiF64Buf;
+use crate::types::robot::AbiF64Buf;
 use crate::types::{AbiStr, AbiString, PluginDeclaration};
 
 impl Library {

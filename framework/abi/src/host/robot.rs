@@ -10,7 +10,7 @@ use super::error::CallError;
 use super::library::{ExportInfo, Library, create_instance, export_info};
 use super::params::HostParams;
 use crate::robot::{GripperCommand, RobotCommand, RobotDefaults, StateRef};
-use crate::robot_types::{
+use crate::types::robot::{
     AbiCommand, AbiF64Buf, AbiGripperMode, AbiPose, AbiRobotDescription, AbiRobotState,
     AbiTcpTarget, RobotVTable,
 };

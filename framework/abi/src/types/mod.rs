@@ -1,6 +1,5 @@
 //! The `#[repr(C)]` types that cross the boundary: strings, buffers, images, masks, feature maps,
-//! pixels, observation windows, parameters, vtables and the plugin declaration (the robot's
-//! types are in `robot_types`).
+//! pixels, observation windows, parameters, vtables and the plugin declaration.
 //!
 //! Naming: `…Ref`-like types whose pointers are `*const` are **lent** by the caller for the
 //! duration of one call; types holding `*mut` buffers ([`AbiString`], [`AbiF32Buf`],
@@ -8,12 +7,14 @@
 //! functions.
 //!
 //! `common` holds what every plugin kind shares, `perception` the feature extractor's and
-//! keypoint proposer's types, `policy` the policy's; the declaration and the layout hash of
-//! all of them are here.
+//! keypoint proposer's types, `policy` the policy's, `robot` the robot's and `env` the
+//! environment's; the declaration and the layout hash of all of them are here.
 
 mod common;
+pub(crate) mod env;
 mod perception;
 mod policy;
+pub(crate) mod robot;
 
 pub use common::{
     AbiError, AbiF32Buf, AbiParam, AbiParamDoc, AbiParamKind, AbiParams, AbiPixel, AbiPixelBuf,
@@ -25,12 +26,12 @@ pub use perception::{
 };
 pub use policy::{AbiActionChunk, AbiObsWindow, AbiPolicyInfo, PolicyVTable};
 
-use crate::env_types::{
+use env::{
     AbiCameraFrame, AbiEnvRobot, AbiEpisodeSetup, AbiIntrinsics, AbiJointBackend, AbiLabelBuf,
     AbiSegmentLabel, AbiSplit, AbiTaskStatus, AbiU8Buf, AbiU16Buf, EnvironmentVTable,
     JointBackendVTable,
 };
-use crate::robot_types::{
+use robot::{
     AbiCommand, AbiF64Buf, AbiFingerLayout, AbiGripperMode, AbiPose, AbiRobotDescription,
     AbiRobotState, AbiTcpTarget, RobotVTable,
 };

@@ -4,7 +4,7 @@
 
 use core::ffi::c_void;
 
-use crate::robot_types::{AbiF64Buf, AbiPose};
+use crate::types::robot::{AbiF64Buf, AbiPose};
 use crate::types::{AbiError, AbiF32Buf, AbiParamDoc, AbiParams, AbiStatus, AbiStr, AbiString};
 
 abi_code! {

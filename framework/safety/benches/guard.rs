@@ -10,28 +10,11 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use skil_core::types::{Command, GripperCommand, RobotState};
-use skil_kinematics::{FingerLayout, GripperLayout, ModelLayout, RobotModel};
+use skil_kinematics::RobotModel;
+use skil_kinematics::fixtures::panda;
 use skil_safety::{CommandGuard, Obstacle, SafetyConfig, SafetyGuard, Verdict, WorkspaceBox};
 
 const READY: [f64; 7] = [0.0, -0.3, 0.0, -2.2, 0.0, 1.9, 0.785];
-
-fn panda() -> RobotModel {
-    let finger = |joint: &str| FingerLayout {
-        joint: joint.into(),
-        offset: 0.0,
-        per_width: 0.5,
-    };
-    let layout = ModelLayout {
-        tcp_link: Some("panda_hand_tcp".into()),
-        gripper: Some(GripperLayout {
-            fingers: vec![finger("panda_finger_joint1"), finger("panda_finger_joint2")],
-            max_width: 0.08,
-        }),
-    };
-    let urdf = include_str!("../../../robots/franka/urdf/panda.urdf");
-    RobotModel::from_urdf_str(urdf, "robots/franka/urdf/panda.urdf", &layout)
-        .expect("the Panda URDF loads")
-}
 
 fn obstacles() -> Vec<Obstacle> {
     let b = |size: [f64; 3], position: [f64; 3], yaw: f64| Obstacle::Box {

@@ -11,9 +11,9 @@ impl SafetyConfig {
         let defaults = SafetyConfig::default();
         // The table is the one fact of the environment's world the guard needs; it is read by key
         // so the guard does not depend on the simulator that owns `[scene]`.
-        let table_height = spec.section_value("scene.table").map(|_| {
-            spec.section_value("scene.table.position[2]")
-                .and_then(|z| z.as_float().or_else(|| z.as_integer().map(|i| i as f64)))
+        let table_height = spec.section_value("scene.table").map(|table| {
+            let z = table.get("position").and_then(|p| p.get(2));
+            z.and_then(|z| z.as_float().or_else(|| z.as_integer().map(|i| i as f64)))
                 .unwrap_or(0.0)
         });
         let Some(s) = &spec.safety else {

@@ -63,9 +63,14 @@ impl SimEnvironment {
     /// parameters, every frame, part and joint the expert, the success predicates and the mask
     /// name, and that the camera sees the scene; errors are located in the spec's files.
     pub fn from_spec(spec: &TaskSpec) -> Result<Self, SpecErrors> {
+        Self::from_sim_spec(spec, &SimSpec::from_task(spec)?)
+    }
+
+    /// Like [`SimEnvironment::from_spec`], with the simulator's sections of `spec` already
+    /// parsed (`sim`), for callers that read them too.
+    pub fn from_sim_spec(spec: &TaskSpec, sim: &SimSpec) -> Result<Self, SpecErrors> {
         let located = |e: SimError| -> SpecErrors { locate(spec, e).into() };
-        let sim = SimSpec::from_task(spec)?;
-        let config = SceneConfig::from_spec(spec, &sim).map_err(located)?;
+        let config = SceneConfig::from_spec(spec, sim).map_err(located)?;
         let camera = RayCamera::from_spec(spec).map_err(located)?;
         let world = World::new();
         let mut schedule = Schedule::new(SimTick);
@@ -89,7 +94,7 @@ impl SimEnvironment {
         // A trial episode: the names the spec uses must exist in the scene it builds.
         let setup = env.setup.clone();
         env.build(&setup).map_err(located)?;
-        let errors = check_references(spec, &sim, &env.world);
+        let errors = check_references(spec, sim, &env.world);
         if !errors.is_empty() {
             return Err(SpecErrors(errors));
         }

@@ -8,8 +8,6 @@ use std::sync::MutexGuard;
 
 use skil_core::plugin::{EpisodeSetup, Policy, Registry, Robot, RobotInfo, kind};
 use skil_core::spec::{SpecErrors, TaskSpec};
-
-use crate::spec::SimSpec;
 use skil_core::types::CameraFrame;
 use skil_runtime::{Runtime, RuntimeError, Supplied};
 
@@ -17,6 +15,7 @@ use crate::env::SimEnvironment;
 use crate::expert::Expert;
 use crate::expert_policy::{ExpertPolicy, ExpertProgress};
 use crate::shared::SimHandle;
+use crate::spec::SimSpec;
 
 /// A simulated task under the runtime.
 pub struct SimRun {
@@ -62,8 +61,8 @@ impl SimRun {
         registry: &Registry,
         policy: Option<Box<dyn Policy>>,
     ) -> Result<Self, SpecErrors> {
-        let env = SimEnvironment::from_spec(spec)?;
-        let expert_section = SimSpec::from_task(spec)?.expert;
+        let sim = SimSpec::from_task(spec)?;
+        let env = SimEnvironment::from_sim_spec(spec, &sim)?;
         let robot_plugin = spec.plugin_name(&spec.robot.plugin);
         // An instance of the robot plugin for its action space (the expert's TCP targets become
         // actions through it) and to check, with errors at `robot.plugin`, what the simulator
@@ -78,7 +77,8 @@ impl SimRun {
         let mut expert = None;
         let policy = match policy {
             Some(p) => Some(p),
-            None => expert_section
+            None => sim
+                .expert
                 .as_ref()
                 .filter(|e| !e.phase.is_empty())
                 .map(|e| {

@@ -247,8 +247,9 @@ pub fn split_instance_count(spec: &TaskSpec, split: Split) -> usize {
 /// Fails when `first` is no instance index of every split in `splits`: later episodes wrap
 /// around the list, but a first index past its end names an instance that does not exist.
 fn check_first_instance(spec: &TaskSpec, splits: &[Split], first: usize) -> anyhow::Result<()> {
+    let sim = SimSpec::from_task(spec).ok();
     for &split in splits {
-        let count = split_instance_count(spec, split);
+        let count = sim.as_ref().map_or(1, |s| s.split_instance_count(split));
         if first >= count {
             anyhow::bail!(
                 "--first-instance {first}: the {} split of {} has {count} object instance{} \
@@ -314,6 +315,9 @@ pub fn evaluate(
         .as_ref()
         .and_then(|p| p.eval.as_ref())
         .map_or(1, |e| e.episodes_per_instance.max(1));
+    // Parsed once: `name instance` labels of each episode (none for a spec the simulator does
+    // not read).
+    let sim = SimSpec::from_task(spec).ok();
     let mut results = Vec::new();
     let reporter = pipeline.reporter();
     let total = (splits.len() * episodes.count) as u64;
@@ -365,7 +369,9 @@ pub fn evaluate(
                 split: split_name,
                 situation,
                 seed: setup.seed,
-                instances: instance_names(spec, split, instance),
+                instances: sim
+                    .as_ref()
+                    .map_or_else(String::new, |s| s.instance_names(split, instance)),
                 instance_index: instance,
                 success,
                 end: match &end {
@@ -410,12 +416,6 @@ pub fn evaluate(
         latency,
         files: Vec::new(),
     })
-}
-
-/// `name instance` of every task object with several instances in `split` (see
-/// [`SimSpec::instance_names`]).
-fn instance_names(spec: &TaskSpec, split: Split, index: usize) -> String {
-    SimSpec::from_task(spec).map_or_else(|_| String::new(), |s| s.instance_names(split, index))
 }
 
 /// The runtime that evaluates a checkpoint: the spec's robot and guard, the simulator (when

@@ -102,7 +102,7 @@ pub fn main_with(
             Command::Bench(args) => commands::bench::run(&args, &pipeline),
             Command::Weights(args) => commands::weights::run(&args, registry),
             Command::Reference(args) => commands::reference::run(&args, &pipeline),
-            Command::Keypoints(args) => commands::keypoints::run(&args, registry),
+            Command::Keypoints(args) => commands::keypoints::run(&args, &pipeline),
             Command::Describe(args) => commands::describe::run(&args, &pipeline),
         }
     });

@@ -2,16 +2,26 @@
 
 use std::path::Path;
 
-use skil_tensor_io::{TensorFile, TensorIoError, TensorWriter};
+use skil_tensor_io::{Dtype, TensorFile, TensorIoError, TensorWriter};
 
 use super::DatasetError;
-use skil_core::types::{CameraFrame, DepthImage, RgbImage, SegmentationImage};
+use skil_core::types::{
+    CameraFrame, DepthImage, POSE_VALUES, RgbImage, SegmentPoses, SegmentationImage,
+};
 
 /// The `__metadata__` of every episode file. One entry only: safetensors keeps metadata in a
 /// `HashMap`, whose order (and so the file's bytes) would vary from run to run with two.
 const FILE_TAG: (&str, &str) = ("format", "skil-episode-1");
 
+/// Name of the optional tensor of segment poses, `F32 [T, K, 7]`.
+const SEGMENT_POSE: &str = "segment_pose";
+
 /// The frames of one episode as flat row-major buffers, time first.
+///
+/// Besides the images, states and actions, an episode recorded in a simulator keeps the pose of
+/// every segment's body per frame (`segment_pose F32 [T, K, 7]`, see [`SegmentPoses`]), the
+/// ground truth that keypoint tracks are measured against. Episodes without it (real cameras,
+/// older datasets) read as before.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EpisodeData {
     width: u32,
@@ -25,6 +35,9 @@ pub struct EpisodeData {
     seg: Vec<u16>,
     state: Vec<f32>,
     action: Vec<f32>,
+    /// Segments K per frame of `segment_pose`, set by the first frame that has poses.
+    segment_count: Option<usize>,
+    segment_pose: Vec<f32>,
 }
 
 impl EpisodeData {
@@ -50,6 +63,8 @@ impl EpisodeData {
             seg: Vec::new(),
             state: Vec::new(),
             action: Vec::new(),
+            segment_count: None,
+            segment_pose: Vec::new(),
         }
     }
 
@@ -126,7 +141,9 @@ impl EpisodeData {
     }
 
     /// Appends a camera frame with the robot state and the action taken from it. The frame's
-    /// segmentation is kept when the episode has a segmentation channel (and then required).
+    /// segmentation is kept when the episode has a segmentation channel (and then required), and
+    /// its segment poses when the first frame had them (and then every frame must, for as many
+    /// segments).
     pub fn push_frame(
         &mut self,
         frame: &CameraFrame,
@@ -152,13 +169,35 @@ impl EpisodeData {
         } else {
             None
         };
+        let poses = frame.segment_poses.as_ref();
+        let expected = if self.frames == 0 {
+            poses.map(SegmentPoses::len)
+        } else {
+            self.segment_count
+        };
+        if poses.map(SegmentPoses::len) != expected {
+            let count = |k: Option<usize>| match k {
+                Some(k) => format!("poses of {k} segments"),
+                None => "no segment poses".to_string(),
+            };
+            return Err(DatasetError::shape(
+                format!("frame {} segment poses", self.frames),
+                count(expected),
+                count(poses.map(SegmentPoses::len)),
+            ));
+        }
         self.push_raw(
             frame.rgb.as_slice(),
             frame.depth.as_slice(),
             seg,
             state,
             action,
-        )
+        )?;
+        self.segment_count = expected;
+        if let Some(p) = poses {
+            self.segment_pose.extend(p.to_rows());
+        }
+        Ok(())
     }
 
     /// Image width, pixels.
@@ -214,6 +253,20 @@ impl EpisodeData {
         self.action_dim.map(|a| &self.action[t * a..(t + 1) * a])
     }
 
+    /// The segment poses of frame `t`, when the episode recorded them.
+    pub fn segment_poses_at(&self, t: usize) -> Option<SegmentPoses> {
+        let k = self.segment_count?;
+        let rows = self
+            .segment_pose
+            .get(t * k * POSE_VALUES..(t + 1) * k * POSE_VALUES)?;
+        SegmentPoses::from_rows(rows).ok()
+    }
+
+    /// Whether the episode recorded its segments' poses.
+    pub fn has_segment_poses(&self) -> bool {
+        self.segment_count.is_some()
+    }
+
     /// The images of frame `t` (`t < frames`).
     pub fn images_at(&self, t: usize) -> (RgbImage, DepthImage, Option<SegmentationImage>) {
         let n = self.pixels();
@@ -253,6 +306,20 @@ impl EpisodeData {
         if let Some(a) = self.action_dim {
             file.push("action", &[t, a], &self.action).map_err(layout)?;
         }
+        if let Some(k) = self.segment_count {
+            if self.segment_pose.len() != t * k * POSE_VALUES {
+                return Err(DatasetError::format(
+                    path,
+                    format!(
+                        "segment poses of {} frames for {t} frames (frames were pushed without \
+                         poses)",
+                        self.segment_pose.len() / (k * POSE_VALUES).max(1)
+                    ),
+                ));
+            }
+            file.push(SEGMENT_POSE, &[t, k, POSE_VALUES], &self.segment_pose)
+                .map_err(layout)?;
+        }
         file.to_bytes()
             .map_err(|e| DatasetError::format(path, format!("safetensors: {e}")))
     }
@@ -281,6 +348,18 @@ impl EpisodeData {
             Some(a) => file.values::<f32>("action", &[t, a]).map_err(bad)?,
             None => Vec::new(),
         };
+        let (segment_count, segment_pose) = if file.contains(SEGMENT_POSE) {
+            let k = file
+                .expect_rank(SEGMENT_POSE, Dtype::F32, 3)
+                .map_err(bad)?
+                .shape()[1];
+            let rows = file
+                .values::<f32>(SEGMENT_POSE, &[t, k, POSE_VALUES])
+                .map_err(bad)?;
+            (Some(k), rows)
+        } else {
+            (None, Vec::new())
+        };
         Ok(Self {
             width: expect.width,
             height: expect.height,
@@ -293,6 +372,8 @@ impl EpisodeData {
             seg,
             state,
             action,
+            segment_count,
+            segment_pose,
         })
     }
 }

@@ -107,6 +107,7 @@ impl Dataset {
             depth,
             segmentation,
             labels,
+            segment_poses: data.segment_poses_at(t),
             intrinsics,
             extrinsics,
             stamp: t as f64 * dt,

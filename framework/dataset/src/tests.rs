@@ -28,6 +28,7 @@ fn frame(t: usize) -> CameraFrame {
         depth: DepthImage::from_raw(W, H, depth).unwrap(),
         segmentation: Some(SegmentationImage::from_raw(W, H, seg).unwrap()),
         labels: None,
+        segment_poses: None,
         intrinsics: k,
         extrinsics: CameraExtrinsics {
             camera_to_base: Isometry3::identity(),

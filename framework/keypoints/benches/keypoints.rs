@@ -60,6 +60,7 @@ fn inputs() -> (FeatureMap, Reference, CameraFrame, BackboneId) {
         depth: DepthImage::from_raw(SIZE, SIZE, depth).expect("depth"),
         segmentation: None,
         labels: None,
+        segment_poses: None,
         intrinsics: CameraIntrinsics::from_fov_y(SIZE, SIZE, 60.0),
         extrinsics: CameraExtrinsics::look_at(
             Point3::new(0.0, -0.6, 0.6),

@@ -38,6 +38,9 @@ pub enum DepthSource {
     /// No valid depth in the window and no previous position (first frame of an episode): the
     /// median of the valid depths in the smallest larger window (doubling) that has any.
     Widened,
+    /// The simulator's true position of the point ([`crate::GroundTruthAnchors`]); depth is not
+    /// read.
+    GroundTruth,
 }
 
 /// How many keypoints needed each hole-filling fallback.
@@ -84,7 +87,7 @@ impl DepthEvents {
 
     fn note(&mut self, source: DepthSource) {
         match source {
-            DepthSource::Measured => {}
+            DepthSource::Measured | DepthSource::GroundTruth => {}
             DepthSource::WindowMedian => self.window_median += 1,
             DepthSource::Previous => self.previous += 1,
             DepthSource::Widened => self.widened += 1,
@@ -150,6 +153,36 @@ impl Describer {
         frame: &CameraFrame,
         matches: &Matches,
     ) -> Result<Described, KeypointError> {
+        self.describe_with(frame, matches, |d, i, p| d.position(frame, i, p))
+    }
+
+    /// The descriptors of `frame` for keypoints whose pixels and similarities are `matches` and
+    /// whose true base-frame positions are `positions` (ground truth: depth is not read).
+    pub fn describe_at(
+        &mut self,
+        frame: &CameraFrame,
+        matches: &Matches,
+        positions: &[Point3<f64>],
+    ) -> Result<Described, KeypointError> {
+        if positions.len() != matches.count() {
+            return Err(ShapeError::new(
+                "ground-truth keypoint positions",
+                format!("{} (one per match)", matches.count()),
+                positions.len(),
+            )
+            .into());
+        }
+        self.describe_with(frame, matches, |_, i, _| {
+            Ok((positions[i], DepthSource::GroundTruth))
+        })
+    }
+
+    fn describe_with(
+        &mut self,
+        frame: &CameraFrame,
+        matches: &Matches,
+        position: impl Fn(&Self, usize, Pixel) -> Result<(Point3<f64>, DepthSource), KeypointError>,
+    ) -> Result<Described, KeypointError> {
         frame.check()?;
         let size = (frame.intrinsics.width, frame.intrinsics.height);
         if matches.image_size() != size {
@@ -174,7 +207,7 @@ impl Describer {
         let mut events = DepthEvents::default();
         let mut data = Vec::with_capacity(n * (n + 3));
         for (i, &p) in matches.pixels().iter().enumerate() {
-            let (pos, source) = self.position(frame, i, p)?;
+            let (pos, source) = position(self, i, p)?;
             events.note(source);
             data.extend_from_slice(matches.similarity(i));
             data.extend(pos.coords.iter().map(|&c| c as f32));

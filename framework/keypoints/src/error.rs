@@ -40,6 +40,9 @@ pub enum KeypointError {
         /// The range limit in force, metres.
         max_depth: f32,
     },
+    /// Ground-truth keypoints cannot be had from this frame or reference.
+    #[error("ground-truth keypoints: {0}")]
+    GroundTruth(String),
     /// A similarity channel had no finite value, which only non-finite features produce.
     #[error(
         "reference {index}: the cosine-similarity map has no finite value (NaN or infinite features?)"

@@ -2,10 +2,12 @@
 //! (matching, descriptor caches, training) reads.
 //!
 //! ```text
-//! features   F32 [N, D]   the reference features r_i
-//! pixels     U32 [N, 2]   (u, v) of each keypoint on the reference image
+//! features       F32 [N, D]   the reference features r_i
+//! pixels         U32 [N, 2]   (u, v) of each keypoint on the reference image
+//! anchor_points  F64 [N, 3]   optional: each keypoint in its segment's body frame
 //! __metadata__ { "skil": JSON }   format, version, backbone model and weights hash,
-//!                                 image hash, image width and height
+//!                                 image hash, image width and height, and with anchors the
+//!                                 segment (object, part) of each
 //! ```
 //!
 //! The metadata is one entry holding a JSON object with its keys in a fixed order (safetensors
@@ -17,9 +19,11 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use super::{KeypointError, Reference};
+use nalgebra::Point3;
+
+use super::{Anchor, GroundTruthAnchors, KeypointError, Reference};
 use skil_core::plugin::BackboneId;
-use skil_core::types::{Pixel, RgbImage};
+use skil_core::types::{Pixel, RgbImage, SegmentLabel};
 use skil_dataset::{DatasetError, write_atomic};
 use skil_tensor_io::{Dtype, TensorFile, TensorWriter};
 
@@ -76,7 +80,13 @@ struct Meta {
     image_hash: String,
     image_width: u32,
     image_height: u32,
+    /// The segment of each ground-truth anchor (absent: the reference has no anchors).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    anchor_segments: Option<Vec<SegmentLabel>>,
 }
+
+/// The optional tensor of anchor points.
+const ANCHOR_POINTS: &str = "anchor_points";
 
 fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
@@ -94,8 +104,8 @@ impl Reference {
     }
 
     /// Hex sha256 of everything the reference holds (backbone, image hash and size, pixels,
-    /// features): two references have the same fingerprint exactly when they are equal. Descriptor
-    /// caches are keyed by it.
+    /// features, anchors, source): two references have the same fingerprint exactly when they are
+    /// equal. Descriptor caches are keyed by it.
     pub fn fingerprint(&self) -> String {
         let mut h = Sha256::new();
         h.update(FORMAT.as_bytes());
@@ -119,6 +129,22 @@ impl Reference {
         for x in self.features() {
             h.update(x.to_le_bytes());
         }
+        // References without anchors, matched, keep the fingerprint they had before anchors and
+        // sources existed; ground-truth descriptors must never share a cache with matched ones.
+        if self.source() != skil_core::spec::KeypointSource::Matched {
+            h.update(self.source().as_str().as_bytes());
+        }
+        if let Some(anchors) = self.anchors() {
+            for a in anchors.anchors() {
+                for s in [&a.segment.object, &a.segment.part] {
+                    h.update((s.len() as u64).to_le_bytes());
+                    h.update(s.as_bytes());
+                }
+                for c in a.local.coords.iter() {
+                    h.update(c.to_le_bytes());
+                }
+            }
+        }
         hex(&h.finalize())
     }
 
@@ -134,6 +160,15 @@ impl Reference {
         file.push("features", &[n, self.dim()], self.features())
             .and_then(|f| f.push("pixels", &[n, 2], &pixels))
             .map_err(|e| format(format!("tensor layout: {e}")))?;
+        if let Some(anchors) = self.anchors() {
+            let points: Vec<f64> = anchors
+                .anchors()
+                .iter()
+                .flat_map(|a| a.local.coords.iter().copied().collect::<Vec<_>>())
+                .collect();
+            file.push(ANCHOR_POINTS, &[n, 3], &points)
+                .map_err(|e| format(format!("tensor layout: {e}")))?;
+        }
         let (image_width, image_height) = self.image_size();
         let meta = Meta {
             format: FORMAT.into(),
@@ -143,6 +178,9 @@ impl Reference {
             image_hash: self.image_hash().to_string(),
             image_width,
             image_height,
+            anchor_segments: self
+                .anchors()
+                .map(|a| a.anchors().iter().map(|a| a.segment.clone()).collect()),
         };
         let json = serde_json::to_string(&meta).map_err(|e| format(format!("metadata: {e}")))?;
         file.metadata(META_KEY, json);
@@ -200,7 +238,11 @@ impl Reference {
             .chunks_exact(2)
             .map(|c| Pixel::new(c[0], c[1]))
             .collect();
-        Reference::new(
+        let invalid = |source| ReferenceFileError::Invalid {
+            path: path.to_path_buf(),
+            source,
+        };
+        let reference = Reference::new(
             BackboneId {
                 model: meta.backbone_model,
                 weights: meta.backbone_weights,
@@ -211,10 +253,39 @@ impl Reference {
             dim,
             floats,
         )
-        .map_err(|source| ReferenceFileError::Invalid {
-            path: path.to_path_buf(),
-            source,
-        })
+        .map_err(invalid)?;
+        match (meta.anchor_segments, file.contains(ANCHOR_POINTS)) {
+            (None, false) => Ok(reference),
+            (Some(segments), true) => {
+                let points: Vec<f64> = file
+                    .values(ANCHOR_POINTS, &[segments.len(), 3])
+                    .map_err(|e| format(e.to_string()))?;
+                let anchors = segments
+                    .into_iter()
+                    .zip(points.chunks_exact(3))
+                    .map(|(segment, p)| Anchor {
+                        segment,
+                        local: Point3::new(p[0], p[1], p[2]),
+                    })
+                    .collect();
+                reference
+                    .with_anchors(GroundTruthAnchors::new(anchors))
+                    .map_err(invalid)
+            }
+            (segments, _) => Err(format(format!(
+                "the anchors are incomplete: {} but {}",
+                if segments.is_some() {
+                    "the metadata names anchor segments"
+                } else {
+                    "the metadata names no anchor segments"
+                },
+                if file.contains(ANCHOR_POINTS) {
+                    format!("tensor `{ANCHOR_POINTS}` exists")
+                } else {
+                    format!("tensor `{ANCHOR_POINTS}` is missing")
+                }
+            ))),
+        }
     }
 
     /// Writes the reference to `path` (conventionally [`REFERENCE_FILE`]) atomically: a

@@ -33,6 +33,8 @@ pub mod cache;
 mod depth;
 mod error;
 mod file;
+mod ground_truth;
+mod locate;
 mod matcher;
 pub mod naive;
 mod perception;
@@ -50,6 +52,8 @@ pub use cache::{
 pub use depth::{DepthConfig, DepthEvents, DepthSource, Described, Describer};
 pub use error::KeypointError;
 pub use file::{REFERENCE_FILE, ReferenceFileError};
+pub use ground_truth::{Anchor, GroundTruthAnchors};
+pub use locate::{locate, true_positions};
 pub use matcher::{Matcher, Matches};
 pub use perception::{KeypointFrame, KeypointPerception};
 pub use reference::Reference;

@@ -1,7 +1,8 @@
-//! The runtime's perception stage: backbone → matcher → descriptors.
+//! The runtime's perception stage: backbone → matcher (or ground-truth tracks) → descriptors.
 
 use super::{
     DepthConfig, DepthEvents, Described, Describer, KeypointError, Matcher, Matches, Reference,
+    locate,
 };
 use skil_core::plugin::{BackboneId, FeatureExtractor, PluginResult};
 use skil_core::types::{CameraFrame, DescriptorFrame, ShapeError};
@@ -99,13 +100,17 @@ impl KeypointPerception {
             .into());
         }
         let t1 = std::time::Instant::now();
-        let matches = self
-            .matcher
-            .match_features(&features, &self.backbone, &self.reference)?;
-        let described = self.describer.describe(frame, &matches)?;
+        let located = locate(
+            &mut self.matcher,
+            &mut self.describer,
+            frame,
+            &features,
+            &self.backbone,
+            &self.reference,
+        )?;
         self.timings.push((backbone_s, t1.elapsed().as_secs_f64()));
-        self.events.add(&described.events);
-        Ok(self.last.insert(KeypointFrame { matches, described }))
+        self.events.add(&located.described.events);
+        Ok(self.last.insert(located))
     }
 
     /// The result of the last successful [`KeypointPerception::process`].

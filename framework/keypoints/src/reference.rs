@@ -1,7 +1,8 @@
 //! The one-time reference: N keypoint pixels on a reference image and their features.
 
-use super::KeypointError;
+use super::{GroundTruthAnchors, KeypointError};
 use skil_core::plugin::BackboneId;
+use skil_core::spec::KeypointSource;
 use skil_core::types::{FeatureMap, Pixel, ShapeError};
 
 /// The task's reference keypoints (paper, "One-time Reference Features Generation"): the N
@@ -19,6 +20,12 @@ pub struct Reference {
     pixels: Vec<Pixel>,
     dim: usize,
     features: Vec<f32>,
+    /// Each keypoint as a point on a segment's body, when the reference frame came from a
+    /// simulator that reports segment poses.
+    anchors: Option<GroundTruthAnchors>,
+    /// How a frame's keypoints are found (the spec's `[keypoints] source`, not stored in the
+    /// reference file).
+    source: KeypointSource,
 }
 
 impl Reference {
@@ -75,7 +82,48 @@ impl Reference {
             pixels,
             dim,
             features,
+            anchors: None,
+            source: KeypointSource::Matched,
         })
+    }
+
+    /// The reference with its keypoints found by `source` in every frame. Ground truth needs the
+    /// reference's anchors ([`Reference::with_anchors`]).
+    pub fn with_source(mut self, source: KeypointSource) -> Result<Self, KeypointError> {
+        if source == KeypointSource::GroundTruth && self.anchors.is_none() {
+            return Err(KeypointError::GroundTruth(
+                "the reference has no anchors: make it again (`skil reference`) on a frame of a \
+                 simulator or a dataset it recorded, which carries segment poses"
+                    .into(),
+            ));
+        }
+        self.source = source;
+        Ok(self)
+    }
+
+    /// How a frame's keypoints are found.
+    pub fn source(&self) -> KeypointSource {
+        self.source
+    }
+
+    /// The reference with ground-truth anchors for its keypoints (one per keypoint, in order).
+    pub fn with_anchors(mut self, anchors: GroundTruthAnchors) -> Result<Self, KeypointError> {
+        if anchors.count() != self.count() {
+            return Err(ShapeError::new(
+                "reference ground-truth anchors",
+                format!("{} (one per keypoint)", self.count()),
+                anchors.count(),
+            )
+            .into());
+        }
+        self.anchors = Some(anchors);
+        Ok(self)
+    }
+
+    /// Each keypoint as a point on a segment's body, when the reference was made on a frame with
+    /// segment poses (a simulator's).
+    pub fn anchors(&self) -> Option<&GroundTruthAnchors> {
+        self.anchors.as_ref()
     }
 
     /// Takes the reference features at `pixels` of the reference image's feature map, by the same

@@ -361,6 +361,7 @@ fn frame_with_depth(depth: Vec<f32>, stamp: f64) -> CameraFrame {
         depth: DepthImage::from_raw(4, 4, depth).unwrap(),
         segmentation: None,
         labels: None,
+        segment_poses: None,
         intrinsics,
         extrinsics: CameraExtrinsics {
             camera_to_base: Isometry3::from_parts(Translation3::new(0.5, 0.0, 1.0), rotation),

@@ -103,7 +103,7 @@ pub fn describe(pipeline: &Pipeline, args: &DescribeOptions) -> anyhow::Result<D
     let data = Dataset::open(&args.dataset)?;
     let mut extractor = extractor(&spec, registry)?;
     let ref_path = reference_path(&spec, args.reference.as_deref(), Some(&args.dataset));
-    let reference = load_reference(&ref_path, extractor.as_ref())?;
+    let reference = load_reference(&spec, &ref_path, extractor.as_ref())?;
     let total = data.meta().total_frames();
     let t0 = Instant::now();
     let (cache, status) = descriptors(

@@ -25,6 +25,7 @@
 
 #![warn(missing_docs)]
 
+pub mod accuracy;
 pub mod bench;
 pub mod checkpoint_compat;
 pub mod collect;
@@ -43,6 +44,7 @@ pub use skil_trainable as trainable;
 
 use skil_core::plugin::Registry;
 
+pub use accuracy::{AccuracyOptions, AccuracyReport, keypoint_accuracy};
 pub use bench::{BenchOptions, BenchReport, InferenceLatency, bench};
 pub use checkpoint_compat::CheckedCheckpoint;
 pub use collect::{CollectOptions, CollectReport, collect};

@@ -9,12 +9,12 @@ use anyhow::{Context, bail};
 use skil_core::plugin::{
     BackboneId, EpisodeSetup, KeypointProposer, MaskSource, Registry, Split, kind,
 };
-use skil_core::spec::{KeypointsSection, TaskSpec};
+use skil_core::spec::{KeypointSource, KeypointsSection, TaskSpec};
 use skil_core::types::{
     CameraExtrinsics, CameraFrame, CameraIntrinsics, DepthImage, Mask, RgbImage,
 };
 use skil_dataset::Dataset;
-use skil_keypoints::{REFERENCE_FILE, Reference};
+use skil_keypoints::{GroundTruthAnchors, REFERENCE_FILE, Reference};
 
 use crate::Pipeline;
 use crate::overlay;
@@ -104,6 +104,8 @@ pub struct ReferenceReport {
     pub feature_dim: usize,
     /// Keypoints N.
     pub count: usize,
+    /// Whether the reference has ground-truth anchors (its frame had segment poses).
+    pub anchored: bool,
     /// The proposer's name.
     pub proposer: String,
     /// The proposer's seed (`[task] seed`).
@@ -203,6 +205,7 @@ fn frame_from_image(spec: &TaskSpec, path: &Path) -> anyhow::Result<CameraFrame>
         depth: DepthImage::filled(w, h, 0.0),
         segmentation: None,
         labels: None,
+        segment_poses: None,
         intrinsics,
         extrinsics,
         stamp: 0.0,
@@ -372,6 +375,18 @@ pub fn reference(pipeline: &Pipeline, args: &ReferenceOptions) -> anyhow::Result
         backbone.clone(),
         Reference::hash_image(&frame.rgb),
     )?;
+    // Ground-truth anchors whenever the frame allows (a simulator's): `source = "ground-truth"`
+    // needs them, and with matched keypoints they measure the matcher's error.
+    let anchors = GroundTruthAnchors::from_reference_frame(reference.pixels(), &frame);
+    let reference = match anchors {
+        Ok(a) => reference.with_anchors(a)?,
+        Err(e) if k.source == KeypointSource::GroundTruth => {
+            return Err(e).with_context(|| {
+                format!("[keypoints] source = \"ground-truth\" needs anchors on the {source}")
+            });
+        }
+        Err(_) => reference,
+    };
 
     // Outputs.
     std::fs::create_dir_all(&out)
@@ -400,6 +415,7 @@ pub fn reference(pipeline: &Pipeline, args: &ReferenceOptions) -> anyhow::Result
         grid: (features.grid_h(), features.grid_w()),
         feature_dim: features.dim(),
         count: reference.count(),
+        anchored: reference.anchors().is_some(),
         proposer: proposer_name,
         seed: spec.task.seed,
         times: ReferenceTimes {

@@ -133,7 +133,7 @@ pub fn run(pipeline: &Pipeline, args: &RunOptions) -> anyhow::Result<RunReport> 
     let reference_file = data.join("reference.safetensors");
     let ref_current = if keypoints {
         let features = extractor(&spec, registry)?;
-        reference_file.exists() && load_reference(&reference_file, features.as_ref()).is_ok()
+        reference_file.exists() && load_reference(&spec, &reference_file, features.as_ref()).is_ok()
     } else {
         true
     };

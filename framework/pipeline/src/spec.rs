@@ -64,9 +64,27 @@ pub fn reference_path(spec: &TaskSpec, given: Option<&Path>, dataset: Option<&Pa
     run_dir(spec).join(REFERENCE_FILE)
 }
 
-/// Loads the reference at `path` and checks it was made with `extractor`'s backbone and weights.
-pub fn load_reference(path: &Path, extractor: &dyn FeatureExtractor) -> anyhow::Result<Reference> {
-    let reference = Reference::load(path)?;
+/// Loads the reference at `path`, checks it was made with `extractor`'s backbone and weights, and
+/// sets how its keypoints are found from the spec's `[keypoints] source`.
+pub fn load_reference(
+    spec: &TaskSpec,
+    path: &Path,
+    extractor: &dyn FeatureExtractor,
+) -> anyhow::Result<Reference> {
+    let source = spec
+        .keypoints
+        .as_ref()
+        .map(|k| k.source)
+        .unwrap_or_default();
+    let reference = Reference::load(path)?
+        .with_source(source)
+        .with_context(|| {
+            format!(
+                "[keypoints] source = \"{}\" cannot use the reference {}",
+                source.as_str(),
+                path.display()
+            )
+        })?;
     reference
         .check_backbone(&extractor.backbone_id())
         .with_context(|| format!("reference {} does not fit [features]", path.display()))?;

@@ -125,6 +125,7 @@ impl Environment for ReachEnv {
             depth: DepthImage::filled(4, 4, 1.0),
             segmentation: None,
             labels: None,
+            segment_poses: None,
             intrinsics: CameraIntrinsics::from_fov_y(4, 4, 60.0),
             extrinsics: CameraExtrinsics {
                 camera_to_base: nalgebra::Isometry3::identity(),

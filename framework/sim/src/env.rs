@@ -197,12 +197,12 @@ impl SimEnvironment {
             .try_resource_scope(|world, mut robot: Mut<SimRobot>| {
                 robot.apply_reset(&mut world.resource_mut::<crate::physics::Physics>());
             });
-        let items = SceneView::new(&self.world)
-            .render_items()
-            .unwrap_or_default();
+        let view = SceneView::new(&self.world);
+        let items = view.render_items().unwrap_or_default();
         let built = &self.world.resource::<CurrentScene>().0;
         let palette = built.segments.palette(built.background);
         let labels = std::sync::Arc::new(built.segments.labels());
+        let segment_poses = view.segment_poses(labels.len()).ok();
         let seed = mix(mix(self.config.seed, self.setup.seed), self.frame);
         self.frame += 1;
         let mut frame = self.camera.render(
@@ -213,6 +213,7 @@ impl SimEnvironment {
             seed,
         );
         frame.labels = Some(labels);
+        frame.segment_poses = segment_poses;
         frame
     }
 

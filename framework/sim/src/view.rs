@@ -3,6 +3,7 @@
 
 use bevy_ecs::prelude::*;
 use nalgebra::Isometry3;
+use skil_core::types::SegmentPoses;
 use skil_kinematics::convert_glam::isometry_from_pose;
 
 use crate::camera::RenderItem;
@@ -108,6 +109,32 @@ impl<'w> SceneView<'w> {
     /// What the camera sees: every enabled collider with its segment id (`user_data`).
     pub fn render_items(&self) -> SimResult<Vec<RenderItem>> {
         Ok(render_items(self.physics()?))
+    }
+
+    /// The pose of each segment `1..=count`'s rigid body: the parent body of the first enabled
+    /// collider that carries the segment id (every collider of a segment sits on one body).
+    /// Segments without a collider (none in today's scenes) have no pose.
+    pub fn segment_poses(&self, count: usize) -> SimResult<SegmentPoses> {
+        let p = &self.physics()?.0;
+        let mut poses = vec![None; count];
+        for (_, c) in p.colliders.iter().filter(|(_, c)| c.is_enabled()) {
+            let Some(slot) = usize::try_from(c.user_data)
+                .ok()
+                .and_then(|id| id.checked_sub(1))
+                .and_then(|i| poses.get_mut(i))
+            else {
+                continue;
+            };
+            if slot.is_some() {
+                continue;
+            }
+            let pose = match c.parent().and_then(|b| p.bodies.get(b)) {
+                Some(body) => *body.position(),
+                None => *c.position(),
+            };
+            *slot = Some(isometry_from_pose(&pose));
+        }
+        Ok(SegmentPoses::new(poses))
     }
 }
 

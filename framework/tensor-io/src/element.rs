@@ -36,6 +36,7 @@ element!(u8, U8, 1);
 element!(u16, U16, 2);
 element!(u32, U32, 4);
 element!(f32, F32, 4);
+element!(f64, F64, 8);
 element!(f16, F16, 2);
 element!(bf16, BF16, 2);
 

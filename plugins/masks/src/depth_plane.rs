@@ -413,6 +413,7 @@ mod tests {
             depth: DepthImage::from_raw(w, h, depth).unwrap(),
             segmentation: None,
             labels: None,
+            segment_poses: None,
             intrinsics,
             extrinsics,
             stamp: 0.0,

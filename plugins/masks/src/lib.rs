@@ -52,6 +52,7 @@ pub(crate) mod test_util {
             depth,
             segmentation: seg,
             labels: None,
+            segment_poses: None,
             intrinsics: CameraIntrinsics::from_fov_y(w, h, 60.0),
             extrinsics: CameraExtrinsics {
                 camera_to_base: nalgebra::Isometry3::identity(),

@@ -82,6 +82,7 @@ fn frame(t: usize) -> CameraFrame {
                 .expect("sizes match"),
         ),
         labels: None,
+        segment_poses: None,
         intrinsics: k,
         extrinsics: CameraExtrinsics {
             camera_to_base: Isometry3::identity(),

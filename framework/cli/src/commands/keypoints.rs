@@ -1,7 +1,8 @@
 //! `skil keypoints SPEC --dataset DIR --episode E`: matches the reference keypoints on every frame
 //! of an episode and draws them with their trails (the paper's keypoint-movement figure), as a
 //! GIF and a PNG strip of about eight frames, so a user sees whether matching holds before
-//! training.
+//! training. With `--accuracy` it instead measures every matched keypoint of the dataset against
+//! its ground-truth track (a simulated dataset) and writes `DIR/keypoints/accuracy.{md,json}`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -9,12 +10,11 @@ use std::time::Instant;
 
 use anyhow::Context;
 use indicatif::ProgressBar;
-use skil_core::plugin::Registry;
 use skil_core::types::Pixel;
 use skil_dataset::Dataset;
 use skil_keypoints::Matcher;
-use skil_pipeline::overlay;
 use skil_pipeline::spec::{dt, extractor, load_reference, load_spec, reference_path};
+use skil_pipeline::{AccuracyOptions, Pipeline, keypoint_accuracy, overlay};
 
 /// Frames in the PNG strip.
 const STRIP_FRAMES: usize = 8;
@@ -59,6 +59,33 @@ pub struct Args {
     /// with the extension `.png` (given `X.png`, the GIF is `X.gif`).
     #[arg(long, value_name = "FILE")]
     out: Option<PathBuf>,
+    /// Measure the matched keypoints of every episode against their ground-truth tracks (a
+    /// dataset the simulator recorded, a reference made on it) instead of drawing one episode;
+    /// writes `DIR/keypoints/accuracy.md` and `.json`.
+    #[arg(long, conflicts_with_all = ["episode", "out"])]
+    accuracy: bool,
+}
+
+/// `skil keypoints --accuracy`.
+fn accuracy(args: &Args, pipeline: &Pipeline) -> anyhow::Result<ExitCode> {
+    let report = keypoint_accuracy(
+        pipeline,
+        &AccuracyOptions {
+            spec: args.spec.clone(),
+            dataset: args.dataset.clone(),
+            reference: args.reference.clone(),
+        },
+    )?;
+    let dir = args.dataset.join("keypoints");
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let md = report.markdown();
+    let json = report.json()?;
+    for (name, text) in [("accuracy.md", &md), ("accuracy.json", &json)] {
+        let path = dir.join(name);
+        std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    println!("{md}\nwrote {}", dir.join("accuracy.md").display());
+    Ok(ExitCode::SUCCESS)
 }
 
 /// Progress bar over `n` frames on stderr.
@@ -72,13 +99,17 @@ fn progress(n: u64, what: &str) -> ProgressBar {
 }
 
 /// Runs `skil keypoints`.
-pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
+pub fn run(args: &Args, pipeline: &Pipeline) -> anyhow::Result<ExitCode> {
+    if args.accuracy {
+        return accuracy(args, pipeline);
+    }
+    let registry = pipeline.registry();
     let spec = load_spec(&args.spec, registry)?;
     let data = Dataset::open(&args.dataset)?;
     let ep = data.load_episode(args.episode)?;
     let mut extractor = extractor(&spec, registry)?;
     let ref_path = reference_path(&spec, args.reference.as_deref(), Some(&args.dataset));
-    let reference = load_reference(&ref_path, extractor.as_ref())?;
+    let reference = load_reference(&spec, &ref_path, extractor.as_ref())?;
     let backbone = extractor.backbone_id();
     let (w, h) = (ep.width(), ep.height());
 

@@ -124,6 +124,36 @@ pub struct KeypointsSection {
     /// The reference image.
     #[serde(default)]
     pub reference: Option<ReferenceSpec>,
+    /// Where each frame's keypoints come from: matched by their features (the method), or the
+    /// simulator's true tracks of the reference points (a diagnostic that takes perception's
+    /// errors out of an experiment).
+    #[serde(default)]
+    pub source: KeypointSource,
+}
+
+/// `[keypoints] source`: how the keypoints of a frame are found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum KeypointSource {
+    /// Each reference feature's best match in the frame's feature map, its 3D point from depth
+    /// (the paper's method; works on any camera).
+    #[default]
+    Matched,
+    /// Each reference keypoint as a point fixed on the segment it was proposed on, moved with
+    /// the segment's body and projected into the camera; similarities are still read from the
+    /// frame's features at the projected pixel. Needs segment poses (the simulator, or a dataset
+    /// it recorded) and a reference made on such a frame.
+    GroundTruth,
+}
+
+impl KeypointSource {
+    /// The spec's spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Matched => "matched",
+            Self::GroundTruth => "ground-truth",
+        }
+    }
 }
 
 /// `mask = { source = "...", ... }`: the mask source plugin and its parameters (every key other

@@ -2,7 +2,9 @@
 
 use nalgebra::{Isometry3, Point3, Vector3};
 
-use super::{DepthImage, Pixel, RgbImage, SegmentLabels, SegmentationImage, ShapeError};
+use super::{
+    DepthImage, Pixel, RgbImage, SegmentLabels, SegmentPoses, SegmentationImage, ShapeError,
+};
 
 /// Pinhole intrinsics in pixels for an image of `width × height`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -94,6 +96,9 @@ pub struct CameraFrame {
     pub segmentation: Option<SegmentationImage>,
     /// What the segmentation ids are (object and part names), when the source knows.
     pub labels: Option<std::sync::Arc<SegmentLabels>>,
+    /// Where each segment's body is at capture time, when the source knows (simulators do):
+    /// the ground truth that keypoint tracks are checked against.
+    pub segment_poses: Option<SegmentPoses>,
     /// Intrinsics of the camera for this image size.
     pub intrinsics: CameraIntrinsics,
     /// Pose of the camera in the robot base frame.

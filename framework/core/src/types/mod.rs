@@ -17,6 +17,7 @@ mod labels;
 mod observation;
 mod robot;
 mod robot_description;
+mod segment_poses;
 
 pub use action::{Action, ActionChunk};
 pub use camera::{CameraExtrinsics, CameraFrame, CameraIntrinsics};
@@ -29,6 +30,7 @@ pub use robot::{Command, GripperCommand, RobotState, TcpTarget};
 pub use robot_description::{
     FingerLayout, GripperLayout, ModelLayout, RobotDescription, RobotHome,
 };
+pub use segment_poses::{POSE_VALUES, SegmentPoses};
 
 /// A shape mismatch in a data type: what was expected and what was given.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

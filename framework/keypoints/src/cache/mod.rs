@@ -29,7 +29,7 @@ use std::path::{Path, PathBuf};
 
 use sha2::{Digest, Sha256};
 
-use super::{DepthConfig, DepthEvents, Describer, KeypointError, Matcher, Reference};
+use super::{DepthConfig, DepthEvents, Describer, KeypointError, Matcher, Reference, locate};
 use format::{FORMAT, Reusable, VERSION, hex};
 use skil_core::plugin::{BackboneId, FeatureExtractor};
 use skil_core::types::ShapeError;
@@ -208,13 +208,18 @@ impl DescriptorCache {
                     )
                     .into()));
                 }
-                let matches = matcher
-                    .match_features(&features, &backbone, reference)
-                    .map_err(at)?;
-                let described = describer.describe(&frame, &matches).map_err(at)?;
-                events.add(&described.events);
-                descriptors.extend_from_slice(described.descriptors.as_slice());
-                pixels.extend_from_slice(matches.pixels());
+                let located = locate(
+                    &mut matcher,
+                    &mut describer,
+                    &frame,
+                    &features,
+                    &backbone,
+                    reference,
+                )
+                .map_err(at)?;
+                events.add(&located.described.events);
+                descriptors.extend_from_slice(located.described.descriptors.as_slice());
+                pixels.extend_from_slice(located.matches.pixels());
                 done += 1;
                 progress(done, total);
             }

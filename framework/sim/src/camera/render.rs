@@ -132,6 +132,7 @@ impl RayCamera {
             depth,
             segmentation: Some(seg),
             labels: None,
+            segment_poses: None,
             intrinsics: self.intrinsics,
             extrinsics: self.extrinsics,
             stamp: 0.0,

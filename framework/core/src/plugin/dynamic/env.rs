@@ -79,6 +79,7 @@ impl Environment for DynEnvironment {
                         .collect(),
                 ))
             }),
+            segment_poses: None,
             intrinsics: CameraIntrinsics {
                 fx: k.fx,
                 fy: k.fy,

@@ -285,3 +285,45 @@ fn not_a_dataset_is_a_clear_error() {
     let err = Dataset::open(dir.path()).unwrap_err();
     assert!(err.to_string().contains("not a dataset meta.json"), "{err}");
 }
+
+/// Segment poses of frame `t`: two segments, the second without a body.
+fn poses(t: usize) -> skil_core::types::SegmentPoses {
+    let p = Isometry3::new(
+        Vector3::new(0.5 + t as f64 * 0.01, -0.1, 0.02),
+        Vector3::new(0.0, 0.0, 0.1 * t as f64),
+    );
+    skil_core::types::SegmentPoses::new(vec![Some(p), None])
+}
+
+#[test]
+fn segment_poses_round_trip_and_must_be_given_for_every_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut ep = EpisodeData::new(W, H, 8, Some(7), true);
+    for t in 0..3 {
+        let mut f = frame(t);
+        f.segment_poses = Some(poses(t));
+        ep.push_frame(&f, &[0.0; 8], Some(&[0.0; 7])).unwrap();
+    }
+    let mut w = DatasetWriter::create(dir.path(), header(), false).unwrap();
+    w.write_episode(&ep, EpisodeInfo::demo("franka")).unwrap();
+    let data = Dataset::open(dir.path()).unwrap();
+    let back = data.load_episode(0).unwrap();
+    assert!(back.has_segment_poses());
+    let cf = data.camera_frame(0, &back, 2, 0.1).unwrap();
+    let got = cf.segment_poses.unwrap();
+    let want = poses(2);
+    assert!(got.get(2).is_none());
+    let (g, w) = (got.get(1).unwrap(), want.get(1).unwrap());
+    assert!((g.translation.vector - w.translation.vector).norm() < 1e-6);
+    assert!(g.rotation.angle_to(&w.rotation) < 1e-5);
+
+    // A frame without poses after frames with them, or with another segment count, is refused.
+    let e = ep
+        .push_frame(&frame(3), &[0.0; 8], Some(&[0.0; 7]))
+        .unwrap_err();
+    assert!(e.to_string().contains("segment poses"), "{e}");
+    let mut f = frame(3);
+    f.segment_poses = Some(skil_core::types::SegmentPoses::new(vec![None]));
+    assert!(ep.push_frame(&f, &[0.0; 8], Some(&[0.0; 7])).is_err());
+    assert_eq!(ep.frames(), 3);
+}

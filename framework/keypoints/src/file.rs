@@ -367,4 +367,47 @@ mod tests {
         assert_eq!(back.image_size(), (64, 48));
         assert_eq!(back.backbone(), r.backbone());
     }
+
+    fn anchored() -> Reference {
+        let anchors = (0..3)
+            .map(|i| Anchor {
+                segment: SegmentLabel {
+                    object: "mouse".into(),
+                    part: format!("part{i}"),
+                },
+                local: Point3::new(0.01 * i as f64, -0.02, 0.125),
+            })
+            .collect();
+        fixture_reference()
+            .with_anchors(GroundTruthAnchors::new(anchors))
+            .unwrap()
+    }
+
+    #[test]
+    fn anchors_round_trip_and_change_the_fingerprint() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join(REFERENCE_FILE);
+        let r = anchored();
+        r.save(&path).unwrap();
+        let back = Reference::load(&path).unwrap();
+        assert_eq!(back.anchors(), r.anchors());
+        assert_eq!(back.fingerprint(), r.fingerprint());
+        assert_ne!(r.fingerprint(), fixture_reference().fingerprint());
+        // Ground truth is keyed apart from matching, so their caches never mix.
+        let gt = r
+            .clone()
+            .with_source(skil_core::spec::KeypointSource::GroundTruth)
+            .unwrap();
+        assert_ne!(gt.fingerprint(), r.fingerprint());
+    }
+
+    #[test]
+    fn ground_truth_needs_anchors_and_anchors_one_per_keypoint() {
+        let e = fixture_reference()
+            .with_source(skil_core::spec::KeypointSource::GroundTruth)
+            .unwrap_err();
+        assert!(e.to_string().contains("no anchors"), "{e}");
+        let one = GroundTruthAnchors::new(vec![anchored().anchors().unwrap().anchors()[0].clone()]);
+        assert!(fixture_reference().with_anchors(one).is_err());
+    }
 }

@@ -41,6 +41,8 @@ mod perception;
 mod reference;
 
 #[cfg(test)]
+mod ground_truth_tests;
+#[cfg(test)]
 mod store_tests;
 #[cfg(test)]
 mod tests;

@@ -69,10 +69,14 @@ enum Command {
     /// `reference.png`, from an image, a dataset frame or a fresh simulator render.
     Reference(commands::reference::Args),
     /// Match the reference keypoints on every frame of a dataset episode and draw them with
-    /// their trails (GIF and PNG strip).
+    /// their trails (GIF and PNG strip), or with `--accuracy` measure every matched keypoint of
+    /// a simulated dataset against its ground-truth track.
     Keypoints(commands::keypoints::Args),
     /// Compute the descriptors of every frame of a dataset once and cache them beside it.
     Describe(commands::describe::Args),
+    /// Run a grid over spec keys (`--set keypoints.count=10,20,30`): collect, reference, train
+    /// and evaluate each point, sharing datasets and caches; one table and one plot.
+    Sweep(commands::sweep::Args),
 }
 
 /// Runs `skil` with the built-in plugins and those `extend` adds (to the plugin registry and
@@ -104,6 +108,7 @@ pub fn main_with(
             Command::Reference(args) => commands::reference::run(&args, &pipeline),
             Command::Keypoints(args) => commands::keypoints::run(&args, &pipeline),
             Command::Describe(args) => commands::describe::run(&args, &pipeline),
+            Command::Sweep(args) => commands::sweep::run(&args, &pipeline),
         }
     });
     match result {

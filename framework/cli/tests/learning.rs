@@ -156,3 +156,58 @@ fn bench_without_a_checkpoint_says_how_to_make_one() {
         text(&o)
     );
 }
+
+/// `skil sweep` at a tiny scale: two demonstration counts share one dataset of 2 episodes and
+/// one descriptor cache; each point trains on its own number of demonstrations; one table row
+/// and one plot point per grid point.
+#[test]
+fn sweep_shares_the_dataset_and_writes_one_row_per_point() {
+    ensure_weights();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("sweep");
+    let out_s = out.display().to_string();
+    let o = skil(&[
+        "sweep",
+        "tasks/metaworld/button_press.toml",
+        "--set",
+        "policy.train.demos=1,2",
+        "--set",
+        "keypoints.count=6",
+        "--out",
+        &out_s,
+        "--max-steps",
+        "4",
+        "--episodes",
+        "1",
+        "--eval-max-steps",
+        "5",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let report = json(&out.join("sweep.json"));
+    let points = report["points"].as_array().expect("points");
+    assert_eq!(points.len(), 2, "{report}");
+    assert_eq!(points[0]["demos"], 1);
+    assert_eq!(points[1]["demos"], 2);
+    assert_eq!(
+        points[0]["dataset"], points[1]["dataset"],
+        "one shared dataset"
+    );
+    let data = Path::new(points[0]["dataset"].as_str().expect("dataset"));
+    let meta = json(&data.join("meta.json"));
+    assert_eq!(meta["episodes"].as_array().map(Vec::len), Some(2), "{meta}");
+    let caches = std::fs::read_dir(data.join("descriptors")).expect("descriptor caches");
+    assert_eq!(caches.count(), 1, "the points share one descriptor cache");
+    for p in points {
+        assert_eq!(p["episodes"], 1, "{p}");
+        let spec = Path::new(p["spec"].as_str().expect("spec"));
+        let text = std::fs::read_to_string(spec).expect("point spec");
+        assert!(text.contains("extends = "), "{text}");
+    }
+    let md = std::fs::read_to_string(out.join("sweep.md")).expect("sweep.md");
+    assert_eq!(
+        md.matches("\n| 1 | 6 |").count() + md.matches("\n| 2 | 6 |").count(),
+        2,
+        "{md}"
+    );
+    assert!(out.join("sweep.svg").is_file());
+}

@@ -37,6 +37,8 @@ pub mod reference;
 pub mod report;
 pub mod run;
 pub mod spec;
+pub mod sweep;
+mod sweep_plot;
 pub mod train;
 /// The trainable-policy interface (the `skil-trainable` crate, which a policy plugin depends on
 /// without depending on the pipeline).
@@ -54,6 +56,7 @@ pub use reference::{ReferenceOptions, ReferenceReport, reference};
 pub use report::{NoReport, ProgressEvent, Reporter, Stage, StageReport};
 pub use run::{RunOptions, RunReport, run};
 pub use spec::load_spec;
+pub use sweep::{SweepAxis, SweepOptions, SweepPoint, SweepReport, sweep};
 pub use train::{TrainOptions, TrainReport, train};
 pub use trainable::{
     DatasetNeeds, InferenceVariant, PolicyTrainer, TrainProgress, TrainRun, TrainSummary,

@@ -37,6 +37,9 @@ pub struct TrainOptions {
     pub overwrite: bool,
     /// Train this many optimiser steps at most (a quick run; resuming needs the same value).
     pub max_steps: Option<usize>,
+    /// Train on the first this many episodes of the dataset only (default: all of them), so
+    /// runs with 10, 20 and 30 demonstrations can share one dataset of 30.
+    pub demos: Option<usize>,
 }
 
 impl TrainOptions {
@@ -50,6 +53,7 @@ impl TrainOptions {
             resume: false,
             overwrite: false,
             max_steps: None,
+            demos: None,
         }
     }
 
@@ -62,6 +66,12 @@ impl TrainOptions {
     /// The same, at most `steps` optimiser steps.
     pub fn max_steps(mut self, steps: usize) -> Self {
         self.max_steps = Some(steps);
+        self
+    }
+
+    /// The same, on the first `n` episodes of the dataset only.
+    pub fn demos(mut self, n: usize) -> Self {
+        self.demos = Some(n);
         self
     }
 
@@ -126,6 +136,7 @@ pub fn train(pipeline: &Pipeline, args: &TrainOptions) -> anyhow::Result<TrainRe
         &out,
         args.resume,
         args.max_steps,
+        args.demos,
     )?;
     pipeline.reporter().stage_done(StageReport::Train(&report));
     Ok(report)
@@ -145,8 +156,18 @@ fn train_from_dataset(
     out: &Path,
     resume: bool,
     max_steps: Option<usize>,
+    demos: Option<usize>,
 ) -> anyhow::Result<TrainReport> {
     let data = Dataset::open(dataset)?;
+    let used = match demos {
+        None => data.len(),
+        Some(n) if n >= 1 && n <= data.len() => n,
+        Some(n) => anyhow::bail!(
+            "demos = {n}: the dataset {} has {len} episodes (use 1 to {len})",
+            dataset.display(),
+            len = data.len()
+        ),
+    };
     let needs = trainable.needs();
     let mut cache = None;
     let mut keypoints = None;
@@ -184,8 +205,8 @@ fn train_from_dataset(
         action_dim: dims.action,
         max_steps,
     })?;
-    let mut episodes = Vec::with_capacity(data.len());
-    for i in 0..data.len() {
+    let mut episodes = Vec::with_capacity(used);
+    for i in 0..used {
         let ep = data.load_episode(i)?;
         episodes.push(TrainableEpisode {
             label: format!("episode_{i:05}"),

@@ -11,6 +11,7 @@ pub mod render;
 pub mod robot;
 pub mod run;
 mod sim_args;
+pub mod sweep;
 pub mod train;
 pub mod validate;
 pub mod weights;

@@ -35,6 +35,10 @@ pub struct Args {
     /// end), and `--resume` needs the same value.
     #[arg(long, value_name = "STEPS", value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     max_steps: Option<usize>,
+    /// Train on the first N episodes of the dataset only (default: all), e.g. the 10- and
+    /// 20-demonstration points of a study on one dataset of 30.
+    #[arg(long, value_name = "N", value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
+    demos: Option<usize>,
 }
 
 /// Runs `skil train` (the pipeline's reporter prints the summary).
@@ -49,6 +53,7 @@ pub fn run(args: &Args, pipeline: &Pipeline) -> anyhow::Result<ExitCode> {
             resume: args.resume,
             overwrite: args.overwrite,
             max_steps: args.max_steps,
+            demos: args.demos,
         },
     )?;
     Ok(ExitCode::SUCCESS)

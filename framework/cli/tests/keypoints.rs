@@ -267,6 +267,50 @@ fn reference_keypoints_and_describe_work_on_the_cup_task() {
     assert_eq!(cache.episodes()[0].frames(), 4);
     assert_eq!(cache.episodes()[0].frame(0).token_dim(), 23);
 
+    // The simulator's frames carry segment poses, so the reference has ground-truth anchors,
+    // all on the cup (the mask).
+    let anchors = reference
+        .anchors()
+        .expect("anchors from the simulated frame");
+    assert!(anchors.anchors().iter().all(|a| a.segment.object == "cup"));
+
+    // Matched keypoints measured against their true tracks.
+    let out = skil(&["keypoints", CUP, "--dataset", d, "--accuracy"]);
+    assert!(out.status.success(), "{}", text(&out));
+    let report: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(data_dir.join("keypoints/accuracy.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(report["frames"], 4, "{report}");
+    let counted = report["visible"]["count"].as_u64().unwrap()
+        + report["occluded"]["count"].as_u64().unwrap();
+    assert_eq!(counted, 4 * 20, "{report}");
+    assert_eq!(report["per_object"][0][0], "cup", "{report}");
+    assert!(data_dir.join("keypoints/accuracy.md").is_file());
+
+    // Ground-truth keypoints: a cache of their own, whose first frame (the reference frame) has
+    // the reference pixels exactly.
+    let gt_spec = tmp.path().join("cup_ground_truth.toml");
+    std::fs::write(
+        &gt_spec,
+        format!(
+            "extends = {:?}\n[keypoints]\nsource = \"ground-truth\"\n",
+            root().join(CUP).display().to_string()
+        ),
+    )
+    .unwrap();
+    let out = skil(&["describe", gt_spec.to_str().unwrap(), "--dataset", d]);
+    assert!(out.status.success(), "{}", text(&out));
+    let truth = reference
+        .clone()
+        .with_source(skil_core::spec::KeypointSource::GroundTruth)
+        .unwrap();
+    let gt = DescriptorCache::load(&data, truth.backbone(), &truth, &DepthConfig::default())
+        .unwrap()
+        .expect("the ground-truth cache");
+    assert_ne!(gt.cache_key(), cache.cache_key());
+    assert_eq!(gt.episodes()[0].pixels(0), reference.pixels());
+
     // A reference made with other weights is refused by both, naming the remedy.
     let other = Reference::new(
         BackboneId {

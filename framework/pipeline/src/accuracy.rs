@@ -115,8 +115,10 @@ pub struct AccuracyReport {
     pub visible: ErrorStats,
     /// Errors of the occluded keypoints, all frames.
     pub occluded: ErrorStats,
-    /// Per keypoint (reference order), its visible errors.
-    pub per_keypoint: Vec<ErrorStats>,
+    /// Per keypoint (reference order): the segment it lies on and its visible errors.
+    pub per_keypoint: Vec<(String, ErrorStats)>,
+    /// Per object the keypoints lie on: its visible errors.
+    pub per_object: Vec<(String, ErrorStats)>,
     /// Per tenth of the episode.
     pub by_phase: Vec<PhaseStats>,
 }
@@ -223,6 +225,13 @@ pub fn keypoint_accuracy(
             .unzip();
         ErrorStats::of(&mut px, &mut mm)
     };
+    let mut objects: Vec<String> = anchors
+        .anchors()
+        .iter()
+        .map(|a| a.segment.object.clone())
+        .collect();
+    objects.sort();
+    objects.dedup();
     let by_phase = (0..PHASES)
         .map(|k| {
             let in_phase = samples.iter().filter(|s| s.phase == k).count().max(1);
@@ -245,7 +254,20 @@ pub fn keypoint_accuracy(
         visible: stats(&|s| !s.hidden),
         occluded: stats(&|s| s.hidden),
         per_keypoint: (0..n)
-            .map(|i| stats(&|s| s.keypoint == i && !s.hidden))
+            .map(|i| {
+                let a = &anchors.anchors()[i].segment;
+                (
+                    format!("{}.{}", a.object, a.part),
+                    stats(&|s| s.keypoint == i && !s.hidden),
+                )
+            })
+            .collect(),
+        per_object: objects
+            .iter()
+            .map(|o| {
+                let of = |i: usize| anchors.anchors()[i].segment.object == *o;
+                (o.clone(), stats(&|s| of(s.keypoint) && !s.hidden))
+            })
             .collect(),
         by_phase,
     })
@@ -284,6 +306,14 @@ impl AccuracyReport {
         );
         out += &row("visible", &self.visible);
         out += &row("occluded", &self.occluded);
+        for (object, s) in &self.per_object {
+            let n = self
+                .per_keypoint
+                .iter()
+                .filter(|(seg, _)| seg.split('.').next() == Some(object.as_str()))
+                .count();
+            out += &row(&format!("visible, on `{object}` ({n})"), s);
+        }
         out += "\n## Over the episode (visible keypoints)\n\n| part | occluded | pixel median | \
                 3D median (mm) | 3D p90 (mm) | within 2 cm |\n|---|---|---|---|---|---|\n";
         for p in &self.by_phase {
@@ -298,11 +328,11 @@ impl AccuracyReport {
                 100.0 * p.visible.within_2cm
             );
         }
-        out += "\n## Per keypoint (visible)\n\n| keypoint | pixel median | 3D median (mm) | 3D \
-                p90 (mm) |\n|---|---|---|---|\n";
-        for (i, s) in self.per_keypoint.iter().enumerate() {
+        out += "\n## Per keypoint (visible)\n\n| keypoint | on | pixel median | 3D median (mm) | \
+                3D p90 (mm) |\n|---|---|---|---|---|\n";
+        for (i, (segment, s)) in self.per_keypoint.iter().enumerate() {
             out += &format!(
-                "| {i} | {:.1} | {:.1} | {:.1} |\n",
+                "| {i} | {segment} | {:.1} | {:.1} | {:.1} |\n",
                 s.pixel_median, s.mm_median, s.mm_p90
             );
         }

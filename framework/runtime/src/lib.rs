@@ -313,6 +313,11 @@ impl Runtime {
     }
     /// Installs the policy.
     pub fn with_policy(mut self, policy: Box<dyn Policy>) -> Self {
+        // The observation window is the policy's: a policy installed after construction would
+        // otherwise be given windows of the spec's (or the default) horizon.
+        let horizon = policy.info().obs_horizon;
+        self.world
+            .insert_resource(Observations(ObsWindow::new(horizon)));
         self.world.insert_resource(PolicyPlugin::new(policy));
         self
     }

@@ -61,8 +61,8 @@ pub struct Args {
     out: Option<PathBuf>,
     /// Measure the matched keypoints of every episode against their ground-truth tracks (a
     /// dataset the simulator recorded, a reference made on it) instead of drawing one episode;
-    /// writes `DIR/keypoints/accuracy.md` and `.json`.
-    #[arg(long, conflicts_with_all = ["episode", "out"])]
+    /// writes `DIR/keypoints/accuracy.md` and `.json` (or `--out X.md` and `X.json`).
+    #[arg(long, conflicts_with = "episode")]
     accuracy: bool,
 }
 
@@ -76,15 +76,21 @@ fn accuracy(args: &Args, pipeline: &Pipeline) -> anyhow::Result<ExitCode> {
             reference: args.reference.clone(),
         },
     )?;
-    let dir = args.dataset.join("keypoints");
-    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let md_path = args
+        .out
+        .clone()
+        .unwrap_or_else(|| args.dataset.join("keypoints/accuracy.md"));
+    if let Some(dir) = md_path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
     let md = report.markdown();
-    let json = report.json()?;
-    for (name, text) in [("accuracy.md", &md), ("accuracy.json", &json)] {
-        let path = dir.join(name);
+    for (path, text) in [
+        (md_path.clone(), md.clone()),
+        (md_path.with_extension("json"), report.json()?),
+    ] {
         std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
     }
-    println!("{md}\nwrote {}", dir.join("accuracy.md").display());
+    println!("{md}\nwrote {}", md_path.display());
     Ok(ExitCode::SUCCESS)
 }
 

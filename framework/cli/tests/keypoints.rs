@@ -287,6 +287,8 @@ fn reference_keypoints_and_describe_work_on_the_cup_task() {
     assert_eq!(counted, 4 * 20, "{report}");
     assert_eq!(report["per_object"][0][0], "cup", "{report}");
     assert!(data_dir.join("keypoints/accuracy.md").is_file());
+    let svg = std::fs::read_to_string(data_dir.join("keypoints/accuracy.svg")).unwrap();
+    assert!(svg.contains("episode progress"), "{svg}");
 
     // Ground-truth keypoints: a cache of their own, whose first frame (the reference frame) has
     // the reference pixels exactly.

@@ -274,6 +274,11 @@ pub fn keypoint_accuracy(
 }
 
 impl AccuracyReport {
+    /// Writes the chart of the errors over the episode (SVG) to `path`.
+    pub fn write_plot(&self, path: &std::path::Path) -> anyhow::Result<()> {
+        crate::accuracy_plot::write(self, path)
+    }
+
     /// The report as pretty-printed JSON.
     pub fn json(&self) -> anyhow::Result<String> {
         Ok(serde_json::to_string_pretty(self)?)

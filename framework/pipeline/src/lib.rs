@@ -26,6 +26,7 @@
 #![warn(missing_docs)]
 
 pub mod accuracy;
+mod accuracy_plot;
 pub mod bench;
 pub mod checkpoint_compat;
 pub mod collect;

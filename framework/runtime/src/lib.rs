@@ -133,6 +133,7 @@ pub fn init_world(world: &mut World, config: &RuntimeConfig) -> (Entity, Entity)
             SensedState(RobotState::zeros(0)),
             ProposedCommand::default(),
             DecidedAction::default(),
+            DecidedLabel::default(),
             ActuatorCommand::default(),
         ))
         .id();

@@ -1,6 +1,7 @@
 //! The episode recorder: a system of the `Evaluate` set that appends each tick — the camera
 //! frame and robot state the tick's `Sense` read, and the action `Decide` executed from them —
-//! to an [`EpisodeData`], the in-memory form of a dataset episode. Demonstrations (`skil
+//! to an [`EpisodeData`], the in-memory form of a dataset episode (the action's label, when the
+//! policy gave one, in place of the action). Demonstrations (`skil
 //! collect`) and recorded policy rollouts are written from it, so both hold exactly what passed
 //! through the runtime.
 
@@ -61,16 +62,18 @@ impl EpisodeRecorder {
 /// (the episode was over, or the policy failed) are not recorded.
 pub(super) fn record(
     mut recorder: ResMut<EpisodeRecorder>,
-    robots: Query<(&SensedState, &DecidedAction), With<RobotEntity>>,
+    robots: Query<(&SensedState, &DecidedAction, Option<&DecidedLabel>), With<RobotEntity>>,
     frames: Query<&LatestFrame, With<CameraEntity>>,
     mut faults: ResMut<Faults>,
 ) {
     let Some(data) = recorder.data.as_mut() else {
         return;
     };
-    let Ok((state, DecidedAction(Some(action)))) = robots.single() else {
+    let Ok((state, DecidedAction(Some(executed)), label)) = robots.single() else {
         return;
     };
+    // A labelled action (noise-injected demonstrations) is recorded as its label.
+    let action = label.and_then(|l| l.0.as_ref()).unwrap_or(executed);
     let Some(frame) = frames.single().ok().and_then(|f| f.0.as_ref()) else {
         faults.0.push(Fault {
             set: SkilSet::Evaluate,

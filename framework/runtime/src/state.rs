@@ -41,6 +41,11 @@ pub struct ProposedCommand(pub Option<Command>);
 #[derive(Component, Debug, Clone, Default, PartialEq)]
 pub struct DecidedAction(pub Option<Action>);
 
+/// The label the policy gave this tick's action (`ActionChunk::label`), what a recording keeps;
+/// `None` when the action is its own label or in a tick without one.
+#[derive(Component, Debug, Clone, Default, PartialEq)]
+pub struct DecidedLabel(pub Option<Action>);
+
 /// The keypoint descriptors of the latest frame, written in `Perceive`.
 #[derive(Component, Debug, Clone, Default, PartialEq)]
 pub struct LatestDescriptors(pub Option<DescriptorFrame>);
@@ -136,9 +141,10 @@ pub struct Episode {
 #[derive(Resource, Debug, Clone)]
 pub struct Observations(pub ObsWindow);
 
-/// Actions of the last chunk that are still to be executed, oldest first.
+/// Actions of the last chunk that are still to be executed, oldest first, each with its label
+/// when the chunk had labels.
 #[derive(Resource, Debug, Clone, Default)]
-pub struct ActionQueue(pub VecDeque<Action>);
+pub struct ActionQueue(pub VecDeque<(Action, Option<Action>)>);
 
 /// The last command the guard let through, held when a command is rejected.
 #[derive(Resource, Debug, Clone, Default)]

@@ -97,6 +97,7 @@ pub(super) fn decide(
             &SensedState,
             &mut ProposedCommand,
             Option<&mut DecidedAction>,
+            Option<&mut DecidedLabel>,
         ),
         With<RobotEntity>,
     >,
@@ -108,7 +109,7 @@ pub(super) fn decide(
     mut metrics: ResMut<Metrics>,
     mut faults: ResMut<Faults>,
 ) {
-    let Ok((state, mut proposed, decided)) = robots.single_mut() else {
+    let Ok((state, mut proposed, decided, label)) = robots.single_mut() else {
         return;
     };
     proposed.0 = None;
@@ -116,6 +117,10 @@ pub(super) fn decide(
     let mut decided = decided.map(|d| d.into_inner());
     if let Some(d) = decided.as_mut() {
         d.0 = None;
+    }
+    let mut label = label.map(|l| l.into_inner());
+    if let Some(l) = label.as_mut() {
+        l.0 = None;
     }
     if !running(&episode) {
         return;
@@ -131,16 +136,22 @@ pub(super) fn decide(
     {
         let t0 = Instant::now();
         match policy.get().act(&obs.0) {
-            Ok(chunk) => queue.0.extend(chunk.iter().map(<[f32]>::to_vec)),
+            Ok(chunk) => queue.0.extend((0..chunk.steps()).map(|t| {
+                let labelled = chunk.is_labelled().then(|| chunk.label(t).to_vec());
+                (chunk.step(t).to_vec(), labelled)
+            })),
             Err(e) => fault(&mut faults, SkilSet::Decide, format!("policy: {e}")),
         }
         metrics.record_stage("policy", t0.elapsed().as_secs_f64());
     }
-    let Some(action) = queue.0.pop_front() else {
+    let Some((action, action_label)) = queue.0.pop_front() else {
         return;
     };
     if let Some(d) = decided {
         d.0 = Some(action.clone());
+    }
+    if let Some(l) = label {
+        l.0 = action_label;
     }
     let command = match robot {
         Some(mut robot) => robot.get().action_to_command(&action, &state.0),

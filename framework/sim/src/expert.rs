@@ -116,6 +116,7 @@ impl Expert {
         *self = Self::new(
             &ExpertSection {
                 phase: std::mem::take(&mut self.phases),
+                noise: None,
             },
             self.dt,
         );

@@ -3,8 +3,17 @@
 //! shares, plans a TCP target with its [`Expert`] program, and turns it into one action of the
 //! robot's action space; the runtime then maps, guards and executes that action exactly as it
 //! does a learned policy's.
+//!
+//! With noise ([`ExpertPolicy::with_noise`], the spec's `[expert] noise`), each tick's target is
+//! moved by a Gaussian offset before it becomes the executed action, and the chunk is labelled
+//! with the action towards the unperturbed target (DART, Laskey et al. 2017): the recorded
+//! demonstration shows the expert steering back from states it would never have reached itself.
 
 use std::sync::{Arc, Mutex, PoisonError};
+
+use nalgebra::Vector3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 use skil_core::plugin::{PluginError, PluginResult, Policy, PolicyInfo, Robot};
 use skil_core::types::{ActionChunk, ObsWindow};
@@ -46,6 +55,15 @@ pub struct ExpertPolicy {
     actions: Box<dyn Robot>,
     action_dim: usize,
     progress: ExpertProgress,
+    /// Standard deviation (m) of the target offset and the stream it is drawn from.
+    noise: Option<(f64, ChaCha8Rng)>,
+}
+
+/// A standard normal draw (Box–Muller).
+fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
+    let u1: f64 = rng.random::<f64>().max(f64::MIN_POSITIVE);
+    let u2: f64 = rng.random::<f64>();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
 impl std::fmt::Debug for ExpertPolicy {
@@ -69,7 +87,16 @@ impl ExpertPolicy {
             actions,
             action_dim,
             progress: ExpertProgress::new(),
+            noise: None,
         }
+    }
+
+    /// The same expert executing targets moved by Gaussian offsets of `std` metres per axis,
+    /// drawn from a stream seeded by `seed`, and labelling each action with the clean one.
+    /// `std = 0` is the noiseless expert.
+    pub fn with_noise(mut self, std: f64, seed: u64) -> Self {
+        self.noise = (std > 0.0).then(|| (std, ChaCha8Rng::seed_from_u64(seed)));
+        self
     }
 
     /// A handle to the expert's progress, updated at every call of `act`.
@@ -104,7 +131,17 @@ impl Policy for ExpertPolicy {
             self.expert.step(env.world(), state)
         };
         self.progress.set(step.status);
-        let action = self.actions.action_towards(state, &step.target)?;
-        ActionChunk::from_raw(action.len(), action).map_err(|e| PluginError::failed(NAME, e))
+        let clean = self.actions.action_towards(state, &step.target)?;
+        let fail = |e| PluginError::failed(NAME, e);
+        let Some((std, rng)) = self.noise.as_mut() else {
+            return ActionChunk::from_raw(clean.len(), clean).map_err(fail);
+        };
+        let mut target = step.target;
+        let offset = Vector3::new(gaussian(rng), gaussian(rng), gaussian(rng)) * *std;
+        target.pose.translation.vector += offset;
+        let executed = self.actions.action_towards(state, &target)?;
+        ActionChunk::from_raw(executed.len(), executed)
+            .and_then(|c| c.with_labels(clean))
+            .map_err(fail)
     }
 }

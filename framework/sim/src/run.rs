@@ -82,7 +82,9 @@ impl SimRun {
                 .as_ref()
                 .filter(|e| !e.phase.is_empty())
                 .map(|e| {
-                    let p = ExpertPolicy::new(Expert::new(e, dt), scene.clone(), actions);
+                    let noise = e.noise.map_or(0.0, |n| n.position);
+                    let p = ExpertPolicy::new(Expert::new(e, dt), scene.clone(), actions)
+                        .with_noise(noise, spec.task.seed);
                     expert = Some(p.progress());
                     Box::new(p) as Box<dyn Policy>
                 }),

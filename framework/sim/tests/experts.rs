@@ -9,7 +9,7 @@ mod common;
 use common::{registry, task_path};
 use skil_core::plugin::{EpisodeSetup, Split};
 use skil_core::spec::TaskSpec;
-use skil_sim::{SimRun, run_expert_episode};
+use skil_sim::{SimRun, run_expert_episode, run_expert_episode_with};
 
 const TASKS: [&str; 5] = [
     "real/pick_mouse.toml",
@@ -93,4 +93,47 @@ fn every_expert_succeeds_on_50_seeds() {
     for rel in TASKS {
         check(rel, 50, 0.95);
     }
+}
+
+/// `[expert] noise`: the executed actions are the expert's moved by the noise, the recorded ones
+/// the clean actions it would have executed from the same states, and the expert still brings
+/// the mouse to the mat, correcting what the noise did.
+#[test]
+fn a_noisy_expert_records_its_clean_corrections_and_still_succeeds() {
+    // pick_mouse with `[expert] noise = { position = 0.005 }`.
+    let spec = TaskSpec::load(&task_path("diagnostics/pick_mouse_dart.toml")).unwrap();
+    let std = 0.005;
+    let mut task = SimRun::from_spec(&spec, &registry()).unwrap_or_else(|e| panic!("{e}"));
+    let setup = EpisodeSetup {
+        seed: 1,
+        split: Split::Train,
+        situation: 0,
+        instance: None,
+    };
+    let mut executed = Vec::new();
+    let ep = run_expert_episode_with(&mut task, &setup, true, |rt| {
+        executed.extend(rt.last_action().cloned());
+    })
+    .unwrap();
+    assert!(ep.success, "{:?}", ep.failure);
+    let data = ep.data.expect("recorded");
+    assert_eq!(data.frames(), executed.len());
+    let mut offsets = Vec::new();
+    for (t, run) in executed.iter().enumerate() {
+        let label = data.action_at(t).unwrap();
+        // Absolute Franka actions: the position differs by the noise, the rest not at all.
+        let d: f32 = (0..3)
+            .map(|i| (run[i] - label[i]).powi(2))
+            .sum::<f32>()
+            .sqrt();
+        assert_eq!(&run[3..], &label[3..], "tick {t}");
+        offsets.push(f64::from(d));
+    }
+    let rms = (offsets.iter().map(|d| d * d).sum::<f64>() / offsets.len() as f64).sqrt();
+    // Three axes of σ each: the offset's root mean square is √3 σ.
+    let expect = 3f64.sqrt() * std;
+    assert!(
+        (rms - expect).abs() < 0.3 * expect,
+        "rms offset {rms} m, expected about {expect} m"
+    );
 }

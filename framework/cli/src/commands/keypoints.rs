@@ -61,7 +61,7 @@ pub struct Args {
     out: Option<PathBuf>,
     /// Measure the matched keypoints of every episode against their ground-truth tracks (a
     /// dataset the simulator recorded, a reference made on it) instead of drawing one episode;
-    /// writes `DIR/keypoints/accuracy.md` and `.json` (or `--out X.md` and `X.json`).
+    /// writes `DIR/keypoints/accuracy.md`, `.json` and `.svg` (or `--out X.md`, …).
     #[arg(long, conflicts_with = "episode")]
     accuracy: bool,
 }
@@ -90,7 +90,8 @@ fn accuracy(args: &Args, pipeline: &Pipeline) -> anyhow::Result<ExitCode> {
     ] {
         std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
     }
-    println!("{md}\nwrote {}", md_path.display());
+    report.write_plot(&md_path.with_extension("svg"))?;
+    println!("{md}\nwrote {} (and .json, .svg)", md_path.display());
     Ok(ExitCode::SUCCESS)
 }
 

@@ -14,6 +14,7 @@
 //! | [`SIZE`] | (0, 10] m | `scene.table.size`, `safety.obstacles[].{size,radius,length}`, `success.*.lifted.height` |
 //! | [`DISTANCE`] | [0, 10] m (or rad) | `success.*.object_in_region.margin`, `success.*.joint_at_limit.tolerance` |
 //! | [`TOLERANCE`] | (0, 1] m | `expert.phase[].tolerance` |
+//! | [`EXPERT_NOISE`] | [0, 0.1] m | `expert.noise.position` |
 //! | [`SAFETY_MARGIN`] | [0, 1] m | `safety.margin` |
 //! | [`YAW_DEG`] | [−360, 360] ° | `scene.objects[].yaw_deg`, `expert.phase[].move_to.yaw_deg` |
 //! | [`ANGLE_RAD`] | [−2π, 2π] rad | `safety.obstacles[].rpy` |
@@ -144,6 +145,9 @@ pub const PHYSICS_STEP: Limit = Limit::above(0.0, 0.1, "s");
 pub const TCP_SPEED: Limit = Limit::above(0.0, 10.0, "m/s");
 /// A joint speed.
 pub const JOINT_SPEED: Limit = Limit::above(0.0, 100.0, "rad/s");
+/// The standard deviation of the noise a scripted expert injects into its TCP targets: beyond a
+/// few centimetres the demonstrations show the noise more than the task.
+pub const EXPERT_NOISE: Limit = Limit::closed(0.0, 0.1, "m");
 /// The standard deviation of depth noise.
 pub const DEPTH_NOISE: Limit = Limit::closed(0.0, 1.0, "m");
 /// A fraction or colour component.

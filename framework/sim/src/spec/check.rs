@@ -43,6 +43,13 @@ pub(super) fn check(spec: &TaskSpec, sim: &SimSpec) -> Vec<SpecError> {
         }
     };
     if let Some(expert) = &sim.expert {
+        if let Some(noise) = &expert.noise {
+            e.within(
+                noise.position,
+                limits::EXPERT_NOISE,
+                "expert.noise.position",
+            );
+        }
         for (i, ph) in expert.phase.iter().enumerate() {
             let key = format!("expert.phase[{i}]");
             let acts = ph.move_to.is_some() as u8 + ph.move_by.is_some() as u8;

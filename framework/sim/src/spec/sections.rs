@@ -176,6 +176,21 @@ pub struct ExpertSection {
     /// The phases (`[[expert.phase]]`).
     #[serde(default)]
     pub phase: Vec<PhaseSpec>,
+    /// Noise injected into what the expert executes, for demonstrations that show recoveries
+    /// (DART); the recorded actions are the expert's clean ones.
+    #[serde(default)]
+    pub noise: Option<ExpertNoiseSpec>,
+}
+
+/// `[expert] noise = { position = 0.01 }`: each tick the TCP target the expert executes is moved
+/// by a Gaussian offset of this standard deviation per axis (metres), while the demonstration
+/// records the action towards the unperturbed target. The expert plans from the state it is in,
+/// so the next tick's action corrects the perturbation: the recorded label is the correction.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExpertNoiseSpec {
+    /// Standard deviation per axis of the TCP target's offset, metres.
+    pub position: f64,
 }
 
 /// One phase of the expert's program.

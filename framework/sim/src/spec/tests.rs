@@ -85,6 +85,7 @@ fn bad_sections_get_their_own_located_error() {
             Some(13),
             "no object named `mug` in [scene] (objects: cup)",
         ),
+        ("expert_noise.toml", "expert.noise.position", Some(9), "0.5"),
     ];
     for (file, key, line, message) in cases {
         let path = Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -16,10 +16,13 @@ use std::sync::{Arc, Mutex};
 use skil_core::plugin::{
     BackboneId, EpisodeSetup, FeatureExtractor, PluginResult, Policy, PolicyInfo, Registry, Split,
 };
+use skil_core::spec::KeypointSource;
 use skil_core::spec::TaskSpec;
 use skil_core::types::{ActionChunk, FeatureMap, ObsWindow, Pixel, RgbImage};
 use skil_dataset::{CameraMeta, Dataset, DatasetHeader, DatasetWriter, EpisodeInfo};
-use skil_keypoints::{DepthConfig, DescriptorCache, KeypointPerception, Reference};
+use skil_keypoints::{
+    DepthConfig, DescriptorCache, GroundTruthAnchors, KeypointPerception, Reference,
+};
 use skil_runtime::{RecordLayout, Runtime, Supplied};
 use skil_sim::SimEnvironment;
 
@@ -119,6 +122,15 @@ impl Policy for Spy {
 
 #[test]
 fn the_policy_sees_exactly_the_windows_training_builds() {
+    windows_match(KeypointSource::Matched);
+}
+
+#[test]
+fn with_ground_truth_keypoints_too() {
+    windows_match(KeypointSource::GroundTruth);
+}
+
+fn windows_match(source: KeypointSource) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let registry = Registry::new();
     skil_robot_franka::register(&registry).expect("franka");
@@ -159,6 +171,12 @@ fn the_policy_sees_exactly_the_windows_training_builds() {
         Reference::hash_image(&first.rgb),
     )
     .unwrap();
+    let anchors = GroundTruthAnchors::from_reference_frame(reference.pixels(), &first).unwrap();
+    let reference = reference
+        .with_anchors(anchors)
+        .unwrap()
+        .with_source(source)
+        .unwrap();
     let n = reference.count();
 
     // The episode through the runtime, recorded.

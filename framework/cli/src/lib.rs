@@ -77,6 +77,9 @@ enum Command {
     /// Run a grid over spec keys (`--set keypoints.count=10,20,30`): collect, reference, train
     /// and evaluate each point, sharing datasets and caches; one table and one plot.
     Sweep(commands::sweep::Args),
+    /// Replay a dataset's demonstrations through a trained policy, open loop: the predicted
+    /// against the demonstrated action at every frame.
+    Replay(commands::replay::Args),
 }
 
 /// Runs `skil` with the built-in plugins and those `extend` adds (to the plugin registry and
@@ -109,6 +112,7 @@ pub fn main_with(
             Command::Keypoints(args) => commands::keypoints::run(&args, &pipeline),
             Command::Describe(args) => commands::describe::run(&args, &pipeline),
             Command::Sweep(args) => commands::sweep::run(&args, &pipeline),
+            Command::Replay(args) => commands::replay::run(&args, &pipeline),
         }
     });
     match result {

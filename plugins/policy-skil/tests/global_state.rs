@@ -66,6 +66,7 @@ fn settings() -> TrainSettings {
         validate_every: 4,
         seed: 11,
         max_steps: Some(12),
+        state_noise: 0.0,
     }
 }
 

@@ -8,6 +8,7 @@ pub mod keypoints;
 pub mod plugins;
 pub mod reference;
 pub mod render;
+pub mod replay;
 pub mod robot;
 pub mod run;
 mod sim_args;

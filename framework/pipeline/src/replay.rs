@@ -64,13 +64,16 @@ pub struct StartSpread {
     pub error: f64,
 }
 
+/// A predicted and a demonstrated position.
+type Pair = ([f64; 3], [f64; 3]);
+
 impl StartSpread {
-    fn of(pairs: &[([f64; 3], [f64; 3])]) -> Self {
+    fn of(pairs: &[Pair]) -> Self {
         if pairs.is_empty() {
             return Self::default();
         }
         let n = pairs.len() as f64;
-        let spread = |pick: &dyn Fn(&([f64; 3], [f64; 3])) -> [f64; 3]| {
+        let spread = |pick: &dyn Fn(&Pair) -> [f64; 3]| {
             let mean: Vec<f64> = (0..3)
                 .map(|i| pairs.iter().map(|p| pick(p)[i]).sum::<f64>() / n)
                 .collect();

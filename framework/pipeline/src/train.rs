@@ -174,7 +174,7 @@ fn train_from_dataset(
     if needs.contains(DatasetNeeds::DESCRIPTORS) {
         let mut features = extractor(spec, pipeline.registry())?;
         let ref_path = reference_path(spec, reference, Some(dataset));
-        let reference = load_reference(&spec, &ref_path, features.as_ref()).with_context(|| {
+        let reference = load_reference(spec, &ref_path, features.as_ref()).with_context(|| {
             format!(
                 "no usable reference; build it with `skil reference {} --dataset {}`",
                 spec.path().display(),

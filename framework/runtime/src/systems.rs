@@ -86,21 +86,22 @@ pub(super) fn perceive(
     metrics.record_stage("perception", t0.elapsed().as_secs_f64());
 }
 
+/// What `Decide` reads and writes on the robot entity: the state, the command it proposes, and
+/// (when the host spawned them) the decided action and its label.
+type DecideRobot<'a> = (
+    &'a SensedState,
+    &'a mut ProposedCommand,
+    Option<&'a mut DecidedAction>,
+    Option<&'a mut DecidedLabel>,
+);
+
 /// `Decide`: append the observation, refill the action queue from the policy when it is empty,
 /// and map the next action to a [`ProposedCommand`].
 #[allow(clippy::too_many_arguments)]
 pub(super) fn decide(
     policy: Option<ResMut<PolicyPlugin>>,
     robot: Option<ResMut<RobotPlugin>>,
-    mut robots: Query<
-        (
-            &SensedState,
-            &mut ProposedCommand,
-            Option<&mut DecidedAction>,
-            Option<&mut DecidedLabel>,
-        ),
-        With<RobotEntity>,
-    >,
+    mut robots: Query<DecideRobot<'_>, With<RobotEntity>>,
     cameras: Query<&LatestDescriptors, With<CameraEntity>>,
     mut obs: ResMut<Observations>,
     mut queue: ResMut<ActionQueue>,

@@ -371,17 +371,15 @@ fn find_non_finite(values: &[f32]) -> Option<(usize, f32)> {
 }
 
 /// Assembles the windows into a batch: padded observation frames `[0, T_o)` and action frames
-/// `[0, T_p)` of each window, DDPM steps and noise from `rng`, and, for a training batch
-/// (`training`), token keep-masks and Gaussian noise of `state_noise` on the normalised states.
-/// A non-finite input value is an error naming the step, episode, frame and array.
+/// `[0, T_p)` of each window, DDPM steps and noise from `rng`, and token keep-masks when
+/// `dropout`. A non-finite input value is an error naming the step, episode, frame and array.
 pub(crate) fn assemble(
     episodes: &[NormEpisode],
     batch: &[Window],
     config: &SkilPolicyConfig,
     step: usize,
     rng: &mut ChaCha8Rng,
-    training: bool,
-    state_noise: f64,
+    dropout: bool,
 ) -> Result<HostBatch, PolicyError> {
     let (t_o, t_p) = (config.obs_horizon, config.prediction_horizon);
     let (n, w, s, a) = (
@@ -427,18 +425,11 @@ pub(crate) fn assemble(
             actions.extend_from_slice(ac);
         }
     }
-    // Training batches only, and only when asked: the default draws nothing, so runs without
-    // state noise keep their random streams.
-    if training && state_noise > 0.0 {
-        for v in &mut states {
-            *v += state_noise as f32 * gaussian(rng);
-        }
-    }
     let timesteps: Vec<usize> = (0..b)
         .map(|_| rng.random_range(0..config.train_timesteps))
         .collect();
     let noise: Vec<f32> = (0..b * t_p * a).map(|_| gaussian(rng)).collect();
-    let keep = (training && config.dropped_tokens() > 0)
+    let keep = (dropout && config.dropped_tokens() > 0)
         .then(|| keep_masks(rng, b * t_o, n, config.dropped_tokens()));
     Ok(HostBatch {
         size: b,
@@ -504,7 +495,7 @@ mod tests {
             vec![-1, 0, 1, 2]
         );
         let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let b = assemble(&ne, &[w[0], w[3]], &cfg, 0, &mut rng, true, 0.0).expect("batch");
+        let b = assemble(&ne, &[w[0], w[3]], &cfg, 0, &mut rng, true).expect("batch");
         // States are t normalised over [0, 4]: frame t ↦ t/2 − 1.
         let st = |t: f32| t / 2.0 - 1.0;
         assert_eq!(b.states, vec![st(0.), st(0.), st(2.), st(3.)]);
@@ -546,30 +537,5 @@ mod tests {
             mean.abs() < 0.03 && (var - 1.0).abs() < 0.05,
             "{mean} {var}"
         );
-    }
-
-    #[test]
-    fn state_noise_perturbs_training_states_only() {
-        let cfg = SkilPolicyConfig::cpu(2, 1, 1).with_horizons(2, 4, 2);
-        let e = episode(5);
-        let norm = PolicyNormalizer::fit(&[&e], &cfg);
-        let ne = vec![NormEpisode::new(&e, &norm, &cfg)];
-        let w = windows(&ne, &[0], &cfg);
-        let rng = || ChaCha8Rng::seed_from_u64(3);
-        let clean = assemble(&ne, &w, &cfg, 0, &mut rng(), true, 0.0).unwrap();
-        let noisy = assemble(&ne, &w, &cfg, 0, &mut rng(), true, 0.5).unwrap();
-        let diff: Vec<f32> = noisy
-            .states
-            .iter()
-            .zip(&clean.states)
-            .map(|(a, b)| a - b)
-            .collect();
-        assert!(diff.iter().all(|d| *d != 0.0), "{diff:?}");
-        assert!(diff.iter().all(|d| d.abs() < 0.5 * 5.0), "{diff:?}");
-        // The actions, the targets, are untouched; validation batches see clean states.
-        assert_eq!(noisy.actions, clean.actions);
-        let val = assemble(&ne, &w, &cfg, 0, &mut rng(), false, 0.5).unwrap();
-        let val_clean = assemble(&ne, &w, &cfg, 0, &mut rng(), false, 0.0).unwrap();
-        assert_eq!(val.states, val_clean.states);
     }
 }

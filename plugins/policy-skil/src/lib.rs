@@ -39,6 +39,3 @@ pub use train::{
 };
 pub use train_state::{LossRecord, TrainSettings, TrainState};
 pub use trainable::{SkilTrainable, register_trainable, spec_config};
-
-/// The `[policy.params]` key of the training states' noise ([`TrainSettings::state_noise`]).
-pub const STATE_NOISE: &str = "state_noise";

@@ -471,8 +471,6 @@ pub fn register(registry: &Registry) -> PluginResult<()> {
             for key in WIDTH_KEYS {
                 let _ = p.value(key);
             }
-            // Read by training only (crate::STATE_NOISE); inference ignores it.
-            let _ = p.value(crate::STATE_NOISE);
             p.finish()?;
             let fail = |e: PolicyError| PluginError::failed(PLUGIN_NAME, e);
             let ckpt = Checkpoint::read(path).map_err(fail)?;

@@ -175,15 +175,7 @@ impl Run<'_> {
         let mut rng = ChaCha8Rng::seed_from_u64(mix(self.settings.seed, STREAM_VAL, 0));
         let mut sum = 0.0f64;
         for chunk in val.chunks(self.settings.batch_size) {
-            let host = assemble(
-                &self.episodes,
-                chunk,
-                self.config,
-                step,
-                &mut rng,
-                false,
-                0.0,
-            )?;
+            let host = assemble(&self.episodes, chunk, self.config, step, &mut rng, false)?;
             let b = host.upload(self.config, &device);
             let loss = model
                 .loss(
@@ -433,15 +425,7 @@ pub fn train(
             .map(|i| train_windows[*i])
             .collect();
         let mut rng = ChaCha8Rng::seed_from_u64(mix(settings.seed, STREAM_STEP, step as u64));
-        let host = assemble(
-            &run.episodes,
-            &batch,
-            config,
-            step,
-            &mut rng,
-            true,
-            settings.state_noise,
-        )?;
+        let host = assemble(&run.episodes, &batch, config, step, &mut rng, true)?;
         let b = host.upload(config, &device);
         // The step's dropout masks come from (seed, step) alone, so a resumed run draws the
         // masks of an uninterrupted one and nothing else in the process can change them.

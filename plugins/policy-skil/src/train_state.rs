@@ -31,18 +31,6 @@ pub struct TrainSettings {
     pub seed: u64,
     /// Stop after this many steps even if the epochs are not done.
     pub max_steps: Option<usize>,
-    /// Standard deviation of Gaussian noise on the normalised robot states of training batches
-    /// (`[policy.params] state_noise`, default 0). From a history of states a policy can read
-    /// where a demonstration was heading and follow that instead of the keypoints, which at the
-    /// start of an episode, from the same home pose every time, are all that tells episodes
-    /// apart; noise on the states leaves the keypoints as the reliable signal. Inference is
-    /// unchanged. Absent from resume checkpoints written without it.
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub state_noise: f64,
-}
-
-fn is_zero(x: &f64) -> bool {
-    *x == 0.0
 }
 
 impl TrainSettings {
@@ -59,7 +47,6 @@ impl TrainSettings {
             validate_every: spec.checkpoint_every,
             seed,
             max_steps: None,
-            state_noise: 0.0,
         }
     }
 
@@ -84,16 +71,6 @@ impl TrainSettings {
         }
         if !(self.lr.is_finite() && self.lr >= 0.0) {
             return fail("lr", format!("{} must be finite and ≥ 0", self.lr));
-        }
-        if !(0.0..=1.0).contains(&self.state_noise) {
-            return Err(PolicyError::Config {
-                field: "policy.params.state_noise".into(),
-                message: format!(
-                    "{} must be in [0, 1] (a standard deviation in normalised units; the \
-                     demonstrations' states span [-1, 1])",
-                    self.state_noise
-                ),
-            });
         }
         if !(0.0..1.0).contains(&self.validation_fraction) {
             return fail(

@@ -103,15 +103,6 @@ impl TrainablePolicy for SkilTrainable {
             .context("the spec has no [policy.train] section")?;
         let mut settings = TrainSettings::from_spec(&train_spec, setup.spec.task.seed);
         settings.max_steps = setup.max_steps;
-        settings.state_noise = match setup.policy.params.get(crate::STATE_NOISE) {
-            None => 0.0,
-            Some(toml::Value::Float(f)) => *f,
-            Some(toml::Value::Integer(i)) => *i as f64,
-            Some(v) => anyhow::bail!(
-                "policy.params.{}: expected a number, got {v}",
-                crate::STATE_NOISE
-            ),
-        };
         Ok(Box::new(SkilTrainer { config, settings }))
     }
 

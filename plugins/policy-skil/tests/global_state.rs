@@ -66,7 +66,6 @@ fn settings() -> TrainSettings {
         validate_every: 4,
         seed: 11,
         max_steps: Some(12),
-        state_noise: 0.0,
     }
 }
 

@@ -52,7 +52,6 @@ fn settings() -> TrainSettings {
         validate_every: 2,
         seed: 3,
         max_steps: Some(4),
-        state_noise: 0.0,
     }
 }
 

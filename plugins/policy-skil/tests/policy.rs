@@ -96,7 +96,6 @@ fn settings(max_steps: usize) -> TrainSettings {
         validate_every: 50,
         seed: 7,
         max_steps: Some(max_steps),
-        state_noise: 0.0,
     }
 }
 

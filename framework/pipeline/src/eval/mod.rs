@@ -467,7 +467,7 @@ pub fn policy_runtime(
     }
     let features = extractor(spec, registry)?;
     let ref_path = reference_path(spec, reference, None);
-    let reference = load_reference(&spec, &ref_path, features.as_ref())?;
+    let reference = load_reference(spec, &ref_path, features.as_ref())?;
     let perception = KeypointPerception::new(features, reference, DepthConfig::default())?;
     Ok(rt.with_perception(Box::new(perception)))
 }

@@ -1,0 +1,56 @@
+#!/bin/bash
+# The runs of docs/results/learning_quality.md, in order. Release build (`cargo build --release
+# -p skil`); about 3 h on 2 cores. Reports go under $OUT.
+set -euo pipefail
+SKIL=${SKIL:-target/release/skil}
+OUT=${OUT:-runs/learning_quality}
+D=$OUT/pick_mouse
+R="--reference $D/data/reference.safetensors"
+T=tasks/real/pick_mouse.toml
+G=tasks/diagnostics
+
+# One dataset and reference (with ground-truth anchors) for every pick_mouse run.
+$SKIL collect $T --episodes 20 --out $D/data
+$SKIL reference $T --dataset $D/data
+
+# 2. Keypoint accuracy, backbone at 224² and 448².
+$SKIL keypoints $T --dataset $D/data --accuracy --out $OUT/pick_mouse_keypoint_accuracy_224.md
+$SKIL reference $G/pick_mouse_448.toml --dataset $D/data --out $D/ref448
+$SKIL keypoints $G/pick_mouse_448.toml --dataset $D/data --reference $D/ref448/reference.safetensors \
+    --accuracy --out $OUT/pick_mouse_keypoint_accuracy_448.md
+
+# 1, 6. Policies on the same dataset: ground truth at 1e-4 and 1e-3, matched at 1e-3.
+for spec in pick_mouse_ground_truth pick_mouse_ground_truth_lr pick_mouse_lr; do
+    $SKIL train $G/$spec.toml --dataset $D/data --out $D/$spec --max-steps 3000
+    $SKIL eval $G/$spec.toml --checkpoint $D/$spec/best.safetensors $R --split train \
+        --episodes 10 --max-steps 150 --out $D/$spec/eval_train
+    # 5. Open loop: every frame of 4 demonstrations, and the first frame of all 20.
+    $SKIL replay $G/$spec.toml --checkpoint $D/$spec/best.safetensors --dataset $D/data --episodes 4
+    $SKIL replay $G/$spec.toml --checkpoint $D/$spec/best.safetensors --dataset $D/data --frames 1 \
+        --out $D/$spec/replay_start.md
+done
+$SKIL eval $G/pick_mouse_lr.toml --checkpoint $D/pick_mouse_lr/best.safetensors $R --split test \
+    --episodes 10 --episodes-per-instance 1 --max-steps 150 --out $D/pick_mouse_lr/eval_test
+
+# The ground-truth policy's failure, recorded and drawn with the matched keypoints.
+$SKIL eval $G/pick_mouse_ground_truth.toml --checkpoint $D/pick_mouse_ground_truth/best.safetensors $R \
+    --split train --episodes 1 --seed 0 --max-steps 90 --record $D/rollout_gt --out $D/rollout_gt_eval
+$SKIL keypoints $T --dataset $D/rollout_gt $R --episode 0 --out $D/rollout_gt/keypoints.gif
+
+# 6. Noise-injected demonstrations (their own dataset).
+A=$G/pick_mouse_ground_truth_dart.toml
+$SKIL collect $A --episodes 20 --out $OUT/pick_mouse_dart/data
+$SKIL reference $A --dataset $OUT/pick_mouse_dart/data
+$SKIL train $A --dataset $OUT/pick_mouse_dart/data --out $OUT/pick_mouse_dart/policy --max-steps 3000
+$SKIL eval $A --checkpoint $OUT/pick_mouse_dart/policy/best.safetensors \
+    --reference $OUT/pick_mouse_dart/data/reference.safetensors --split train --episodes 10 \
+    --max-steps 150 --out $OUT/pick_mouse_dart/eval_train
+
+# grasp_cup_wall at 1e-3.
+W=$OUT/grasp_cup_wall
+$SKIL collect tasks/real/grasp_cup_wall.toml --episodes 20 --out $W/data
+$SKIL reference $G/grasp_cup_wall_lr.toml --dataset $W/data
+$SKIL train $G/grasp_cup_wall_lr.toml --dataset $W/data --out $W/policy_lr --max-steps 3000
+$SKIL eval $G/grasp_cup_wall_lr.toml --checkpoint $W/policy_lr/best.safetensors \
+    --reference $W/data/reference.safetensors --split test --episodes 10 --episodes-per-instance 1 \
+    --out $W/eval_lr_test

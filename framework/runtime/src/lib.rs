@@ -24,6 +24,7 @@ pub use metrics::{LatencyStats, LatencySummary, Metrics};
 pub use recorder::{EpisodeRecorder, RecordLayout};
 pub use sets::{SkilSet, configure_sets};
 pub use state::*;
+pub use systems::GUARD_REJECT_PREFIX;
 
 use skil_core::plugin::{
     Environment, EpisodeSetup, Lifecycle, PluginContext, PluginError, Policy, Registry, kind,

@@ -95,6 +95,10 @@ type DecideRobot<'a> = (
     Option<&'a mut DecidedLabel>,
 );
 
+/// Prefix of the metrics counters of rejections by kind (`guard_reject.collision`, …); their sum
+/// is `guard_reject`.
+pub const GUARD_REJECT_PREFIX: &str = "guard_reject.";
+
 /// `Decide`: append the observation, refill the action queue from the policy when it is empty,
 /// and map the next action to a [`ProposedCommand`].
 #[allow(clippy::too_many_arguments)]
@@ -202,6 +206,7 @@ pub(super) fn guard(
         }
         Verdict::Reject { reason } => {
             metrics.count("guard_reject");
+            metrics.count(&format!("{GUARD_REJECT_PREFIX}{}", reason.kind()));
             tracing::warn!(%reason, "guard rejected a command; holding the last safe one");
             last_rejection.0 = Some(reason.to_string());
             out.0 = Some(

@@ -307,6 +307,16 @@ fn rejected_commands_hold_the_last_safe_one() {
     let a: Vec<f64> = log.iter().map(|q| (q[0] * 10.0).round() / 10.0).collect();
     assert_eq!(a, [0.1, 0.2, 0.2, 0.2, 0.2]);
     assert_eq!(rt.metrics().counter("guard_reject"), 3);
+    // By kind: the counters under the prefix add up to the total.
+    let by_kind: u64 = rt
+        .metrics()
+        .counters()
+        .iter()
+        .filter(|(k, _)| k.starts_with(crate::GUARD_REJECT_PREFIX))
+        .map(|(_, n)| n)
+        .sum();
+    assert_eq!(by_kind, 3);
+    assert_eq!(rt.metrics().counter("guard_reject.other"), 3);
 }
 
 #[test]

@@ -141,6 +141,30 @@ pub enum Rejection {
 }
 
 impl Rejection {
+    /// A short name of the kind of refusal, for counting rejections by reason
+    /// (`collision`, `workspace`, `joint_limit`, …).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Self::NonFinite => "non_finite",
+            Self::JointCount { .. } => "joint_count",
+            Self::HandCount { .. } => "hand_count",
+            Self::State(_) => "state",
+            Self::Command(_) => "command",
+            Self::Kinematics(_) => "kinematics",
+            Self::NoGripper { .. } => "no_gripper",
+            Self::GripperWidth { .. } => "gripper_width",
+            Self::GripperEffort(_) => "gripper_effort",
+            Self::JointLimit { .. } => "joint_limit",
+            Self::IkFailed { .. } => "ik_failed",
+            Self::TcpSpeed { .. } => "tcp_speed",
+            Self::InContact { .. } => "in_contact",
+            Self::MotionTooLarge { .. } => "motion_too_large",
+            Self::Workspace { .. } => "workspace",
+            Self::Collision { .. } => "collision",
+            Self::Other(_) => "other",
+        }
+    }
+
     /// Whether the refusal is about solids touching or coming within the margin.
     pub fn is_collision(&self) -> bool {
         matches!(self, Self::InContact { .. } | Self::Collision { .. })

@@ -413,9 +413,24 @@ pub fn evaluate(
         episodes: results,
         guard_clamps: m.counter("guard_clamp"),
         guard_rejections: m.counter("guard_reject"),
+        guard_rejections_by_reason: rejections_by_reason(m),
         latency,
         files: Vec::new(),
     })
+}
+
+/// The guard's rejections per kind of reason, most first (ties by name).
+fn rejections_by_reason(m: &skil_runtime::Metrics) -> Vec<(String, u64)> {
+    let mut out: Vec<(String, u64)> = m
+        .counters()
+        .iter()
+        .filter_map(|(k, n)| {
+            k.strip_prefix(skil_runtime::GUARD_REJECT_PREFIX)
+                .map(|kind| (kind.to_string(), *n))
+        })
+        .collect();
+    out.sort_by(|a, b| b.1.cmp(&a.1).then_with(|| a.0.cmp(&b.0)));
+    out
 }
 
 /// The runtime that evaluates a checkpoint: the spec's robot and guard, the simulator (when

@@ -97,6 +97,8 @@ pub struct EvalReport {
     pub guard_clamps: u64,
     /// Commands the guard refused.
     pub guard_rejections: u64,
+    /// Of them, how many for each kind of reason (`collision`, `workspace`, …), most first.
+    pub guard_rejections_by_reason: Vec<(String, u64)>,
     /// Per-stage latency.
     pub latency: Vec<StageLatency>,
     /// The report files written (Markdown, JSON); empty before they are.
@@ -201,8 +203,18 @@ pub fn markdown(r: &EvalReport) -> String {
             );
         }
     }
+    let reasons = if r.guard_rejections_by_reason.is_empty() {
+        String::new()
+    } else {
+        let parts: Vec<String> = r
+            .guard_rejections_by_reason
+            .iter()
+            .map(|(kind, n)| format!("{n} {kind}"))
+            .collect();
+        format!(" ({})", parts.join(", "))
+    };
     s += &format!(
-        "\nGuard: {} clamped, {} rejected commands.\n\n| stage | mean ms | p50 ms | p99 ms | samples |\n|---|---|---|---|---|\n",
+        "\nGuard: {} clamped, {} rejected commands{reasons}.\n\n| stage | mean ms | p50 ms | p99 ms | samples |\n|---|---|---|---|---|\n",
         r.guard_clamps, r.guard_rejections
     );
     for l in &r.latency {
@@ -282,6 +294,32 @@ mod tests {
             got,
             vec![("test", "cup 100", 1, 2), ("test", "cup 101", 1, 1)]
         );
+    }
+
+    #[test]
+    fn the_guard_line_breaks_rejections_down_by_reason() {
+        let report = |by_reason: Vec<(String, u64)>| EvalReport {
+            task: "laptop".into(),
+            checkpoint: "c".into(),
+            cells: Vec::new(),
+            per_instance: Vec::new(),
+            episodes: Vec::new(),
+            guard_clamps: 7,
+            guard_rejections: 5,
+            guard_rejections_by_reason: by_reason,
+            latency: Vec::new(),
+            files: Vec::new(),
+        };
+        let md = markdown(&report(vec![
+            ("collision".into(), 4),
+            ("workspace".into(), 1),
+        ]));
+        assert!(
+            md.contains("Guard: 7 clamped, 5 rejected commands (4 collision, 1 workspace)."),
+            "{md}"
+        );
+        let md = markdown(&report(Vec::new()));
+        assert!(md.contains("Guard: 7 clamped, 5 rejected commands.\n"), "{md}");
     }
 
     #[test]

@@ -254,7 +254,7 @@ pub fn write_report(r: &EvalReport, dir: &Path) -> anyhow::Result<(PathBuf, Path
 
 #[cfg(test)]
 mod tests {
-    use super::{EpisodeResult, instance_cells, wilson95};
+    use super::{EpisodeResult, EvalReport, instance_cells, markdown, wilson95};
 
     fn episode(split: &str, instances: &str, success: bool) -> EpisodeResult {
         EpisodeResult {
@@ -319,7 +319,10 @@ mod tests {
             "{md}"
         );
         let md = markdown(&report(Vec::new()));
-        assert!(md.contains("Guard: 7 clamped, 5 rejected commands.\n"), "{md}");
+        assert!(
+            md.contains("Guard: 7 clamped, 5 rejected commands.\n"),
+            "{md}"
+        );
     }
 
     #[test]

@@ -14,7 +14,7 @@
 use nalgebra::Point3;
 
 use super::KeypointError;
-use skil_core::types::{CameraFrame, Pixel, SegmentLabel};
+use skil_core::types::{CameraFrame, Pixel, SegmentLabel, SegmentLabels, SegmentPoses};
 
 /// A reference keypoint as a point on a segment's body.
 #[derive(Debug, Clone, PartialEq)]
@@ -38,6 +38,19 @@ fn missing(what: &str) -> KeypointError {
     ))
 }
 
+/// The frame's segment labels and poses, both of which ground truth needs.
+fn labels_and_poses(frame: &CameraFrame) -> Result<(&SegmentLabels, &SegmentPoses), KeypointError> {
+    let labels = frame
+        .labels
+        .as_deref()
+        .ok_or_else(|| missing("segment labels"))?;
+    let poses = frame
+        .segment_poses
+        .as_ref()
+        .ok_or_else(|| missing("segment poses"))?;
+    Ok((labels, poses))
+}
+
 impl GroundTruthAnchors {
     /// Wraps anchors (one per reference keypoint).
     pub fn new(anchors: Vec<Anchor>) -> Self {
@@ -55,14 +68,7 @@ impl GroundTruthAnchors {
             .segmentation
             .as_ref()
             .ok_or_else(|| missing("segmentation"))?;
-        let labels = frame
-            .labels
-            .as_ref()
-            .ok_or_else(|| missing("segment labels"))?;
-        let poses = frame
-            .segment_poses
-            .as_ref()
-            .ok_or_else(|| missing("segment poses"))?;
+        let (labels, poses) = labels_and_poses(frame)?;
         let anchors = pixels
             .iter()
             .enumerate()
@@ -111,14 +117,7 @@ impl GroundTruthAnchors {
     /// The true base-frame position of every keypoint in `frame`. Segments are found by name,
     /// so the ids may differ from the reference frame's (another episode, other distractors).
     pub fn positions(&self, frame: &CameraFrame) -> Result<Vec<Point3<f64>>, KeypointError> {
-        let labels = frame
-            .labels
-            .as_ref()
-            .ok_or_else(|| missing("segment labels"))?;
-        let poses = frame
-            .segment_poses
-            .as_ref()
-            .ok_or_else(|| missing("segment poses"))?;
+        let (labels, poses) = labels_and_poses(frame)?;
         self.anchors
             .iter()
             .enumerate()

@@ -29,8 +29,10 @@ for spec in pick_mouse_ground_truth pick_mouse_ground_truth_lr pick_mouse_lr; do
     $SKIL replay $G/$spec.toml --checkpoint $D/$spec/best.safetensors --dataset $D/data --frames 1 \
         --out $D/$spec/replay_start.md
 done
-$SKIL eval $G/pick_mouse_lr.toml --checkpoint $D/pick_mouse_lr/best.safetensors $R --split test \
-    --episodes 10 --episodes-per-instance 1 --max-steps 150 --out $D/pick_mouse_lr/eval_test
+for spec in pick_mouse_lr pick_mouse_ground_truth_lr; do
+    $SKIL eval $G/$spec.toml --checkpoint $D/$spec/best.safetensors $R --split test \
+        --episodes 10 --episodes-per-instance 1 --max-steps 150 --out $D/$spec/eval_test
+done
 
 # The ground-truth policy's failure, recorded and drawn with the matched keypoints.
 $SKIL eval $G/pick_mouse_ground_truth.toml --checkpoint $D/pick_mouse_ground_truth/best.safetensors $R \

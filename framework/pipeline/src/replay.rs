@@ -18,14 +18,13 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use serde::Serialize;
-use skil_core::plugin::{PluginContext, kind};
 use skil_core::types::{ObsFrame, ObsWindow};
 use skil_dataset::Dataset;
 
 use crate::Pipeline;
 use crate::describe::descriptors;
+use crate::eval::{load_policy, reads_descriptors};
 use crate::spec::{dt, extractor, load_reference, load_spec, reference_path};
-use crate::trainable::DatasetNeeds;
 
 /// Parts of an episode in [`ReplayReport::by_phase`].
 pub const PHASES: usize = 10;
@@ -196,11 +195,7 @@ pub fn replay(pipeline: &Pipeline, args: &ReplayOptions) -> anyhow::Result<Repla
         .context("the spec has no [policy] section")?;
     let data = Dataset::open(&args.dataset)?;
     let plugin = spec.plugin_name(&section.plugin);
-    let reads_descriptors = pipeline
-        .trainables()
-        .get(&plugin)
-        .is_none_or(|t| t.needs().contains(DatasetNeeds::DESCRIPTORS));
-    let cache = if reads_descriptors {
+    let cache = if reads_descriptors(pipeline, &plugin) {
         let mut features = extractor(&spec, registry)?;
         let ref_path = reference_path(&spec, args.reference.as_deref(), Some(&args.dataset));
         let reference = load_reference(&spec, &ref_path, features.as_ref())?;
@@ -218,16 +213,7 @@ pub fn replay(pipeline: &Pipeline, args: &ReplayOptions) -> anyhow::Result<Repla
         None
     };
     let checkpoint = crate::checkpoint_compat::check(pipeline, &spec, &args.checkpoint, false)?;
-    let mut params = section.params.clone();
-    for (key, value) in &checkpoint.plugin_params {
-        params.entry(key.clone()).or_insert_with(|| value.clone());
-    }
-    let context = PluginContext::new(&params)
-        .with_spec(&spec)
-        .with_checkpoint(&checkpoint.path);
-    let mut policy = registry
-        .create_in::<kind::PolicyKind>(&plugin, &context)
-        .map_err(|e| anyhow::anyhow!("{}", spec.error_at("policy.plugin", e.to_string())))?;
+    let mut policy = load_policy(pipeline, &spec, &checkpoint)?;
     let horizon = policy.info().obs_horizon;
     let step = dt(&spec);
     let count = args.episodes.unwrap_or(data.len()).min(data.len());

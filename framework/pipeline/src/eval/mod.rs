@@ -10,7 +10,7 @@ mod report;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use skil_core::plugin::{Environment, EpisodeSetup, PluginContext, Split, kind};
+use skil_core::plugin::{Environment, EpisodeSetup, PluginContext, Policy, Split, kind};
 use skil_core::spec::TaskSpec;
 use skil_core::types::RgbImage;
 use skil_dataset::DatasetWriter;
@@ -433,6 +433,39 @@ fn rejections_by_reason(m: &skil_runtime::Metrics) -> Vec<(String, u64)> {
     out
 }
 
+/// The spec's `[policy]` plugin loading `checkpoint`, which it is given in its context (with the
+/// dimensions the check found, to compare with those it loads).
+pub fn load_policy(
+    pipeline: &Pipeline,
+    spec: &TaskSpec,
+    checkpoint: &CheckedCheckpoint,
+) -> anyhow::Result<Box<dyn Policy>> {
+    let section = spec
+        .policy
+        .as_ref()
+        .context("the spec has no [policy] section")?;
+    let mut params = section.params.clone();
+    for (key, value) in &checkpoint.plugin_params {
+        params.entry(key.clone()).or_insert_with(|| value.clone());
+    }
+    let context = PluginContext::new(&params)
+        .with_spec(spec)
+        .with_checkpoint(&checkpoint.path);
+    pipeline
+        .registry()
+        .create_in::<kind::PolicyKind>(&spec.plugin_name(&section.plugin), &context)
+        .map_err(|e| anyhow::anyhow!("{}", spec.error_at("policy.plugin", e.to_string())))
+}
+
+/// Whether the policy plugin `plugin` reads keypoint descriptors. A policy that is not trainable
+/// declares nothing: it gets the keypoints, as `skil`'s did.
+pub fn reads_descriptors(pipeline: &Pipeline, plugin: &str) -> bool {
+    pipeline
+        .trainables()
+        .get(plugin)
+        .is_none_or(|t| t.needs().contains(DatasetNeeds::DESCRIPTORS))
+}
+
 /// The runtime that evaluates a checkpoint: the spec's robot and guard, the simulator (when
 /// `[task] environment` names none), keypoint perception with `reference` (default: the
 /// task's run folder) when the policy reads descriptors, and the `[policy]` plugin loading
@@ -449,17 +482,8 @@ pub fn policy_runtime(
         .as_ref()
         .context("the spec has no [policy] section")?;
     let registry = pipeline.registry();
-    let mut params = section.params.clone();
-    for (key, value) in &checkpoint.plugin_params {
-        params.entry(key.clone()).or_insert_with(|| value.clone());
-    }
-    let context = PluginContext::new(&params)
-        .with_spec(spec)
-        .with_checkpoint(&checkpoint.path);
     let plugin = spec.plugin_name(&section.plugin);
-    let policy = registry
-        .create_in::<kind::PolicyKind>(&plugin, &context)
-        .map_err(|e| anyhow::anyhow!("{}", spec.error_at("policy.plugin", e.to_string())))?;
+    let policy = load_policy(pipeline, spec, checkpoint)?;
     let environment = match &spec.task.environment {
         Some(_) => None,
         None => Some(Box::new(
@@ -472,12 +496,7 @@ pub fn policy_runtime(
     };
     let rt =
         Runtime::from_spec_with(spec, registry, supplied).map_err(|e| anyhow::anyhow!("{e}"))?;
-    // A policy that is not trainable declares nothing: it gets the keypoints, as `skil`'s did.
-    let keypoints = pipeline
-        .trainables()
-        .get(&plugin)
-        .is_none_or(|t| t.needs().contains(DatasetNeeds::DESCRIPTORS));
-    if !keypoints {
+    if !reads_descriptors(pipeline, &plugin) {
         return Ok(rt);
     }
     let features = extractor(spec, registry)?;

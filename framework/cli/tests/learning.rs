@@ -80,6 +80,33 @@ fn run_trains_and_evaluates_one_episode_and_bench_times_it() {
         assert!(l["mean_ms"].as_f64().unwrap_or(-1.0) >= 0.0, "{stage}: {l}");
     }
 
+    // skil replay: the demonstrations through the checkpoint, open loop, every frame counted.
+    let replay_md = dir.path().join("replay.md");
+    let o = skil(&[
+        "replay",
+        &spec_s,
+        "--checkpoint",
+        &data.join("policy/best.safetensors").display().to_string(),
+        "--dataset",
+        &data.display().to_string(),
+        "--out",
+        &replay_md.display().to_string(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let r = json(&replay_md.with_extension("json"));
+    let meta = json(&data.join("meta.json"));
+    let frames: u64 = meta["episodes"]
+        .as_array()
+        .expect("episodes")
+        .iter()
+        .map(|e| e["frames"].as_u64().expect("frames"))
+        .sum();
+    assert_eq!(r["all"]["frames"].as_u64(), Some(frames), "{r}");
+    assert_eq!(r["per_episode"].as_array().map(Vec::len), Some(2), "{r}");
+    assert_eq!(r["start"]["episodes"], 2, "{r}");
+    // The demonstrations move, so holding still is off by more than nothing.
+    assert!(r["all"]["hold_mean"].as_f64().unwrap_or(0.0) > 0.0, "{r}");
+
     // skil bench on the checkpoint: per-set and per-stage tick latency, then the policy alone.
     let bench_json = dir.path().join("bench.json");
     let o = skil(&[

@@ -139,3 +139,10 @@ pub fn collect(pipeline: &Pipeline, args: &CollectOptions) -> anyhow::Result<Col
     reporter.stage_done(StageReport::Collect(&report));
     Ok(report)
 }
+
+/// Whether the dataset in `dir` was collected with the spec of hash `spec_hash` and holds at
+/// least `episodes` episodes (so `skil run` and `skil sweep` need not collect it again).
+pub fn dataset_is_current(dir: &std::path::Path, spec_hash: &str, episodes: usize) -> bool {
+    skil_dataset::Dataset::open(dir)
+        .is_ok_and(|d| d.meta().spec_hash == spec_hash && d.len() >= episodes)
+}

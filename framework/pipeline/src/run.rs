@@ -7,10 +7,10 @@ use std::time::Instant;
 
 use skil_core::plugin::Split;
 use skil_core::spec::TaskSpec;
-use skil_dataset::{Dataset, spec_hash};
+use skil_dataset::spec_hash;
 
 use crate::Pipeline;
-use crate::collect::{CollectOptions, collect};
+use crate::collect::{CollectOptions, collect, dataset_is_current};
 use crate::eval::{EvalOptions, EvalReport, REPORT_MD, eval};
 use crate::reference::{ReferenceOptions, reference};
 use crate::spec::{extractor, load_reference, load_spec, run_dir};
@@ -111,9 +111,7 @@ pub fn run(pipeline: &Pipeline, args: &RunOptions) -> anyhow::Result<RunReport> 
     let mut log = Vec::new();
 
     // 1. Demonstrations.
-    let current = Dataset::open(&data)
-        .map(|d| d.meta().spec_hash == hash && d.len() >= demos)
-        .unwrap_or(false);
+    let current = dataset_is_current(&data, &hash, demos);
     if current {
         log.push(format!("collect    skipped: {} is current", data.display()));
     } else {

@@ -24,11 +24,11 @@ use std::time::Instant;
 use anyhow::{Context, bail};
 use serde::Serialize;
 use skil_core::plugin::Split;
-use skil_dataset::{Dataset, spec_hash};
+use skil_dataset::spec_hash;
 use toml::{Table, Value};
 
 use crate::Pipeline;
-use crate::collect::{CollectOptions, collect};
+use crate::collect::{CollectOptions, collect, dataset_is_current};
 use crate::eval::{EvalOptions, eval, wilson95};
 use crate::reference::{ReferenceOptions, reference};
 use crate::spec::load_spec;
@@ -326,10 +326,7 @@ pub fn sweep(pipeline: &Pipeline, args: &SweepOptions) -> anyhow::Result<SweepRe
     }
     for (dir, spec, demos) in datasets.values() {
         let hash = spec_hash(&load_spec(spec, registry)?)?;
-        let current = Dataset::open(dir)
-            .map(|d| d.meta().spec_hash == hash && d.len() >= *demos)
-            .unwrap_or(false);
-        if !current {
+        if !dataset_is_current(dir, &hash, *demos) {
             collect(
                 pipeline,
                 &CollectOptions::new(spec, dir)

@@ -245,6 +245,25 @@ impl Hal {
         self.robot.action_towards(state, target)
     }
 
+    /// The plugin's action that executes `command` from `state`: the action towards its TCP
+    /// target and gripper (effort −1 open … +1 closed, or a width of the gripper's range). For
+    /// environments that take actions rather than joints, when the guard changed a command.
+    /// Fails for a command without a TCP target and for robots without
+    /// [`Robot::action_towards`].
+    pub fn command_action(&self, state: &RobotState, command: &Command) -> PluginResult<Vec<f32>> {
+        let pose = command.ee_target.ok_or_else(|| {
+            self.fail("the command has no TCP target to turn back into an action")
+        })?;
+        let grip = match (command.gripper, self.model.gripper()) {
+            (Some(GripperCommand::Effort(e)), _) => (e.clamp(-1.0, 1.0) + 1.0) / 2.0,
+            (Some(GripperCommand::Width(w)), Some(g)) if g.max_width > 0.0 => {
+                1.0 - (w / g.max_width).clamp(0.0, 1.0)
+            }
+            _ => 0.0,
+        };
+        self.robot.action_towards(state, &TcpTarget { pose, grip })
+    }
+
     /// Checks `command` against the model (finite numbers, lengths, joint limits, gripper range)
     /// and returns the full-configuration targets it means; `current` fills what it leaves out
     /// (hand targets when empty, the gripper when `None`).

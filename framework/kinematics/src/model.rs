@@ -305,6 +305,11 @@ impl RobotModel {
         &self.movable
     }
 
+    /// Names of the movable joints in full-configuration order.
+    pub fn full_joint_names(&self) -> Vec<String> {
+        self.names(&self.movable)
+    }
+
     /// Length of a full configuration.
     pub fn full_dof(&self) -> usize {
         self.movable.len()

@@ -135,6 +135,7 @@ pub fn init_world(world: &mut World, config: &RuntimeConfig) -> (Entity, Entity)
             ProposedCommand::default(),
             DecidedAction::default(),
             DecidedLabel::default(),
+            GuardedAction::default(),
             ActuatorCommand::default(),
         ))
         .id();
@@ -264,11 +265,10 @@ impl Runtime {
         rt = rt.with_guard(Box::new(guard));
         let env = match (supplied.environment, &spec.task.environment) {
             (Some(env), _) => Some(env),
-            // An environment has no params table of its own: it reads the spec's sections
-            // (a simulator its scene, camera and success predicates) from the context.
+            // An environment reads `[task.params]` and the spec's own sections (a simulator
+            // its scene, camera and success predicates) from the context.
             (None, Some(name)) => {
-                let empty = toml::Table::new();
-                let context = PluginContext::new(&empty).with_spec(spec);
+                let context = PluginContext::new(&spec.task.params).with_spec(spec);
                 Some(
                     registry
                         .create_in::<kind::Env>(&spec.plugin_name(name), &context)

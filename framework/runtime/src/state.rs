@@ -41,6 +41,12 @@ pub struct ProposedCommand(pub Option<Command>);
 #[derive(Component, Debug, Clone, Default, PartialEq)]
 pub struct DecidedAction(pub Option<Action>);
 
+/// The policy's action when the guard let its command through unchanged; `None` when the guard
+/// clamped or replaced it (then an environment that takes actions is given the action of the
+/// guarded command, `Robot::action_towards` its TCP target), or in a tick without one.
+#[derive(Component, Debug, Clone, Default, PartialEq)]
+pub struct GuardedAction(pub Option<Action>);
+
 /// The label the policy gave this tick's action (`ActionChunk::label`), what a recording keeps;
 /// `None` when the action is its own label or in a tick without one.
 #[derive(Component, Debug, Clone, Default, PartialEq)]

@@ -178,18 +178,33 @@ pub(super) fn decide(
     }
 }
 
+/// What `Guard` reads and writes on the robot entity: the state, the proposed command, the
+/// guarded command, and (when the host spawned them) the decided action and whether it passed
+/// unchanged.
+type GuardRobot<'a> = (
+    &'a SensedState,
+    &'a ProposedCommand,
+    &'a mut ActuatorCommand,
+    Option<&'a DecidedAction>,
+    Option<&'a mut GuardedAction>,
+);
+
 /// `Guard`: the safety check. Accepted or clamped commands go to [`ActuatorCommand`]; a rejected
-/// command holds the last safe one.
+/// command holds the last safe one. An accepted command's action goes to [`GuardedAction`].
 pub(super) fn guard(
     mut guard: ResMut<GuardStage>,
-    mut robots: Query<(&SensedState, &ProposedCommand, &mut ActuatorCommand), With<RobotEntity>>,
+    mut robots: Query<GuardRobot<'_>, With<RobotEntity>>,
     mut last_safe: ResMut<LastSafeCommand>,
     mut last_rejection: ResMut<LastRejection>,
     mut metrics: ResMut<Metrics>,
 ) {
-    let Ok((state, proposed, mut out)) = robots.single_mut() else {
+    let Ok((state, proposed, mut out, decided, guarded)) = robots.single_mut() else {
         return;
     };
+    let mut guarded = guarded.map(|g| g.into_inner());
+    if let Some(g) = guarded.as_mut() {
+        g.0 = None;
+    }
     let Some(cmd) = &proposed.0 else {
         out.0 = last_safe.0.clone();
         return;
@@ -198,7 +213,12 @@ pub(super) fn guard(
     let verdict = guard.get().check(&state.0, cmd);
     metrics.record_stage("guard", t0.elapsed().as_secs_f64());
     let safe = match verdict {
-        Verdict::Accept => cmd.clone(),
+        Verdict::Accept => {
+            if let Some(g) = guarded {
+                g.0 = decided.and_then(|d| d.0.clone());
+            }
+            cmd.clone()
+        }
         Verdict::Clamp { command, reason } => {
             metrics.count("guard_clamp");
             tracing::debug!(%reason, "guard clamped a command");
@@ -222,17 +242,58 @@ pub(super) fn guard(
     out.0 = Some(safe);
 }
 
-/// `Act`: the guarded command to the robot plugin.
+/// What `Act` reads on the robot entity.
+type ActRobot<'a> = (
+    &'a SensedState,
+    &'a ActuatorCommand,
+    Option<&'a GuardedAction>,
+);
+
+/// `Act`: the guarded command to the robot plugin, and to an environment that takes actions
+/// the action it executes: the policy's own when the guard let it through, else the action
+/// towards the guarded command's TCP target.
 pub(super) fn act(
     robot: Option<ResMut<RobotPlugin>>,
-    robots: Query<&ActuatorCommand, With<RobotEntity>>,
+    env: Option<ResMut<EnvironmentPlugin>>,
+    robots: Query<ActRobot<'_>, With<RobotEntity>>,
     mut faults: ResMut<Faults>,
 ) {
-    let (Some(mut robot), Ok(ActuatorCommand(Some(cmd)))) = (robot, robots.single()) else {
+    let (Some(mut robot), Ok((state, ActuatorCommand(Some(cmd)), guarded))) =
+        (robot, robots.single())
+    else {
         return;
     };
-    if let Err(e) = robot.get().command(cmd) {
+    let robot = robot.get();
+    if let Err(e) = robot.command(cmd) {
         fault(&mut faults, SkilSet::Act, format!("robot command: {e}"));
+        return;
+    }
+    let Some(mut env) = env else {
+        return;
+    };
+    let env = env.get();
+    if !env.takes_actions() {
+        return;
+    }
+    let action = match guarded.and_then(|g| g.0.clone()) {
+        Some(a) => Ok(a),
+        None => robot.command_action(&state.0, cmd),
+    };
+    match action {
+        Ok(a) => {
+            if let Err(e) = env.apply_action(&a) {
+                fault(
+                    &mut faults,
+                    SkilSet::Act,
+                    format!("environment action: {e}"),
+                );
+            }
+        }
+        Err(e) => fault(
+            &mut faults,
+            SkilSet::Act,
+            format!("the action of the guarded command: {e}"),
+        ),
     }
 }
 

@@ -8,7 +8,7 @@ use skil_core::plugin::{
 };
 use skil_core::types::{
     ActionChunk, CameraExtrinsics, CameraFrame, CameraIntrinsics, Command, DepthImage, ModelLayout,
-    RgbImage, RobotDescription, RobotHome,
+    RgbImage, RobotDescription, RobotHome, TcpTarget,
 };
 
 /// Two revolute joints about z, far limits: the arm of [`LogRobot`].
@@ -50,6 +50,10 @@ impl Robot for LogRobot {
             *t += f64::from(*a);
         }
         Ok(c)
+    }
+    /// A marker action, so tests can tell a guarded command's action from the policy's.
+    fn action_towards(&self, _: &RobotState, _: &TcpTarget) -> PluginResult<Vec<f32>> {
+        Ok(vec![-9.0, -9.0])
     }
 }
 
@@ -374,4 +378,58 @@ fn the_last_rejection_is_kept_for_the_episode() {
     assert_eq!(rt.last_action(), Some(&vec![0.1f32, -0.1]));
     rt.reset_episode(setup()).unwrap();
     assert_eq!(rt.last_rejection(), None);
+}
+
+/// An environment that executes actions itself and logs those it is given.
+struct ActionEnv {
+    applied: Arc<Mutex<Vec<Vec<f32>>>>,
+}
+
+impl Environment for ActionEnv {
+    fn reset(&mut self, _: &EpisodeSetup) -> PluginResult<()> {
+        Ok(())
+    }
+    fn render(&mut self) -> PluginResult<CameraFrame> {
+        ReachEnv {
+            steps: 0,
+            q_a: Arc::default(),
+            camera: true,
+        }
+        .render()
+    }
+    fn step(&mut self, _: f64) -> PluginResult<()> {
+        Ok(())
+    }
+    fn status(&mut self) -> PluginResult<TaskStatus> {
+        Ok(TaskStatus::default())
+    }
+    fn takes_actions(&self) -> bool {
+        true
+    }
+    fn apply_action(&mut self, action: &[f32]) -> PluginResult<()> {
+        self.applied.lock().unwrap().push(action.to_vec());
+        Ok(())
+    }
+}
+
+#[test]
+fn an_environment_that_takes_actions_gets_the_policys_or_the_guarded_commands_action() {
+    let (rt, _, _) = runtime(None);
+    let applied = Arc::new(Mutex::new(Vec::new()));
+    let mut rt = rt
+        .with_guard(Box::new(LimitGuard))
+        .with_environment(Box::new(ActionEnv {
+            applied: applied.clone(),
+        }));
+    rt.reset_episode(setup()).unwrap();
+    for _ in 0..3 {
+        rt.tick();
+    }
+    // Ticks 1 and 2 pass the guard: the policy's action. Tick 3 is rejected: the action of the
+    // held command, from `Robot::action_towards` (the test robot's marker).
+    let applied = applied.lock().unwrap();
+    assert_eq!(
+        *applied,
+        [vec![0.1, -0.1], vec![0.1, -0.1], vec![-9.0, -9.0]]
+    );
 }

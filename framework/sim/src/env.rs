@@ -295,7 +295,7 @@ pub fn register(registry: &Registry) -> PluginResult<()> {
         "the SKIL simulator: rapier3d physics, ray-cast RGB-D camera, procedural objects",
         vec![],
         |ctx| {
-            ParamReader::new(ctx, "task.environment").finish()?;
+            ParamReader::new(ctx, "task.params").finish()?;
             let spec = ctx.spec().ok_or_else(|| {
                 PluginError::failed(
                     PLUGIN_NAME,

@@ -186,4 +186,18 @@ pub trait Environment: Send {
         let _ = robot;
         Ok(None)
     }
+    /// Whether the environment executes the robot plugin's actions itself (a remote simulator
+    /// whose robot follows its own controller, such as MetaWorld's mocap hand) instead of, or
+    /// besides, the joint commands its backend receives. The runtime then hands it each tick's
+    /// executed action through [`Environment::apply_action`]. The default is `false`.
+    fn takes_actions(&self) -> bool {
+        false
+    }
+    /// The action this tick executes, after the guard, for an environment that
+    /// [`Environment::takes_actions`]; called in `Act`, before [`Environment::step`]. The
+    /// default ignores it.
+    fn apply_action(&mut self, action: &[f32]) -> PluginResult<()> {
+        let _ = action;
+        Ok(())
+    }
 }

@@ -27,6 +27,10 @@ pub struct TaskSection {
     /// Environment plugin (e.g. `sim`); absent for specs that only describe perception/policy.
     #[serde(default)]
     pub environment: Option<String>,
+    /// Settings the environment plugin's factory validates (`[task.params]`; the remote
+    /// environment's address and launch command). The simulator takes none.
+    #[serde(default)]
+    pub params: Table,
 }
 
 /// A plugin reference with its parameters: `plugin = "name" | "path/to/lib.so"`, `params = {…}`.

@@ -1,0 +1,1 @@
+"""Env servers shipped with skil_bridge (``reach``: a numpy test task)."""

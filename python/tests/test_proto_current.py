@@ -13,7 +13,9 @@ COMMITTED = PYTHON_DIR / "skil_bridge" / "_proto"
 
 
 def _load_generator():
-    spec = importlib.util.spec_from_file_location("generate_proto", PYTHON_DIR / "generate_proto.py")
+    spec = importlib.util.spec_from_file_location(
+        "generate_proto", PYTHON_DIR / "generate_proto.py"
+    )
     assert spec and spec.loader
     module = importlib.util.module_from_spec(spec)
     sys.modules["generate_proto"] = module

@@ -6,6 +6,8 @@
 //! - [`RemoteEnvironment`], the environment plugin `remote`: `[task] environment = "remote"`
 //!   drives an `EnvService` server (`python/skil_bridge` wraps any gymnasium env and MetaWorld),
 //!   with its scripted expert as [`RemoteExpert`].
+//! - [`PolicyServer`], the `PolicyService` that `skil serve` runs: a trained policy with its
+//!   keypoint perception, for a Python robot stack (`skil_bridge.PolicyClient`).
 //! - [`convert`]: messages to and from the framework's types, checked field by field.
 
 pub mod client;
@@ -13,6 +15,7 @@ pub mod convert;
 pub mod error;
 pub mod expert;
 pub mod launch;
+pub mod policy_server;
 pub mod remote_env;
 
 /// The generated messages and services of package `skil.v1`.
@@ -24,6 +27,7 @@ pub mod proto {
 pub use convert::{EnvInfo, PROTOCOL};
 pub use error::{BridgeError, BridgeResult};
 pub use expert::RemoteExpert;
+pub use policy_server::{PolicyLoader, PolicyServer, ServedPolicy};
 pub use remote_env::{PLUGIN_NAME, RemoteEnvironment, RemoteHandle, RemoteJoints, RemoteSettings};
 
 use skil_core::plugin::{PluginError, PluginResult, Registry, kind};

@@ -16,8 +16,8 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 use skil_core::plugin::{
-    Environment, EpisodeSetup, JointBackend, ParamDoc, ParamReader, PluginError, PluginResult,
-    Split, TaskStatus,
+    Environment, EnvironmentCamera, EpisodeSetup, JointBackend, ParamDoc, ParamReader, PluginError,
+    PluginResult, Split, TaskStatus,
 };
 use skil_core::types::{CameraFrame, RobotDescription};
 
@@ -527,6 +527,16 @@ impl Environment for RemoteEnvironment {
         Ok(Some(Box::new(RemoteJoints {
             handle: self.handle.clone(),
         })))
+    }
+
+    fn camera(&self) -> Option<EnvironmentCamera> {
+        let s = self.handle.lock();
+        let c = &s.info.cameras[s.camera];
+        Some(EnvironmentCamera {
+            intrinsics: c.intrinsics,
+            extrinsics: c.extrinsics,
+            segmentation: c.segmentation,
+        })
     }
 
     fn takes_actions(&self) -> bool {

@@ -14,6 +14,7 @@ pub fn registry() -> PluginResult<Registry> {
     skil_masks::register(&registry)?;
     skil_backbone_dinov2::register(&registry)?;
     skil_sim::register(&registry)?;
+    skil_bridge::register(&registry)?;
     skil_policy_skil::register(&registry)?;
     Ok(registry)
 }

@@ -80,6 +80,9 @@ enum Command {
     /// Replay a dataset's demonstrations through a trained policy, open loop: the predicted
     /// against the demonstrated action at every frame.
     Replay(commands::replay::Args),
+    /// Serve a trained policy over gRPC (`PolicyService` of `proto/skil/v1`) to a robot stack in
+    /// another language, e.g. Python's `skil_bridge.PolicyClient`.
+    Serve(commands::serve::Args),
 }
 
 /// Runs `skil` with the built-in plugins and those `extend` adds (to the plugin registry and
@@ -113,6 +116,7 @@ pub fn main_with(
             Command::Describe(args) => commands::describe::run(&args, &pipeline),
             Command::Sweep(args) => commands::sweep::run(&args, &pipeline),
             Command::Replay(args) => commands::replay::run(&args, &pipeline),
+            Command::Serve(args) => commands::serve::run(&args, pipeline),
         }
     });
     match result {

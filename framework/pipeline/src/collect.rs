@@ -89,6 +89,9 @@ pub struct CollectReport {
 pub fn collect(pipeline: &Pipeline, args: &CollectOptions) -> anyhow::Result<CollectReport> {
     let registry = pipeline.registry();
     let spec: TaskSpec = load_spec(&args.spec, registry)?;
+    if crate::remote::is_remote(&spec) {
+        return crate::remote::collect(pipeline, &spec, args);
+    }
     let mut task = SimRun::from_spec(&spec, registry)
         .map_err(|e| anyhow::anyhow!("{e}"))
         .with_context(|| format!("building the simulator of {}", args.spec.display()))?;

@@ -43,8 +43,9 @@ pub enum StageReport<'a> {
 }
 
 /// Receives what stages report while they run. Every method has a default: progress, notes and
-/// finished stages are dropped, warnings go to stderr.
-pub trait Reporter {
+/// finished stages are dropped, warnings go to stderr. `Send`, so that a pipeline can move to
+/// the worker that serves a policy (`skil serve`).
+pub trait Reporter: Send {
     /// A loop made progress.
     fn progress(&self, _event: &ProgressEvent<'_>) {}
     /// A loop ended (its progress display can go).

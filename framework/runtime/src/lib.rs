@@ -27,7 +27,8 @@ pub use state::*;
 pub use systems::GUARD_REJECT_PREFIX;
 
 use skil_core::plugin::{
-    Environment, EpisodeSetup, Lifecycle, PluginContext, PluginError, Policy, Registry, kind,
+    Environment, EnvironmentCamera, EpisodeSetup, Lifecycle, PluginContext, PluginError, Policy,
+    Registry, kind,
 };
 use skil_core::spec::{SpecError, TaskSpec};
 use skil_core::types::{ObsWindow, RobotState};
@@ -358,6 +359,13 @@ impl Runtime {
     /// The camera entity.
     pub fn camera_entity(&self) -> Entity {
         self.camera
+    }
+    /// The environment's camera ([`Environment::camera`]), when it has an environment that
+    /// knows it.
+    pub fn environment_camera(&self) -> Option<EnvironmentCamera> {
+        let env = self.world.get_resource::<EnvironmentPlugin>()?;
+        let env = env.0.lock().unwrap_or_else(|e| e.into_inner());
+        env.camera()
     }
     /// Latency and counters so far.
     pub fn metrics(&self) -> &Metrics {

@@ -5,8 +5,8 @@
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{ScheduleLabel, SingleThreadedExecutor};
 use skil_core::plugin::{
-    Environment, EpisodeSetup, JointBackend, ParamReader, PluginError, PluginResult, Registry,
-    Split, TaskStatus, kind,
+    Environment, EnvironmentCamera, EpisodeSetup, JointBackend, ParamReader, PluginError,
+    PluginResult, Registry, Split, TaskStatus, kind,
 };
 use skil_core::spec::{SpecError, SpecErrors, TaskSpec};
 use skil_core::types::{CameraFrame, RobotDescription};
@@ -264,6 +264,14 @@ impl Environment for SimEnvironment {
         Ok(TaskStatus {
             success: self.success.holds(&self.world)?,
             failed: false,
+        })
+    }
+
+    fn camera(&self) -> Option<EnvironmentCamera> {
+        Some(EnvironmentCamera {
+            intrinsics: *self.camera.intrinsics(),
+            extrinsics: *self.camera.extrinsics(),
+            segmentation: true,
         })
     }
 

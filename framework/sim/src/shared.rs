@@ -4,7 +4,9 @@
 
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
-use skil_core::plugin::{Environment, EpisodeSetup, JointBackend, PluginResult, TaskStatus};
+use skil_core::plugin::{
+    Environment, EnvironmentCamera, EpisodeSetup, JointBackend, PluginResult, TaskStatus,
+};
 use skil_core::types::{CameraFrame, RobotDescription};
 
 use crate::env::SimEnvironment;
@@ -50,5 +52,9 @@ impl Environment for SimHandle {
         robot: &RobotDescription,
     ) -> PluginResult<Option<Box<dyn JointBackend>>> {
         self.lock().connect_robot(robot)
+    }
+
+    fn camera(&self) -> Option<EnvironmentCamera> {
+        Environment::camera(&*self.lock())
     }
 }

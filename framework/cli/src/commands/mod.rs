@@ -11,6 +11,7 @@ pub mod render;
 pub mod replay;
 pub mod robot;
 pub mod run;
+pub mod serve;
 mod sim_args;
 pub mod sweep;
 pub mod train;

@@ -4,7 +4,8 @@
 //! parsed by the simulator (its `[scene]`, `[expert]` and `[success]`) and built as `render`
 //! and `collect` build it: its objects and their parameters, the robot, the safety guard, every
 //! frame, part and joint the expert and the success predicates name, and a first camera frame
-//! that must see the scene.
+//! that must see the scene. A spec on the remote environment has its `[task.params]` checked
+//! without starting the server.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -29,6 +30,17 @@ fn check(path: &std::path::Path, registry: &Registry) -> Result<TaskSpec, SpecEr
     let spec = TaskSpec::validate(path, registry)?;
     if simulated(&spec) {
         SimRun::from_spec(&spec, registry)?;
+    }
+    if spec.task.environment.as_deref() == Some(skil_bridge::PLUGIN_NAME) {
+        // Offline: the server is not started; what it declares is checked when a command
+        // connects to it.
+        let mut errors = spec.unclaimed_sections(skil_bridge::PLUGIN_NAME, &[]);
+        if let Err(e) = skil_bridge::RemoteSettings::from_params(&spec.task.params, "task.params") {
+            errors.push(spec.error_at("task.params", e.to_string()));
+        }
+        if !errors.is_empty() {
+            return Err(SpecErrors(errors));
+        }
     }
     Ok(spec)
 }

@@ -5,8 +5,8 @@
 
 use super::PluginResult;
 use crate::types::{
-    ActionChunk, CameraFrame, Command, FeatureMap, Mask, ObsWindow, Pixel, RgbImage,
-    RobotDescription, RobotState, TcpTarget,
+    ActionChunk, CameraExtrinsics, CameraFrame, CameraIntrinsics, Command, FeatureMap, Mask,
+    ObsWindow, Pixel, RgbImage, RobotDescription, RobotState, TcpTarget,
 };
 
 /// Identifies the features a backbone produces, so a reference made with one backbone is never
@@ -165,6 +165,17 @@ pub struct TaskStatus {
     pub failed: bool,
 }
 
+/// The camera an environment renders with ([`Environment::camera`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EnvironmentCamera {
+    /// Intrinsics, with the image size.
+    pub intrinsics: CameraIntrinsics,
+    /// Pose in the robot base frame.
+    pub extrinsics: CameraExtrinsics,
+    /// Whether its frames carry a segmentation image.
+    pub segmentation: bool,
+}
+
 /// The world a robot acts in: a simulator, or a bridge to another one.
 pub trait Environment: Send {
     /// Builds the scene of a new episode.
@@ -185,6 +196,11 @@ pub trait Environment: Send {
     ) -> PluginResult<Option<Box<dyn JointBackend>>> {
         let _ = robot;
         Ok(None)
+    }
+    /// The camera the environment renders with, when it knows it before the first frame: what
+    /// a dataset's header records. The default is `None`.
+    fn camera(&self) -> Option<EnvironmentCamera> {
+        None
     }
     /// Whether the environment executes the robot plugin's actions itself (a remote simulator
     /// whose robot follows its own controller, such as MetaWorld's mocap hand) instead of, or

@@ -45,8 +45,9 @@ pub use crate::spec::is_library_path;
 pub use context::PluginContext;
 pub use error::{PluginError, PluginResult};
 pub use kinds::{
-    BackboneId, Environment, EpisodeSetup, FeatureExtractor, JointBackend, KeypointProposer,
-    Lifecycle, MaskSource, Policy, PolicyInfo, Robot, RobotInfo, Split, TaskStatus,
+    BackboneId, Environment, EnvironmentCamera, EpisodeSetup, FeatureExtractor, JointBackend,
+    KeypointProposer, Lifecycle, MaskSource, Policy, PolicyInfo, Robot, RobotInfo, Split,
+    TaskStatus,
 };
 pub use params::{ParamDoc, ParamReader};
 pub use registry::{

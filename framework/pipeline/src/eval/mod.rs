@@ -15,7 +15,7 @@ use skil_core::spec::TaskSpec;
 use skil_core::types::RgbImage;
 use skil_dataset::DatasetWriter;
 use skil_keypoints::{DepthConfig, KeypointPerception};
-use skil_runtime::{EpisodeEnd, LatestFrame, RecordLayout, RobotPlugin, Runtime, Supplied};
+use skil_runtime::{EpisodeEnd, LatestFrame, Runtime, Supplied};
 use skil_sim::SimSpec;
 
 pub use report::{
@@ -509,6 +509,9 @@ pub fn policy_runtime(
 /// The runtime that evaluates the spec's scripted expert: the simulator, the robot and guard,
 /// and the expert as the policy, as `collect` runs it.
 pub fn expert_runtime(pipeline: &Pipeline, spec: &TaskSpec) -> anyhow::Result<Runtime> {
+    if crate::remote::is_remote(spec) {
+        return crate::remote::expert_runtime(spec, pipeline.registry());
+    }
     let run = skil_sim::SimRun::from_spec(spec, pipeline.registry())
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     if !run.has_expert() {
@@ -535,21 +538,8 @@ impl EpisodeRecording {
         overwrite: bool,
     ) -> anyhow::Result<Self> {
         let robot = spec.plugin_name(&spec.robot.plugin);
-        let info = rt
-            .world_mut()
-            .get_resource_mut::<RobotPlugin>()
-            .context("the runtime has no robot")?
-            .get()
-            .info();
-        let header = skil_sim::collect::dataset_header(spec, &robot, &info)?;
-        let (k, _) = spec.camera_model().context("the spec has no [camera]")?;
-        rt.record_episodes(Some(RecordLayout {
-            width: k.width,
-            height: k.height,
-            state_dim: info.state_dim,
-            action_dim: info.action_dim,
-            segmentation: true,
-        }));
+        let (header, layout) = crate::remote::recording_header(spec, rt)?;
+        rt.record_episodes(Some(layout));
         let writer = DatasetWriter::create(dir, header, overwrite)
             .with_context(|| format!("recording into {}", dir.display()))?;
         Ok(Self { writer, robot })

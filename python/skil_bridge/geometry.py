@@ -23,6 +23,10 @@ MUJOCO_TO_OPENCV = np.diag([1.0, -1.0, -1.0])
 
 IDENTITY_QUATERNION = (0.0, 0.0, 0.0, 1.0)
 
+#: skil's Sawyer TCP orientation with the gripper pointing down (``hand_rotation`` of the
+#: sawyer-sim robot): TCP z = base −z, TCP x = base −y, TCP y = base −x.
+SAWYER_GRIPPER_DOWN = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+
 
 def quaternion_from_matrix(rotation: npt.ArrayLike) -> np.ndarray:
     """Unit quaternion [qx, qy, qz, qw] of a 3×3 rotation matrix, with qw ≥ 0."""

@@ -29,6 +29,7 @@ import numpy as np
 from skil_bridge import __version__
 from skil_bridge.geometry import (
     IDENTITY_QUATERNION,
+    SAWYER_GRIPPER_DOWN,
     look_at,
     matrix_from_quaternion,
     quaternion_from_matrix,
@@ -64,9 +65,8 @@ TARGET_Y = (0.55, 0.9)
 TABLE_X = (-0.7, 0.7)
 TABLE_Y = (0.2, 1.0)
 
-#: skil's Sawyer TCP orientation with the gripper pointing down (sawyer-sim's
-#: ``hand_rotation``): TCP z = base −z, TCP x = base −y, TCP y = base −x.
-GRIPPER_DOWN_MATRIX = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+#: skil's Sawyer TCP orientation with the gripper pointing down.
+GRIPPER_DOWN_MATRIX = SAWYER_GRIPPER_DOWN
 GRIPPER_DOWN = tuple(quaternion_from_matrix(GRIPPER_DOWN_MATRIX).tolist())
 
 

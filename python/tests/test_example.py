@@ -1,0 +1,45 @@
+"""examples/my_env_server.py (shown in the README) serves, resets and steps."""
+
+from __future__ import annotations
+
+import grpc
+import numpy as np
+import pytest
+from conftest import start_server
+
+from skil_bridge.images import image_array
+from skil_bridge.proto import env_pb2
+from skil_bridge.validation import check_description, check_observation
+
+
+def test_example_env_server() -> None:
+    server = start_server(["examples/my_env_server.py"])
+    try:
+        assert server.task == "slide"
+        stub = server.stub()
+        desc = stub.Describe(env_pb2.DescribeRequest(), timeout=10)
+        check_description(desc)
+        first = stub.Reset(env_pb2.ResetRequest(seed=5), timeout=10)
+        check_observation(first.observation, desc)
+        assert (
+            first.SerializeToString()
+            == stub.Reset(env_pb2.ResetRequest(seed=5), timeout=10).SerializeToString()
+        )
+        xy = np.array(first.observation.robot.state)
+        # Push the tile to the goal at (0, 0.6).
+        reply = first
+        for _ in range(desc.max_steps):
+            action = np.clip((np.array([0.0, 0.6]) - xy) / 0.01, -1, 1)
+            reply = stub.Step(env_pb2.StepRequest(action=action.tolist()), timeout=10)
+            check_observation(reply.observation, desc)
+            xy = np.array(reply.observation.robot.state)
+            if reply.success:
+                break
+        assert reply.success
+        seg = image_array(reply.observation.cameras[0].segmentation)
+        assert 25 <= (seg == 1).sum() <= 49  # 8 cm at 0.8 m with f = 60 px: about 6 px a side
+        with pytest.raises(grpc.RpcError) as error:
+            stub.ExpertAction(env_pb2.ExpertActionRequest(), timeout=10)
+        assert error.value.code() == grpc.StatusCode.UNIMPLEMENTED
+    finally:
+        assert server.stop() == 0

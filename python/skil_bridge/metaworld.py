@@ -256,13 +256,15 @@ class MujocoCamera:
         m.vis.global_.offwidth = max(m.vis.global_.offwidth, self.width)
         m.vis.global_.offheight = max(m.vis.global_.offheight, self.height)
         # 4096² shadow maps cost most of the render time of small images in software GL.
-        m.vis.quality.shadowsize = self.shadow_size
+        if self.shadow_size > 0:
+            m.vis.quality.shadowsize = self.shadow_size
         self._gl = gl_context.GLContext(self.width, self.height)
         self._gl.make_current()
         self._context = mujoco.MjrContext(m, mujoco.mjtFontScale.mjFONTSCALE_100)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
         self._context.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZERONEAR
         self._scene = mujoco.MjvScene(m, maxgeom=10000)
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(self.shadow_size > 0)
         self._option = mujoco.MjvOption()
         self._option.sitegroup[:] = 0  # site markers are not scene geometry
         self._camera = mujoco.MjvCamera()
@@ -493,6 +495,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--benchmark-seed", type=int, default=0, help="seed of metaworld.ML1's task draws"
     )
+    parser.add_argument(
+        "--shadow-size",
+        type=int,
+        default=1024,
+        help="shadow map size, pixels (MetaWorld's model: 4096; 0: no shadows, the fastest "
+        "render in software OpenGL). Default: %(default)s",
+    )
 
     def build(args: argparse.Namespace) -> EnvServer:
         if args.size < 1:
@@ -504,6 +513,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 args.size,
                 upright=args.upright,
                 benchmark_seed=args.benchmark_seed,
+                shadow_size=args.shadow_size,
             )
         except ValueError as error:
             parser.error(str(error))

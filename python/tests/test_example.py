@@ -5,7 +5,7 @@ from __future__ import annotations
 import grpc
 import numpy as np
 import pytest
-from conftest import start_server
+from conftest import PYTHON_DIR, start_server
 
 from skil_bridge.images import image_array
 from skil_bridge.proto import env_pb2
@@ -43,3 +43,9 @@ def test_example_env_server() -> None:
         assert error.value.code() == grpc.StatusCode.UNIMPLEMENTED
     finally:
         assert server.stop() == 0
+
+
+def test_the_readme_shows_the_example_as_it_is() -> None:
+    readme = (PYTHON_DIR / "README.md").read_text()
+    example = (PYTHON_DIR / "examples" / "my_env_server.py").read_text()
+    assert f"```python\n{example}```" in readme, "update the example in python/README.md"

@@ -619,8 +619,8 @@ def faults_from_args(args: argparse.Namespace) -> Faults:
     )
 
 
-def run_server(env_server: EnvServer, args: argparse.Namespace) -> int:
-    """Serve until SIGTERM or SIGINT; print the ready line to stderr; return the exit status."""
+def _stop_on_signals() -> threading.Event:
+    """An event set by SIGTERM or SIGINT (installed in the main thread)."""
     stop = threading.Event()
 
     def on_signal(signum: int, frame: object) -> None:
@@ -628,6 +628,20 @@ def run_server(env_server: EnvServer, args: argparse.Namespace) -> int:
 
     for signum in (signal.SIGTERM, signal.SIGINT):
         signal.signal(signum, on_signal)
+    return stop
+
+
+def run_server(
+    env_server: EnvServer, args: argparse.Namespace, stop: threading.Event | None = None
+) -> int:
+    """Serve until SIGTERM or SIGINT (or until ``stop`` is set) and return the exit status.
+
+    Prints the ready line to stderr once the server accepts connections.
+    """
+    stop = stop or _stop_on_signals()
+    if stop.is_set():  # a signal arrived while the env was being built
+        env_server.close()
+        return 0
     try:
         handle = serve(env_server, args.port, args.host, faults=faults_from_args(args))
     except OSError as error:
@@ -656,7 +670,9 @@ def cli(
     """
     add_server_arguments(parser)
     args = parser.parse_args(argv)
-    return run_server(build(args), args)
+    # Before building: a SIGTERM while a slow env loads still ends the process with status 0.
+    stop = _stop_on_signals()
+    return run_server(build(args), args, stop)
 
 
 __all__ = [

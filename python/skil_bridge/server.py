@@ -414,8 +414,9 @@ class _Servicer(env_pb2_grpc.EnvServiceServicer):
                     "SPLIT_TEST = 1)"
                 )
             instance = request.instance if request.HasField("instance") else None
-            self._episode = False
+            # A refused reset (InvalidArgument) leaves the episode as it was.
             self._env.reset(request.seed, request.split, instance, request.situation)
+            self._episode = False
             self._env.steps = 0
             reply = self._reply(StepOutcome())
             self._episode, self._ended = True, ""

@@ -219,12 +219,14 @@ def test_joint_targets_must_match_the_joint_names(stub) -> None:
 
 
 def test_bad_reset_requests_are_invalid_argument(stub) -> None:
+    reset(stub, 0)
     error = rpc_error(stub.Reset, env_pb2.ResetRequest(situation=1))
     assert error.code() == grpc.StatusCode.INVALID_ARGUMENT
     assert "ResetRequest.situation = 1" in error.details()
     error = rpc_error(stub.Reset, env_pb2.ResetRequest(split=5))
     assert error.code() == grpc.StatusCode.INVALID_ARGUMENT
     assert "ResetRequest.split = 5 is not a Split" in error.details()
+    step(stub, [0, 0, 0, 0])  # the episode before the refused resets goes on
 
 
 def test_step_before_reset_is_failed_precondition() -> None:

@@ -541,3 +541,7 @@ pub fn segmentation_to(image: &SegmentationImage) -> proto::Image {
             .collect(),
     }
 }
+
+#[cfg(test)]
+#[path = "convert_tests.rs"]
+mod tests;

@@ -14,6 +14,9 @@ use crate::error::{BridgeError, BridgeResult};
 /// Lines of the server's output kept for messages.
 const TAIL_LINES: usize = 20;
 
+/// How long a failed call waits for the server's exit status before reporting without it.
+const EXIT_WAIT: Duration = Duration::from_millis(500);
+
 /// How long a server may take to exit after SIGTERM before it is killed.
 const STOP_GRACE: Duration = Duration::from_secs(3);
 
@@ -79,6 +82,11 @@ impl ServerProcess {
     /// An error that says the server exited (with its status and last output) or, while it
     /// still runs, `message`.
     pub fn failure(&mut self, message: &str) -> BridgeError {
+        // A dying server's connection breaks a moment before the process can be reaped.
+        let t0 = Instant::now();
+        while self.exited().is_none() && t0.elapsed() < EXIT_WAIT {
+            std::thread::sleep(Duration::from_millis(10));
+        }
         let message = match self.exited() {
             Some(status) => format!("{message}: the server exited ({status})"),
             None => message.to_string(),

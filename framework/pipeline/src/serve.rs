@@ -10,7 +10,7 @@ use skil_core::plugin::kind;
 use skil_keypoints::{DepthConfig, KeypointPerception};
 
 use crate::Pipeline;
-use crate::eval::{load_policy, reads_descriptors};
+use crate::eval::{load_policy, reads_descriptors, reference_beside};
 use crate::spec::{extractor, load_reference, load_spec, reference_path};
 
 /// The policy of `checkpoint`, trained on `spec`, ready to serve; `reference` defaults as in
@@ -54,7 +54,9 @@ pub fn served_policy(
     };
     let perception = if reads_descriptors(pipeline, &plugin) {
         let features = extractor(&spec, registry)?;
-        let path = reference_path(&spec, reference, None);
+        // As `eval` finds it: given, else beside the checkpoint's dataset, else the run folder.
+        let beside = reference_beside(checkpoint).filter(|p| p.is_file());
+        let path = reference_path(&spec, reference.or(beside.as_deref()), None);
         let reference = load_reference(&spec, &path, features.as_ref())?;
         description.reads_descriptors = true;
         description.keypoints = reference.count() as u32;

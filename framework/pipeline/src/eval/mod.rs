@@ -172,12 +172,10 @@ pub fn eval(pipeline: &Pipeline, args: &EvalOptions) -> anyhow::Result<EvalRepor
         (_, true) => None,
         (None, false) => anyhow::bail!("nothing to evaluate: give a checkpoint or the expert"),
     };
-    let reference = args.reference.clone().or_else(|| {
-        checkpoint_path
-            .and_then(Path::parent)
-            .and_then(Path::parent)
-            .map(|d| d.join("reference.safetensors"))
-    });
+    let reference = args
+        .reference
+        .clone()
+        .or_else(|| checkpoint_path.and_then(reference_beside));
     let out = args.out.clone().unwrap_or_else(|| {
         checkpoint_path
             .and_then(Path::parent)
@@ -230,6 +228,15 @@ pub fn eval(pipeline: &Pipeline, args: &EvalOptions) -> anyhow::Result<EvalRepor
     report.files = vec![md, json];
     pipeline.reporter().stage_done(StageReport::Eval(&report));
     Ok(report)
+}
+
+/// The reference of the dataset a checkpoint was trained on, by the layout `skil train` writes
+/// (`DATASET/policy/best.safetensors` beside `DATASET/reference.safetensors`).
+pub fn reference_beside(checkpoint: &Path) -> Option<PathBuf> {
+    checkpoint
+        .parent()
+        .and_then(Path::parent)
+        .map(|d| d.join("reference.safetensors"))
 }
 
 /// The GIF of one episode in the report folder.

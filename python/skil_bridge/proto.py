@@ -17,7 +17,7 @@ PROTOCOL = "skil.v1"
 
 #: Largest message either side sends or accepts, bytes (gRPC's default of 4 MiB is too small for
 #: a few uncompressed 640×480 RGB-D + segmentation frames).
-MAX_MESSAGE_BYTES = 16 * 1024 * 1024
+MAX_MESSAGE_BYTES = 64 * 1024 * 1024
 
 #: gRPC channel and server options that raise the message size limits to ``MAX_MESSAGE_BYTES``.
 GRPC_OPTIONS = (

@@ -448,6 +448,10 @@ pub struct RobotReading {
     pub positions: Vec<f64>,
     /// Joint velocities, same order (zeros when the env sends none).
     pub velocities: Vec<f64>,
+    /// The measured TCP pose, when the env sends one.
+    pub tcp: Option<Isometry3<f64>>,
+    /// The measured gripper opening, metres, when the env sends one.
+    pub gripper_width: Option<f64>,
 }
 
 /// The joints of `robot`, checked against `info`.
@@ -490,9 +494,10 @@ pub fn robot_from(
     if let Some(w) = robot.gripper_width {
         check_finite(&format!("{field}.gripper_width"), &[w])?;
     }
-    if robot.tcp_pose.is_some() {
-        pose_from(&format!("{field}.tcp_pose"), robot.tcp_pose.as_ref())?;
-    }
+    let tcp = match &robot.tcp_pose {
+        Some(p) => Some(pose_from(&format!("{field}.tcp_pose"), Some(p))?),
+        None => None,
+    };
     let velocities = if robot.joint_velocities.is_empty() {
         vec![0.0; n]
     } else {
@@ -501,6 +506,8 @@ pub fn robot_from(
     Ok(RobotReading {
         positions: robot.joint_positions.clone(),
         velocities,
+        tcp,
+        gripper_width: robot.gripper_width,
     })
 }
 

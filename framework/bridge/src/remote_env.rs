@@ -48,6 +48,21 @@ pub struct RemoteSettings {
     pub startup_timeout: Duration,
     /// Restarts in a row before a broken server is an error of the run.
     pub restarts: usize,
+    /// How skil's robot model follows the env's robot.
+    pub follow: Follow,
+}
+
+/// How skil's robot model (the robot plugin's URDF: the guard's and the TCP state's model)
+/// follows the robot of a remote env (`task.params.robot_state`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Follow {
+    /// `"joints"`: the env's measured joints, mapped by name (the URDF is the env's robot). An
+    /// env that declares no joints leaves the model on its own commands.
+    Joints,
+    /// `"tcp"`: the arm is fitted by IK to the env's measured TCP pose, and the fingers to its
+    /// gripper opening, each observation (the env's robot is kinematically not the URDF's,
+    /// e.g. MetaWorld's mocap-driven Sawyer).
+    Tcp,
 }
 
 impl RemoteSettings {
@@ -84,6 +99,16 @@ impl RemoteSettings {
         let startup_timeout = seconds(&mut p, "startup_timeout_s", 120.0)?;
         let restarts = p.usize("restarts", 3)?;
         let camera = p.str_opt("camera")?.map(str::to_string);
+        let follow = match p.str("robot_state", "joints")? {
+            "joints" => Follow::Joints,
+            "tcp" => Follow::Tcp,
+            other => {
+                return Err(p.invalid(
+                    "robot_state",
+                    format!("is {other:?}; expected \"joints\" or \"tcp\""),
+                ));
+            }
+        };
         p.finish()?;
         Ok(Self {
             address,
@@ -92,6 +117,7 @@ impl RemoteSettings {
             call_timeout,
             startup_timeout,
             restarts,
+            follow,
         })
     }
 
@@ -128,6 +154,13 @@ impl RemoteSettings {
                 "float > 0, seconds",
                 "120",
                 "how long a launched server may take to become ready",
+            ),
+            ParamDoc::new(
+                "robot_state",
+                "\"joints\" | \"tcp\"",
+                "joints",
+                "joints: the env's measured joints drive skil's robot model (its URDF is the env's \
+                 robot); tcp: the model's arm is fitted by IK to the env's measured TCP",
             ),
             ParamDoc::new(
                 "restarts",
@@ -497,12 +530,22 @@ impl Environment for RemoteEnvironment {
         robot: &RobotDescription,
     ) -> PluginResult<Option<Box<dyn JointBackend>>> {
         let mut s = self.handle.lock();
+        let model = skil_kinematics::RobotModel::from_description(robot)
+            .map_err(|e| PluginError::failed(PLUGIN_NAME, format!("robot model: {e}")))?;
+        if s.settings.follow == Follow::Tcp {
+            let home = model
+                .home_configuration(&robot.home)
+                .map_err(|e| PluginError::failed(PLUGIN_NAME, format!("home: {e}")))?;
+            return Ok(Some(Box::new(TcpFollower {
+                handle: self.handle.clone(),
+                model,
+                joints: home,
+            })));
+        }
         if s.info.joint_names.is_empty() {
             // The env measures no joints: the HAL keeps its kinematic backend.
             return Ok(None);
         }
-        let model = skil_kinematics::RobotModel::from_description(robot)
-            .map_err(|e| PluginError::failed(PLUGIN_NAME, format!("robot model: {e}")))?;
         let names = model.full_joint_names();
         let missing: Vec<&str> = names
             .iter()
@@ -547,7 +590,15 @@ impl Environment for RemoteEnvironment {
         let mut s = self.handle.lock();
         s.check_action("StepRequest.action", action)
             .map_err(plugin_error)?;
-        s.action = Some(action.to_vec());
+        // Clipped in float32, as the server compares (the robot plugin's own range check lets
+        // rounding slack through).
+        let a = &s.info.action;
+        let clipped = action
+            .iter()
+            .zip(a.low.iter().zip(&a.high))
+            .map(|(&x, (&lo, &hi))| x.clamp(lo as f32, hi as f32))
+            .collect();
+        s.action = Some(clipped);
         Ok(())
     }
 }
@@ -590,6 +641,91 @@ impl JointBackend for RemoteJoints {
             out[i] = targets.get(k).copied().unwrap_or(0.0);
         }
         s.joint_targets = out;
+        Ok(())
+    }
+
+    fn reset(&mut self, _positions: &[f64]) -> PluginResult<()> {
+        Ok(())
+    }
+}
+
+/// The HAL's backend for `robot_state = "tcp"`: each read fits the robot model's arm to the
+/// env's measured TCP pose by IK (seeded with the previous fit, so the arm moves continuously)
+/// and its fingers to the measured gripper opening; writes are kept for `joint_targets`.
+#[derive(Debug)]
+pub struct TcpFollower {
+    handle: RemoteHandle,
+    model: skil_kinematics::RobotModel,
+    /// The last fitted full configuration.
+    joints: Vec<f64>,
+}
+
+impl TcpFollower {
+    fn fit(&mut self, tcp: &nalgebra::Isometry3<f64>, width: Option<f64>) -> PluginResult<()> {
+        let n = self.model.arm_dof();
+        let seed = self.joints[..n].to_vec();
+        let full = skil_kinematics::IkOptions::default();
+        let position = skil_kinematics::IkOptions {
+            mode: skil_kinematics::IkMode::Position,
+            ..full.clone()
+        };
+        let arm = self
+            .model
+            .solve_ik(tcp, &seed, &full)
+            .or_else(|_| self.model.solve_ik(tcp, &seed, &position))
+            .map_err(|e| {
+                let t = tcp.translation.vector;
+                PluginError::failed(
+                    PLUGIN_NAME,
+                    format!(
+                        "robot_state = \"tcp\": the robot model cannot reach the measured TCP \
+                         ({:.3}, {:.3}, {:.3}): {e}",
+                        t.x, t.y, t.z
+                    ),
+                )
+            })?
+            .joints;
+        let (_, fingers, hand) = self.model.split_configuration(&self.joints);
+        let width = width
+            .or_else(|| self.model.gripper().map(|g| g.width(fingers)))
+            .map(|w| self.model.gripper().map_or(w, |g| w.clamp(0.0, g.max_width)));
+        let hand = hand.to_vec();
+        self.joints = self
+            .model
+            .full_configuration(&arm, width, &hand)
+            .map_err(|e| PluginError::failed(PLUGIN_NAME, e))?;
+        Ok(())
+    }
+}
+
+impl JointBackend for TcpFollower {
+    fn name(&self) -> &str {
+        "remote-tcp"
+    }
+
+    fn read(&mut self) -> PluginResult<(Vec<f64>, Vec<f64>)> {
+        let (tcp, width) = {
+            let s = self.handle.lock();
+            let tcp = s.reading.tcp.ok_or_else(|| {
+                PluginError::failed(
+                    PLUGIN_NAME,
+                    "robot_state = \"tcp\" needs RobotObservation.tcp_pose in every observation",
+                )
+            })?;
+            (tcp, s.reading.gripper_width)
+        };
+        self.fit(&tcp, width)?;
+        Ok((self.joints.clone(), vec![0.0; self.joints.len()]))
+    }
+
+    fn write(&mut self, targets: &[f64], _dt: f64) -> PluginResult<()> {
+        // Without a measured opening the fingers follow their commands.
+        let n = self.model.arm_dof();
+        let fingers = self.model.gripper().map_or(0, |g| g.joints.len());
+        if targets.len() == self.joints.len() {
+            self.joints[n..n + fingers].copy_from_slice(&targets[n..n + fingers]);
+        }
+        self.handle.lock().joint_targets = targets.to_vec();
         Ok(())
     }
 

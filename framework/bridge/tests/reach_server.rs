@@ -54,6 +54,7 @@ fn settings(launch: String, call_timeout_s: f64) -> RemoteSettings {
         call_timeout: Duration::from_secs_f64(call_timeout_s),
         startup_timeout: Duration::from_secs(60),
         restarts: 3,
+        follow: skil_bridge::remote_env::Follow::Joints,
     }
 }
 

@@ -28,6 +28,7 @@ import os
 import signal
 import sys
 import threading
+import time
 import traceback
 from collections.abc import Callable, Mapping, Sequence
 from concurrent import futures
@@ -386,8 +387,10 @@ class _Servicer(env_pb2_grpc.EnvServiceServicer):
         context.abort(code, text)
         raise AssertionError("unreachable: context.abort raises")
 
-    def _reply(self, outcome: StepOutcome) -> env_pb2.StepReply:
+    def _reply(self, outcome: StepOutcome, started: float) -> env_pb2.StepReply:
+        """The reply to a call that began at ``started`` (``time.perf_counter()``)."""
         frame = self._env.observe()
+        env_seconds = time.perf_counter() - started
         obs = frame_message(frame, self._desc.cameras, self._env.steps / self._desc.control_hz)
         if self._env.check_observations:
             check_observation(obs, self._desc)
@@ -398,6 +401,7 @@ class _Servicer(env_pb2_grpc.EnvServiceServicer):
             terminated=outcome.terminated,
             truncated=outcome.truncated,
             message=outcome.message,
+            env_seconds=env_seconds,
         )
 
     def Describe(self, request: env_pb2.DescribeRequest, context: grpc.ServicerContext):  # noqa: N802
@@ -414,11 +418,12 @@ class _Servicer(env_pb2_grpc.EnvServiceServicer):
                     "SPLIT_TEST = 1)"
                 )
             instance = request.instance if request.HasField("instance") else None
+            started = time.perf_counter()
             # A refused reset (InvalidArgument) leaves the episode as it was.
             self._env.reset(request.seed, request.split, instance, request.situation)
             self._episode = False
             self._env.steps = 0
-            reply = self._reply(StepOutcome())
+            reply = self._reply(StepOutcome(), started)
             self._episode, self._ended = True, ""
             return reply
 
@@ -453,9 +458,10 @@ class _Servicer(env_pb2_grpc.EnvServiceServicer):
                 raise FailedPrecondition(
                     f"Step without an episode: {self._ended or 'call Reset first'}"
                 )
+            started = time.perf_counter()
             outcome = self._env.step(action, np.asarray(request.joint_targets, dtype=np.float64))
             self._env.steps += 1
-            reply = self._reply(outcome)
+            reply = self._reply(outcome, started)
             if outcome.terminated or outcome.truncated:
                 how = "terminated" if outcome.terminated else "truncated"
                 self._episode = False

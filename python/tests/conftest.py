@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from skil_bridge.proto import env_pb2
 from skil_bridge.testing import LaunchedServer, launch
 
 PYTHON_DIR = Path(__file__).resolve().parents[1]
@@ -25,3 +26,11 @@ def reach_process() -> Iterator[LaunchedServer]:
     yield server
     if server.proc.poll() is None:
         server.stop()
+
+
+def content(reply: env_pb2.StepReply) -> bytes:
+    """A reply's bytes without its timing (``env_seconds`` differs from call to call)."""
+    copy = env_pb2.StepReply()
+    copy.CopyFrom(reply)
+    copy.env_seconds = 0.0
+    return copy.SerializeToString()

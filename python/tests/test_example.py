@@ -5,7 +5,7 @@ from __future__ import annotations
 import grpc
 import numpy as np
 import pytest
-from conftest import PYTHON_DIR, start_server
+from conftest import PYTHON_DIR, content, start_server
 
 from skil_bridge.images import image_array
 from skil_bridge.proto import env_pb2
@@ -21,10 +21,8 @@ def test_example_env_server() -> None:
         check_description(desc)
         first = stub.Reset(env_pb2.ResetRequest(seed=5), timeout=10)
         check_observation(first.observation, desc)
-        assert (
-            first.SerializeToString()
-            == stub.Reset(env_pb2.ResetRequest(seed=5), timeout=10).SerializeToString()
-        )
+        assert content(first) == content(stub.Reset(env_pb2.ResetRequest(seed=5), timeout=10))
+        assert first.env_seconds > 0
         xy = np.array(first.observation.robot.state)
         # Push the tile to the goal at (0, 0.6).
         reply = first

@@ -11,7 +11,7 @@ from collections.abc import Iterator
 import grpc
 import numpy as np
 import pytest
-from conftest import PYTHON_DIR, ServerProcess
+from conftest import PYTHON_DIR, ServerProcess, content
 
 from skil_bridge.envs import reach
 from skil_bridge.geometry import matrix_from_quaternion, pose_matrix
@@ -77,7 +77,7 @@ def test_reset_is_deterministic_in_the_seed(stub) -> None:
     first = reset(stub, 7)
     step(stub, [1, 0, 0, 0])
     again = reset(stub, 7)
-    assert first.SerializeToString() == again.SerializeToString()
+    assert content(first) == content(again)
     other = reset(stub, 8)
     assert list(other.observation.objects[0].pose.position) != list(
         first.observation.objects[0].pose.position

@@ -455,6 +455,13 @@ impl RemoteEnvironment {
         let s = self.handle.lock();
         s.last.as_ref().map(|r| (r.message.clone(), r.reward))
     }
+
+    /// The seconds the env itself spent on the last call (`StepReply.env_seconds`: its step
+    /// and render), when the server measures it.
+    pub fn last_env_seconds(&self) -> Option<f64> {
+        let s = self.handle.lock();
+        s.last.as_ref().map(|r| r.env_seconds).filter(|&t| t > 0.0)
+    }
 }
 
 fn plugin_error(e: BridgeError) -> PluginError {
@@ -688,7 +695,11 @@ impl TcpFollower {
         let (_, fingers, hand) = self.model.split_configuration(&self.joints);
         let width = width
             .or_else(|| self.model.gripper().map(|g| g.width(fingers)))
-            .map(|w| self.model.gripper().map_or(w, |g| w.clamp(0.0, g.max_width)));
+            .map(|w| {
+                self.model
+                    .gripper()
+                    .map_or(w, |g| w.clamp(0.0, g.max_width))
+            });
         let hand = hand.to_vec();
         self.joints = self
             .model

@@ -25,15 +25,15 @@ _sym_db = _symbol_database.Default()
 from skil_bridge._proto.skil.v1 import types_pb2 as skil_dot_v1_dot_types__pb2
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x11skil/v1/env.proto\x12\x07skil.v1\x1a\x13skil/v1/types.proto\"\x11\n\x0f\x44\x65scribeRequest\"\xd2\x01\n\x11\x43\x61meraDescription\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\r\n\x05width\x18\x02 \x01(\r\x12\x0e\n\x06height\x18\x03 \x01(\r\x12\'\n\nintrinsics\x18\x04 \x01(\x0b\x32\x13.skil.v1.Intrinsics\x12%\n\x0e\x63\x61mera_to_base\x18\x05 \x01(\x0b\x32\r.skil.v1.Pose\x12*\n\x0c\x64\x65pth_format\x18\x06 \x01(\x0e\x32\x14.skil.v1.PixelFormat\x12\x14\n\x0csegmentation\x18\x07 \x01(\x08\"6\n\nRobotSpace\x12\x13\n\x0bjoint_names\x18\x01 \x03(\t\x12\x13\n\x0bstate_names\x18\x02 \x03(\t\"g\n\x0b\x41\x63tionSpace\x12!\n\x04kind\x18\x01 \x01(\x0e\x32\x13.skil.v1.ActionKind\x12\x0b\n\x03\x64im\x18\x02 \x01(\r\x12\x0b\n\x03low\x18\x03 \x03(\x01\x12\x0c\n\x04high\x18\x04 \x03(\x01\x12\r\n\x05names\x18\x05 \x03(\t\"\xee\x02\n\x0e\x45nvDescription\x12\x10\n\x08protocol\x18\x01 \x01(\t\x12\x0e\n\x06server\x18\x02 \x01(\t\x12\x0c\n\x04task\x18\x03 \x01(\t\x12\x12\n\ncontrol_hz\x18\x04 \x01(\x01\x12\x11\n\tmax_steps\x18\x05 \x01(\r\x12+\n\x07\x63\x61meras\x18\x06 \x03(\x0b\x32\x1a.skil.v1.CameraDescription\x12-\n\x0esegment_labels\x18\x07 \x03(\x0b\x32\x15.skil.v1.SegmentLabel\x12\"\n\x05robot\x18\x08 \x01(\x0b\x32\x13.skil.v1.RobotSpace\x12*\n\x0c\x61\x63tion_space\x18\t \x01(\x0b\x32\x14.skil.v1.ActionSpace\x12\x17\n\x0ftrain_instances\x18\n \x01(\r\x12\x16\n\x0etest_instances\x18\x0b \x01(\r\x12\x12\n\nhas_expert\x18\x0c \x01(\x08\x12\x14\n\x0cobject_names\x18\r \x03(\t\"r\n\x0cResetRequest\x12\x0c\n\x04seed\x18\x01 \x01(\x04\x12\x1d\n\x05split\x18\x02 \x01(\x0e\x32\x0e.skil.v1.Split\x12\x15\n\x08instance\x18\x03 \x01(\rH\x00\x88\x01\x01\x12\x11\n\tsituation\x18\x04 \x01(\rB\x0b\n\t_instance\"4\n\x0bStepRequest\x12\x0e\n\x06\x61\x63tion\x18\x01 \x03(\x02\x12\x15\n\rjoint_targets\x18\x02 \x03(\x01\"\x8f\x01\n\tStepReply\x12)\n\x0bobservation\x18\x01 \x01(\x0b\x32\x14.skil.v1.Observation\x12\x0e\n\x06reward\x18\x02 \x01(\x01\x12\x0f\n\x07success\x18\x03 \x01(\x08\x12\x12\n\nterminated\x18\x04 \x01(\x08\x12\x11\n\ttruncated\x18\x05 \x01(\x08\x12\x0f\n\x07message\x18\x06 \x01(\t\"\x15\n\x13\x45xpertActionRequest\"#\n\x11\x45xpertActionReply\x12\x0e\n\x06\x61\x63tion\x18\x01 \x03(\x02*E\n\nActionKind\x12\x16\n\x12\x41\x43TION_KIND_VECTOR\x10\x00\x12\x1f\n\x1b\x41\x43TION_KIND_JOINT_POSITIONS\x10\x01\x32\xfb\x01\n\nEnvService\x12=\n\x08\x44\x65scribe\x12\x18.skil.v1.DescribeRequest\x1a\x17.skil.v1.EnvDescription\x12\x32\n\x05Reset\x12\x15.skil.v1.ResetRequest\x1a\x12.skil.v1.StepReply\x12\x30\n\x04Step\x12\x14.skil.v1.StepRequest\x1a\x12.skil.v1.StepReply\x12H\n\x0c\x45xpertAction\x12\x1c.skil.v1.ExpertActionRequest\x1a\x1a.skil.v1.ExpertActionReplyb\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x11skil/v1/env.proto\x12\x07skil.v1\x1a\x13skil/v1/types.proto\"\x11\n\x0f\x44\x65scribeRequest\"\xd2\x01\n\x11\x43\x61meraDescription\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\r\n\x05width\x18\x02 \x01(\r\x12\x0e\n\x06height\x18\x03 \x01(\r\x12\'\n\nintrinsics\x18\x04 \x01(\x0b\x32\x13.skil.v1.Intrinsics\x12%\n\x0e\x63\x61mera_to_base\x18\x05 \x01(\x0b\x32\r.skil.v1.Pose\x12*\n\x0c\x64\x65pth_format\x18\x06 \x01(\x0e\x32\x14.skil.v1.PixelFormat\x12\x14\n\x0csegmentation\x18\x07 \x01(\x08\"6\n\nRobotSpace\x12\x13\n\x0bjoint_names\x18\x01 \x03(\t\x12\x13\n\x0bstate_names\x18\x02 \x03(\t\"g\n\x0b\x41\x63tionSpace\x12!\n\x04kind\x18\x01 \x01(\x0e\x32\x13.skil.v1.ActionKind\x12\x0b\n\x03\x64im\x18\x02 \x01(\r\x12\x0b\n\x03low\x18\x03 \x03(\x01\x12\x0c\n\x04high\x18\x04 \x03(\x01\x12\r\n\x05names\x18\x05 \x03(\t\"\xee\x02\n\x0e\x45nvDescription\x12\x10\n\x08protocol\x18\x01 \x01(\t\x12\x0e\n\x06server\x18\x02 \x01(\t\x12\x0c\n\x04task\x18\x03 \x01(\t\x12\x12\n\ncontrol_hz\x18\x04 \x01(\x01\x12\x11\n\tmax_steps\x18\x05 \x01(\r\x12+\n\x07\x63\x61meras\x18\x06 \x03(\x0b\x32\x1a.skil.v1.CameraDescription\x12-\n\x0esegment_labels\x18\x07 \x03(\x0b\x32\x15.skil.v1.SegmentLabel\x12\"\n\x05robot\x18\x08 \x01(\x0b\x32\x13.skil.v1.RobotSpace\x12*\n\x0c\x61\x63tion_space\x18\t \x01(\x0b\x32\x14.skil.v1.ActionSpace\x12\x17\n\x0ftrain_instances\x18\n \x01(\r\x12\x16\n\x0etest_instances\x18\x0b \x01(\r\x12\x12\n\nhas_expert\x18\x0c \x01(\x08\x12\x14\n\x0cobject_names\x18\r \x03(\t\"r\n\x0cResetRequest\x12\x0c\n\x04seed\x18\x01 \x01(\x04\x12\x1d\n\x05split\x18\x02 \x01(\x0e\x32\x0e.skil.v1.Split\x12\x15\n\x08instance\x18\x03 \x01(\rH\x00\x88\x01\x01\x12\x11\n\tsituation\x18\x04 \x01(\rB\x0b\n\t_instance\"4\n\x0bStepRequest\x12\x0e\n\x06\x61\x63tion\x18\x01 \x03(\x02\x12\x15\n\rjoint_targets\x18\x02 \x03(\x01\"\xa4\x01\n\tStepReply\x12)\n\x0bobservation\x18\x01 \x01(\x0b\x32\x14.skil.v1.Observation\x12\x0e\n\x06reward\x18\x02 \x01(\x01\x12\x0f\n\x07success\x18\x03 \x01(\x08\x12\x12\n\nterminated\x18\x04 \x01(\x08\x12\x11\n\ttruncated\x18\x05 \x01(\x08\x12\x0f\n\x07message\x18\x06 \x01(\t\x12\x13\n\x0b\x65nv_seconds\x18\x07 \x01(\x01\"\x15\n\x13\x45xpertActionRequest\"#\n\x11\x45xpertActionReply\x12\x0e\n\x06\x61\x63tion\x18\x01 \x03(\x02*E\n\nActionKind\x12\x16\n\x12\x41\x43TION_KIND_VECTOR\x10\x00\x12\x1f\n\x1b\x41\x43TION_KIND_JOINT_POSITIONS\x10\x01\x32\xfb\x01\n\nEnvService\x12=\n\x08\x44\x65scribe\x12\x18.skil.v1.DescribeRequest\x1a\x17.skil.v1.EnvDescription\x12\x32\n\x05Reset\x12\x15.skil.v1.ResetRequest\x1a\x12.skil.v1.StepReply\x12\x30\n\x04Step\x12\x14.skil.v1.StepRequest\x1a\x12.skil.v1.StepReply\x12H\n\x0c\x45xpertAction\x12\x1c.skil.v1.ExpertActionRequest\x1a\x1a.skil.v1.ExpertActionReplyb\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
 _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'skil.v1.env_pb2', _globals)
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
-  _globals['_ACTIONKIND']._serialized_start=1189
-  _globals['_ACTIONKIND']._serialized_end=1258
+  _globals['_ACTIONKIND']._serialized_start=1210
+  _globals['_ACTIONKIND']._serialized_end=1279
   _globals['_DESCRIBEREQUEST']._serialized_start=51
   _globals['_DESCRIBEREQUEST']._serialized_end=68
   _globals['_CAMERADESCRIPTION']._serialized_start=71
@@ -49,11 +49,11 @@ if not _descriptor._USE_C_DESCRIPTORS:
   _globals['_STEPREQUEST']._serialized_start=929
   _globals['_STEPREQUEST']._serialized_end=981
   _globals['_STEPREPLY']._serialized_start=984
-  _globals['_STEPREPLY']._serialized_end=1127
-  _globals['_EXPERTACTIONREQUEST']._serialized_start=1129
-  _globals['_EXPERTACTIONREQUEST']._serialized_end=1150
-  _globals['_EXPERTACTIONREPLY']._serialized_start=1152
-  _globals['_EXPERTACTIONREPLY']._serialized_end=1187
-  _globals['_ENVSERVICE']._serialized_start=1261
-  _globals['_ENVSERVICE']._serialized_end=1512
+  _globals['_STEPREPLY']._serialized_end=1148
+  _globals['_EXPERTACTIONREQUEST']._serialized_start=1150
+  _globals['_EXPERTACTIONREQUEST']._serialized_end=1171
+  _globals['_EXPERTACTIONREPLY']._serialized_start=1173
+  _globals['_EXPERTACTIONREPLY']._serialized_end=1208
+  _globals['_ENVSERVICE']._serialized_start=1282
+  _globals['_ENVSERVICE']._serialized_end=1533
 # @@protoc_insertion_point(module_scope)

@@ -110,20 +110,22 @@ class StepRequest(_message.Message):
     def __init__(self, action: _Optional[_Iterable[float]] = ..., joint_targets: _Optional[_Iterable[float]] = ...) -> None: ...
 
 class StepReply(_message.Message):
-    __slots__ = ("observation", "reward", "success", "terminated", "truncated", "message")
+    __slots__ = ("observation", "reward", "success", "terminated", "truncated", "message", "env_seconds")
     OBSERVATION_FIELD_NUMBER: _ClassVar[int]
     REWARD_FIELD_NUMBER: _ClassVar[int]
     SUCCESS_FIELD_NUMBER: _ClassVar[int]
     TERMINATED_FIELD_NUMBER: _ClassVar[int]
     TRUNCATED_FIELD_NUMBER: _ClassVar[int]
     MESSAGE_FIELD_NUMBER: _ClassVar[int]
+    ENV_SECONDS_FIELD_NUMBER: _ClassVar[int]
     observation: _types_pb2.Observation
     reward: float
     success: bool
     terminated: bool
     truncated: bool
     message: str
-    def __init__(self, observation: _Optional[_Union[_types_pb2.Observation, _Mapping]] = ..., reward: _Optional[float] = ..., success: _Optional[bool] = ..., terminated: _Optional[bool] = ..., truncated: _Optional[bool] = ..., message: _Optional[str] = ...) -> None: ...
+    env_seconds: float
+    def __init__(self, observation: _Optional[_Union[_types_pb2.Observation, _Mapping]] = ..., reward: _Optional[float] = ..., success: _Optional[bool] = ..., terminated: _Optional[bool] = ..., truncated: _Optional[bool] = ..., message: _Optional[str] = ..., env_seconds: _Optional[float] = ...) -> None: ...
 
 class ExpertActionRequest(_message.Message):
     __slots__ = ()

@@ -658,7 +658,8 @@ impl JointBackend for RemoteJoints {
 
 /// The HAL's backend for `robot_state = "tcp"`: each read fits the robot model's arm to the
 /// env's measured TCP pose by IK (seeded with the previous fit, so the arm moves continuously)
-/// and its fingers to the measured gripper opening; writes are kept for `joint_targets`.
+/// and its fingers to the measured gripper opening. The guarded targets stay on skil's side
+/// (the env moves its robot from the action), except that unmeasured fingers follow them.
 #[derive(Debug)]
 pub struct TcpFollower {
     handle: RemoteHandle,
@@ -736,7 +737,7 @@ impl JointBackend for TcpFollower {
         if targets.len() == self.joints.len() {
             self.joints[n..n + fingers].copy_from_slice(&targets[n..n + fingers]);
         }
-        self.handle.lock().joint_targets = targets.to_vec();
+        // The targets are the fitted model's, not the env's joints: they are not sent.
         Ok(())
     }
 

@@ -11,10 +11,11 @@ use std::path::PathBuf;
 use std::process::Command;
 use std::time::Duration;
 
+use skil_bridge::remote_env::Follow;
 use skil_bridge::{RemoteEnvironment, RemoteExpert, RemoteSettings};
 use skil_core::plugin::{Environment, EpisodeSetup, Registry, Split};
 use skil_core::spec::TaskSpec;
-use skil_runtime::{EpisodeEnd, Runtime, Supplied};
+use skil_runtime::{EpisodeEnd, Runtime, SensedState, Supplied};
 
 fn python_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../python")
@@ -54,7 +55,7 @@ fn settings(launch: String, call_timeout_s: f64) -> RemoteSettings {
         call_timeout: Duration::from_secs_f64(call_timeout_s),
         startup_timeout: Duration::from_secs(60),
         restarts: 3,
-        follow: skil_bridge::remote_env::Follow::Joints,
+        follow: Follow::Joints,
     }
 }
 
@@ -73,10 +74,17 @@ workspace = { min = [-0.25, 0.45, 0.05], max = [0.25, 0.95, 0.6] }
 
 /// A runtime on the server of `launch` with its expert as the policy.
 fn expert_runtime(launch: String, call_timeout_s: f64) -> Runtime {
+    expert_runtime_following(launch, call_timeout_s, Follow::Joints)
+}
+
+/// [`expert_runtime`] with skil's robot model following the env as `follow` says.
+fn expert_runtime_following(launch: String, call_timeout_s: f64, follow: Follow) -> Runtime {
     let registry = Registry::new();
     skil_robot_sawyer_sim::register(&registry).expect("sawyer");
     let spec = TaskSpec::parse_str(SPEC, std::path::Path::new("reach.toml")).expect("spec parses");
-    let env = RemoteEnvironment::connect(settings(launch, call_timeout_s)).expect("server starts");
+    let mut settings = settings(launch, call_timeout_s);
+    settings.follow = follow;
+    let env = RemoteEnvironment::connect(settings).expect("server starts");
     let expert = RemoteExpert::new(env.handle()).expect("the reach server has an expert");
     Runtime::from_spec_with(
         &spec,
@@ -225,4 +233,43 @@ fn a_server_that_never_becomes_ready_is_an_error_with_its_output() {
         e.contains("no server here"),
         "the server's output is in the error: {e}"
     );
+}
+
+#[test]
+fn with_robot_state_tcp_the_robot_model_follows_the_measured_hand() {
+    let Some(launch) = reach_command("") else {
+        return;
+    };
+    let mut rt = expert_runtime_following(launch, 10.0, Follow::Tcp);
+    rt.reset_episode(setup(0)).expect("reset");
+    let mut worst: f64 = 0.0;
+    let end = loop {
+        let end = rt.tick();
+        // The TCP of skil's model, fitted to the measured hand, against the hand's true pose
+        // (segment 2 of the reach env). The hand starts at (0, 0.6, 0.2), which is not where
+        // skil's Sawyer would be on its own.
+        let tcp = rt
+            .world()
+            .get::<SensedState>(rt.robot_entity())
+            .expect("state")
+            .0
+            .ee_pose
+            .translation
+            .vector;
+        let frame = rt.latest_frame().expect("frame");
+        let hand = frame
+            .segment_poses
+            .as_ref()
+            .and_then(|p| p.get(2))
+            .expect("the hand's pose")
+            .translation
+            .vector;
+        worst = worst.max((tcp - hand).norm());
+        if let Some(end) = end {
+            break end;
+        }
+    };
+    assert_eq!(end, EpisodeEnd::Success);
+    // IK's position tolerance is 1 mm; the state is read before the tick's step.
+    assert!(worst < 2e-3, "the TCP state was {worst:.4} m from the hand");
 }

@@ -21,13 +21,21 @@ fn python_path() -> String {
 
 /// Whether Python can run the bridge's servers and client (and, if not, why).
 fn python_ready() -> bool {
+    python_imports(
+        "skil_bridge.envs.reach, skil_bridge.client",
+        "pip install -e python/",
+    )
+}
+
+/// Whether python3 imports `modules` (and, if not, why: `install` says how to fix it).
+fn python_imports(modules: &str, install: &str) -> bool {
     let ok = Command::new("python3")
-        .args(["-c", "import skil_bridge.envs.reach, skil_bridge.client"])
+        .args(["-c", &format!("import {modules}")])
         .env("PYTHONPATH", python_path())
         .status()
         .is_ok_and(|s| s.success());
     if !ok {
-        let msg = "python3 cannot import skil_bridge: run `pip install -e python/`";
+        let msg = format!("python3 cannot import {modules}: run `{install}`");
         if std::env::var("SKIL_REQUIRE_PYTHON_BRIDGE").is_ok_and(|v| v == "1") {
             panic!("{msg}");
         }
@@ -148,5 +156,41 @@ fn collect_on_a_dying_server_writes_only_whole_episodes() {
         !stdout.contains("3 of 3 expert attempts succeeded"),
         "the server died during collection, so some attempts failed: {}",
         text(&o)
+    );
+}
+
+#[test]
+fn metaworld_button_press_demonstrations_come_through_the_bridge() {
+    if !python_imports(
+        "skil_bridge.metaworld",
+        "pip install -e 'python/[metaworld]'",
+    ) {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let data = dir.path().join("data");
+    let o = skil_env(
+        &[
+            "collect",
+            "tasks/metaworld-mujoco/button_press.toml",
+            "--episodes",
+            "1",
+            "--out",
+            &data.display().to_string(),
+        ],
+        &[("PYTHONPATH", &python_path())],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    let meta = json(&data.join("meta.json"));
+    // MetaWorld's corner camera at 128², its segmentation labels, and a successful episode.
+    assert_eq!(meta["camera"]["width"], 128, "{meta}");
+    let episode = &meta["episodes"][0];
+    assert_eq!(episode["success"], true, "{episode}");
+    let labels = episode["labels"].as_array().expect("labels");
+    assert!(
+        labels
+            .iter()
+            .any(|l| l["object"] == "box" && l["part"] == "button"),
+        "{episode}"
     );
 }

@@ -40,6 +40,9 @@ pub struct BenchOptions {
     /// Time a checkpoint trained with an earlier version of this spec whose dimensions and
     /// network settings still match.
     pub allow_spec_change: bool,
+    /// Also run `ticks` real-time ticks at each of these rates (Hz) with asynchronous
+    /// inference, and report the tick period's jitter.
+    pub async_hz: Vec<f64>,
 }
 
 impl BenchOptions {
@@ -55,6 +58,7 @@ impl BenchOptions {
             json: None,
             overwrite: false,
             allow_spec_change: false,
+            async_hz: Vec::new(),
         }
     }
 }
@@ -87,6 +91,29 @@ pub struct BenchReport {
     pub stages: Vec<StageLatency>,
     /// Policy inference alone: batch 1, then the checkpoint's ensemble.
     pub inference: Vec<InferenceLatency>,
+    /// Real-time runs with asynchronous inference, one per `async_hz` rate.
+    pub async_control: Vec<AsyncControl>,
+}
+
+/// A real-time run with perception and the policy off the tick
+/// (`Runtime::with_async_inference`).
+#[derive(Debug, Clone, Serialize)]
+pub struct AsyncControl {
+    /// The control rate asked for, Hz.
+    pub hz: f64,
+    /// Time between the starts of consecutive ticks.
+    pub period: StageLatency,
+    /// How far each period was from `1 / hz`, absolute.
+    pub jitter: StageLatency,
+    /// The work of one tick (without the wait for its start).
+    pub tick: StageLatency,
+    /// One chunk on the worker: perception of the window's new frames and the policy.
+    pub inference: StageLatency,
+    /// Ticks that had no action to execute (waiting for the first chunk, or inference slower
+    /// than a chunk lasts).
+    pub idle_ticks: u64,
+    /// Actions dropped because their tick had passed when their chunk arrived.
+    pub stale_actions: u64,
 }
 
 /// Times the checkpoint; writes the JSON file when `json` is given.
@@ -205,6 +232,10 @@ fn measure(
             latency: StageLatency::new(&format!("policy ×{samples}"), stats.summary()),
         });
     }
+    let mut async_control = Vec::new();
+    for &hz in &args.async_hz {
+        async_control.push(async_run(pipeline, spec, checkpoint, reference, args, hz)?);
+    }
     Ok(BenchReport {
         task: spec.task.name.clone(),
         checkpoint: checkpoint.path.display().to_string(),
@@ -213,6 +244,52 @@ fn measure(
         sets,
         stages,
         inference,
+        async_control,
+    })
+}
+
+/// `args.ticks` real-time ticks at `hz` with asynchronous inference.
+fn async_run(
+    pipeline: &Pipeline,
+    spec: &skil_core::spec::TaskSpec,
+    checkpoint: &CheckedCheckpoint,
+    reference: &Path,
+    args: &BenchOptions,
+    hz: f64,
+) -> anyhow::Result<AsyncControl> {
+    if !(hz.is_finite() && hz > 0.0) {
+        anyhow::bail!("--async-hz {hz}: a control rate must be > 0 Hz");
+    }
+    let mut rt = policy_runtime(pipeline, spec, checkpoint, Some(reference))?
+        .with_pacing(skil_runtime::Pacing::RealTime, hz)
+        .with_async_inference();
+    let mut episode = 0;
+    let mut begin = |rt: &mut skil_runtime::Runtime| {
+        let setup = EpisodeSetup {
+            seed: args.seed + episode,
+            split: Split::Test,
+            situation: 0,
+            instance: None,
+        };
+        episode += 1;
+        rt.reset_episode(setup)
+            .map_err(|e| anyhow::anyhow!("episode reset: {e}"))
+    };
+    begin(&mut rt)?;
+    for _ in 0..args.ticks {
+        if rt.tick().is_some() {
+            begin(&mut rt)?;
+        }
+    }
+    let m = rt.metrics();
+    Ok(AsyncControl {
+        hz,
+        period: StageLatency::new("tick period", m.stage(skil_runtime::TICK_PERIOD)),
+        jitter: StageLatency::new("|period − 1/hz|", m.stage(skil_runtime::TICK_JITTER)),
+        tick: StageLatency::new("tick work", m.stage(skil_runtime::TICK_WORK)),
+        inference: StageLatency::new("inference (worker)", m.stage("inference")),
+        idle_ticks: m.counter("async_idle_ticks"),
+        stale_actions: m.counter(skil_runtime::ASYNC_STALE_ACTIONS),
     })
 }
 
@@ -253,5 +330,16 @@ pub fn markdown(r: &BenchReport) -> String {
         &mut s,
         &r.inference.iter().map(|i| &i.latency).collect::<Vec<_>>(),
     );
+    for a in &r.async_control {
+        s.push_str(&format!(
+            "\n## Real time at {} Hz, asynchronous inference\n\n{HEAD}",
+            a.hz
+        ));
+        rows(&mut s, &[&a.period, &a.jitter, &a.tick, &a.inference]);
+        s.push_str(&format!(
+            "\n{} ticks without an action; {} stale actions dropped.\n",
+            a.idle_ticks, a.stale_actions
+        ));
+    }
     s
 }

@@ -9,6 +9,7 @@
 //!   and camera entities. The host writes [`SensedState`] and [`LatestFrame`] (in or before
 //!   `Sense`), and reads [`ActuatorCommand`] (after `Guard`). See `examples/embed-host`.
 
+pub mod inference;
 mod metrics;
 mod recorder;
 mod sets;
@@ -20,11 +21,12 @@ use std::time::{Duration, Instant};
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{ScheduleLabel, SingleThreadedExecutor};
 
+pub use inference::InferenceWorker;
 pub use metrics::{LatencyStats, LatencySummary, Metrics};
 pub use recorder::{EpisodeRecorder, RecordLayout};
 pub use sets::{SkilSet, configure_sets};
 pub use state::*;
-pub use systems::GUARD_REJECT_PREFIX;
+pub use systems::{ASYNC_STALE_ACTIONS, GUARD_REJECT_PREFIX};
 
 use skil_core::plugin::{
     Environment, EnvironmentCamera, EpisodeSetup, Lifecycle, PluginContext, PluginError, Policy,
@@ -49,6 +51,13 @@ pub enum Pacing {
     /// Sleep so that ticks start every `dt` seconds of wall-clock time (real robots).
     RealTime,
 }
+
+/// Metrics stage of the time between the starts of consecutive real-time ticks.
+pub const TICK_PERIOD: &str = "tick_period";
+/// Metrics stage of how far each real-time tick period was from the control period.
+pub const TICK_JITTER: &str = "tick_jitter";
+/// Metrics stage of the work of one tick (its sets, without the wait for its start).
+pub const TICK_WORK: &str = "tick_work";
 
 /// Settings of a run that do not come from plugins.
 #[derive(Debug, Clone, PartialEq)]
@@ -91,7 +100,12 @@ pub fn add_to_schedule(schedule: &mut Schedule) {
     schedule.add_systems((
         (systems::sense_robot, systems::sense_camera).in_set(SkilSet::Sense),
         systems::perceive.in_set(SkilSet::Perceive),
-        systems::decide.in_set(SkilSet::Decide),
+        systems::decide
+            .in_set(SkilSet::Decide)
+            .run_if(not(resource_exists::<InferenceWorker>)),
+        systems::decide_async
+            .in_set(SkilSet::Decide)
+            .run_if(resource_exists::<InferenceWorker>),
         systems::guard.in_set(SkilSet::Guard),
         systems::act.in_set(SkilSet::Act),
         systems::step_environment.in_set(SkilSet::Step),
@@ -207,6 +221,8 @@ pub struct Runtime {
     robot: Entity,
     camera: Entity,
     pacing: Pacing,
+    /// When the last real-time tick started (for the period and jitter metrics).
+    last_start: Option<Instant>,
     next_deadline: Option<Instant>,
 }
 
@@ -224,6 +240,7 @@ impl Runtime {
             robot,
             camera,
             pacing: config.pacing,
+            last_start: None,
             next_deadline: None,
         }
     }
@@ -322,6 +339,31 @@ impl Runtime {
         self.world
             .insert_resource(Observations(ObsWindow::new(horizon)));
         self.world.insert_resource(PolicyPlugin::new(policy));
+        self
+    }
+    /// Sets the control rate and the pacing (e.g. a real-time run at another rate than the
+    /// spec's, to measure tick jitter).
+    pub fn with_pacing(mut self, pacing: Pacing, control_hz: f64) -> Self {
+        self.pacing = pacing;
+        self.world.resource_mut::<Clock>().dt = 1.0 / control_hz;
+        self.next_deadline = None;
+        self
+    }
+    /// Moves the policy and the perception stage onto a worker thread, off the control tick
+    /// (see [`inference`] for the hand-over rule). For real robots, where a tick must not wait
+    /// for the backbone; simulations keep the default, in which the tick waits and every chunk
+    /// answers the newest observation. Without a policy this changes nothing.
+    pub fn with_async_inference(mut self) -> Self {
+        let Some(policy) = self.world.remove_resource::<PolicyPlugin>() else {
+            return self;
+        };
+        let policy = policy.0.into_inner().unwrap_or_else(|e| e.into_inner());
+        let perception = self
+            .world
+            .remove_resource::<PerceptionStage>()
+            .map(|p| p.0.into_inner().unwrap_or_else(|e| e.into_inner()));
+        self.world
+            .insert_resource(InferenceWorker::spawn(policy, perception));
         self
     }
     /// Installs the environment.
@@ -440,8 +482,12 @@ impl Runtime {
         if let Some(mut perception) = self.world.get_resource_mut::<PerceptionStage>() {
             perception.get().reset();
         }
+        if let Some(mut worker) = self.world.get_resource_mut::<InferenceWorker>() {
+            worker.reset();
+        }
         begin_episode(&mut self.world, setup);
         self.next_deadline = None;
+        self.last_start = None;
         Ok(())
     }
 
@@ -456,7 +502,23 @@ impl Runtime {
             }
             self.next_deadline = Some(deadline.max(now) + dt);
         }
+        let start = Instant::now();
+        if self.pacing == Pacing::RealTime {
+            // The period between tick starts and its distance from the control period: the
+            // jitter a real robot's controller sees.
+            let dt = self.world.resource::<Clock>().dt;
+            if let Some(prev) = self.last_start {
+                let period = (start - prev).as_secs_f64();
+                let mut m = self.world.resource_mut::<Metrics>();
+                m.record_stage(TICK_PERIOD, period);
+                m.record_stage(TICK_JITTER, (period - dt).abs());
+            }
+            self.last_start = Some(start);
+        }
         self.schedule.run(&mut self.world);
+        self.world
+            .resource_mut::<Metrics>()
+            .record_stage(TICK_WORK, start.elapsed().as_secs_f64());
         self.world.resource::<Episode>().end.clone()
     }
 

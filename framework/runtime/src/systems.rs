@@ -5,6 +5,7 @@ use std::time::Instant;
 
 use bevy_ecs::prelude::*;
 
+use super::inference::{InferenceWorker, RawObservation};
 use super::state::*;
 use super::{Metrics, SkilSet};
 use skil_core::types::{Command, ObsFrame};
@@ -152,6 +153,30 @@ pub(super) fn decide(
     let Some((action, action_label)) = queue.0.pop_front() else {
         return;
     };
+    propose(
+        robot,
+        &state.0,
+        &mut proposed,
+        decided,
+        label,
+        action,
+        action_label,
+        &mut faults,
+    );
+}
+
+/// The tail of `Decide`: the tick's action (and label) onto the robot entity, and its command.
+#[allow(clippy::too_many_arguments)]
+fn propose(
+    robot: Option<ResMut<RobotPlugin>>,
+    state: &skil_core::types::RobotState,
+    proposed: &mut ProposedCommand,
+    decided: Option<&mut DecidedAction>,
+    label: Option<&mut DecidedLabel>,
+    action: Vec<f32>,
+    action_label: Option<Vec<f32>>,
+    faults: &mut Faults,
+) {
     if let Some(d) = decided {
         d.0 = Some(action.clone());
     }
@@ -159,7 +184,7 @@ pub(super) fn decide(
         l.0 = action_label;
     }
     let command = match robot {
-        Some(mut robot) => robot.get().action_to_command(&action, &state.0),
+        Some(mut robot) => robot.get().action_to_command(&action, state),
         // Without a robot plugin the action is read as joint position targets.
         None => Ok(Command {
             joint_targets: action.iter().map(|&a| a as f64).collect(),
@@ -170,12 +195,81 @@ pub(super) fn decide(
     };
     match command {
         Ok(c) => proposed.0 = Some(c),
-        Err(e) => fault(
-            &mut faults,
-            SkilSet::Decide,
-            format!("action to command: {e}"),
-        ),
+        Err(e) => fault(faults, SkilSet::Decide, format!("action to command: {e}")),
     }
+}
+
+/// Counter of the actions of asynchronous chunks dropped because their tick had passed.
+pub const ASYNC_STALE_ACTIONS: &str = "async_stale_actions";
+
+/// `Decide` with asynchronous inference ([`crate::inference`]): the tick's observation to the
+/// worker's history, a chunk that arrived into the queue (time-aligned), a new job when the
+/// worker is idle, and the next queued action to a [`ProposedCommand`].
+#[allow(clippy::too_many_arguments)]
+pub(super) fn decide_async(
+    mut worker: ResMut<InferenceWorker>,
+    robot: Option<ResMut<RobotPlugin>>,
+    mut robots: Query<DecideRobot<'_>, With<RobotEntity>>,
+    cameras: Query<&LatestFrame, With<CameraEntity>>,
+    mut queue: ResMut<ActionQueue>,
+    episode: Res<Episode>,
+    clock: Res<Clock>,
+    mut metrics: ResMut<Metrics>,
+    mut faults: ResMut<Faults>,
+) {
+    let Ok((state, mut proposed, decided, label)) = robots.single_mut() else {
+        return;
+    };
+    proposed.0 = None;
+    let mut decided = decided.map(|d| d.into_inner());
+    if let Some(d) = decided.as_mut() {
+        d.0 = None;
+    }
+    let mut label = label.map(|l| l.into_inner());
+    if let Some(l) = label.as_mut() {
+        l.0 = None;
+    }
+    if !running(&episode) {
+        return;
+    }
+    worker.observe(RawObservation {
+        tick: clock.tick,
+        stamp: clock.time,
+        frame: cameras.single().ok().and_then(|f| f.0.clone()),
+        state: state.0.clone(),
+    });
+    if let Some(done) = worker.take_done() {
+        metrics.record_stage("inference", done.seconds);
+        match done.chunk {
+            Ok(chunk) => {
+                let late = (clock.tick.saturating_sub(done.tick) as usize).min(chunk.steps());
+                for _ in 0..late {
+                    metrics.count(ASYNC_STALE_ACTIONS);
+                }
+                queue.0.clear();
+                queue.0.extend((late..chunk.steps()).map(|t| {
+                    let labelled = chunk.is_labelled().then(|| chunk.label(t).to_vec());
+                    (chunk.step(t).to_vec(), labelled)
+                }));
+            }
+            Err(e) => fault(&mut faults, SkilSet::Decide, e),
+        }
+    }
+    worker.request(clock.tick);
+    let Some((action, action_label)) = queue.0.pop_front() else {
+        metrics.count("async_idle_ticks");
+        return;
+    };
+    propose(
+        robot,
+        &state.0,
+        &mut proposed,
+        decided,
+        label,
+        action,
+        action_label,
+        &mut faults,
+    );
 }
 
 /// What `Guard` reads and writes on the robot entity: the state, the proposed command, the
@@ -250,21 +344,23 @@ type ActRobot<'a> = (
 );
 
 /// `Act`: the guarded command to the robot plugin, and to an environment that takes actions
-/// the action it executes: the policy's own when the guard let it through, else the action
-/// towards the guarded command's TCP target.
+/// the action it executes: the policy's when the guard let it through, else the action
+/// towards the guarded command's TCP target — or, in a tick without a command (no action was
+/// decided yet), the action that holds the robot where it is.
 pub(super) fn act(
     robot: Option<ResMut<RobotPlugin>>,
     env: Option<ResMut<EnvironmentPlugin>>,
     robots: Query<ActRobot<'_>, With<RobotEntity>>,
     mut faults: ResMut<Faults>,
 ) {
-    let (Some(mut robot), Ok((state, ActuatorCommand(Some(cmd)), guarded))) =
-        (robot, robots.single())
+    let (Some(mut robot), Ok((state, ActuatorCommand(cmd), guarded))) = (robot, robots.single())
     else {
         return;
     };
     let robot = robot.get();
-    if let Err(e) = robot.command(cmd) {
+    if let Some(cmd) = cmd
+        && let Err(e) = robot.command(cmd)
+    {
         fault(&mut faults, SkilSet::Act, format!("robot command: {e}"));
         return;
     }
@@ -275,9 +371,10 @@ pub(super) fn act(
     if !env.takes_actions() {
         return;
     }
-    let action = match guarded.and_then(|g| g.0.clone()) {
-        Some(a) => Ok(a),
-        None => robot.command_action(&state.0, cmd),
+    let action = match (guarded.and_then(|g| g.0.clone()), cmd) {
+        (Some(a), _) => Ok(a),
+        (None, Some(cmd)) => robot.command_action(&state.0, cmd),
+        (None, None) => robot.command_action(&state.0, &Command::hold(&state.0)),
     };
     match action {
         Ok(a) => {

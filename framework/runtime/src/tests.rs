@@ -433,3 +433,91 @@ fn an_environment_that_takes_actions_gets_the_policys_or_the_guarded_commands_ac
         [vec![0.1, -0.1], vec![0.1, -0.1], vec![-9.0, -9.0]]
     );
 }
+
+/// Sleeps `delay` per call and plans 8 actions whose first value is the tick each is for
+/// (÷ 1000, a small joint step), counted from the newest observation's tick.
+struct SlowPlanner {
+    delay: std::time::Duration,
+    dt: f64,
+}
+
+impl Policy for SlowPlanner {
+    fn info(&self) -> PolicyInfo {
+        PolicyInfo {
+            obs_horizon: 2,
+            action_horizon: 8,
+            action_dim: 2,
+        }
+    }
+    fn reset(&mut self) {}
+    fn act(&mut self, obs: &ObsWindow) -> PluginResult<ActionChunk> {
+        std::thread::sleep(self.delay);
+        let newest = obs.frames().last().expect("a frame").stamp;
+        let tick = (newest / self.dt).round() as f32;
+        let data = (0..8)
+            .flat_map(|t| [(tick + t as f32) / 1000.0, 0.0])
+            .collect();
+        Ok(ActionChunk::from_raw(2, data).unwrap())
+    }
+}
+
+#[test]
+fn asynchronous_inference_keeps_the_tick_rate_and_time_aligns_each_chunk() {
+    let hz = 100.0;
+    let dt = 1.0 / hz;
+    let mut rt = Runtime::new(RuntimeConfig {
+        control_hz: hz,
+        max_steps: 60,
+        obs_horizon: 2,
+        pacing: Pacing::RealTime,
+    })
+    .with_robot(
+        Hal::with_backend(
+            Box::new(LogRobot),
+            Box::new(LogBackend {
+                q: vec![],
+                log: Arc::default(),
+            }),
+        )
+        .unwrap(),
+    )
+    // 35 ms per chunk: 3.5 ticks of 10 ms.
+    .with_policy(Box::new(SlowPlanner {
+        delay: std::time::Duration::from_millis(35),
+        dt,
+    }))
+    .with_async_inference();
+    rt.reset_episode(setup()).unwrap();
+    let mut executed = Vec::new();
+    let mut starts = Vec::new();
+    loop {
+        let t0 = std::time::Instant::now();
+        let end = rt.tick();
+        starts.push(t0);
+        let tick = rt.world().resource::<Clock>().tick - 1;
+        if let Some(a) = rt
+            .world()
+            .get::<DecidedAction>(rt.robot_entity())
+            .and_then(|d| d.0.clone())
+        {
+            executed.push((tick, (a[0] * 1000.0).round()));
+        }
+        if end.is_some() {
+            break;
+        }
+    }
+    // Every executed action was planned for the tick that executed it.
+    assert!(executed.len() > 30, "{executed:?}");
+    for (tick, planned) in &executed {
+        assert_eq!(*planned, *tick as f32, "{executed:?}");
+    }
+    // The first ticks wait for the first chunk; later chunks replace the queue in time.
+    assert!(rt.metrics().counter("async_idle_ticks") >= 3);
+    assert!(rt.metrics().counter(crate::ASYNC_STALE_ACTIONS) > 0);
+    // The tick never waited for the 35 ms policy: intervals stay near 10 ms.
+    let worst = starts
+        .windows(2)
+        .map(|w| (w[1] - w[0]).as_secs_f64())
+        .fold(0.0, f64::max);
+    assert!(worst < 0.03, "a tick interval of {:.1} ms", worst * 1e3);
+}

@@ -39,6 +39,10 @@ pub struct Args {
     /// network settings still match (as `skil eval --allow-spec-change`).
     #[arg(long)]
     allow_spec_change: bool,
+    /// Also run `--ticks` real-time ticks at each rate with perception and the policy off the
+    /// tick (asynchronous inference), and report the tick period's jitter, e.g. `10,100`.
+    #[arg(long, value_name = "HZ", value_delimiter = ',')]
+    async_hz: Vec<f64>,
 }
 
 /// Runs `skil bench`: the report as Markdown on stdout.
@@ -55,6 +59,7 @@ pub fn run(args: &Args, pipeline: &Pipeline) -> anyhow::Result<ExitCode> {
             json: args.json.clone(),
             overwrite: args.overwrite,
             allow_spec_change: args.allow_spec_change,
+            async_hz: args.async_hz.clone(),
         },
     )?;
     print!("{}", skil_pipeline::bench::markdown(&report));

@@ -254,9 +254,16 @@ pub fn split_instance_count(spec: &TaskSpec, split: Split) -> usize {
 /// Fails when `first` is no instance index of every split in `splits`: later episodes wrap
 /// around the list, but a first index past its end names an instance that does not exist.
 fn check_first_instance(spec: &TaskSpec, splits: &[Split], first: usize) -> anyhow::Result<()> {
-    let sim = SimSpec::from_task(spec).ok();
+    // Only the simulator's instance lists are known here; a remote env takes the index modulo
+    // its own instance count (`EnvDescription.test_instances`).
+    if crate::remote::is_remote(spec) {
+        return Ok(());
+    }
+    let Ok(sim) = SimSpec::from_task(spec) else {
+        return Ok(());
+    };
     for &split in splits {
-        let count = sim.as_ref().map_or(1, |s| s.split_instance_count(split));
+        let count = sim.split_instance_count(split);
         if first >= count {
             anyhow::bail!(
                 "--first-instance {first}: the {} split of {} has {count} object instance{} \

@@ -118,16 +118,7 @@ pub(super) fn decide(
     let Ok((state, mut proposed, decided, label)) = robots.single_mut() else {
         return;
     };
-    proposed.0 = None;
-    // Hosts that spawn their own robot entity may leave the decided action out.
-    let mut decided = decided.map(|d| d.into_inner());
-    if let Some(d) = decided.as_mut() {
-        d.0 = None;
-    }
-    let mut label = label.map(|l| l.into_inner());
-    if let Some(l) = label.as_mut() {
-        l.0 = None;
-    }
+    let (decided, label) = clear_decision(&mut proposed, decided, label);
     if !running(&episode) {
         return;
     }
@@ -163,6 +154,27 @@ pub(super) fn decide(
         action_label,
         &mut faults,
     );
+}
+
+/// The head of `Decide`: no command, action or label yet this tick. Hosts that spawn their own
+/// robot entity may leave the decided action and label out.
+fn clear_decision<'a>(
+    proposed: &mut ProposedCommand,
+    decided: Option<Mut<'a, DecidedAction>>,
+    label: Option<Mut<'a, DecidedLabel>>,
+) -> (Option<&'a mut DecidedAction>, Option<&'a mut DecidedLabel>) {
+    proposed.0 = None;
+    let decided = decided.map(|d| {
+        let d = d.into_inner();
+        d.0 = None;
+        d
+    });
+    let label = label.map(|l| {
+        let l = l.into_inner();
+        l.0 = None;
+        l
+    });
+    (decided, label)
 }
 
 /// The tail of `Decide`: the tick's action (and label) onto the robot entity, and its command.
@@ -220,15 +232,7 @@ pub(super) fn decide_async(
     let Ok((state, mut proposed, decided, label)) = robots.single_mut() else {
         return;
     };
-    proposed.0 = None;
-    let mut decided = decided.map(|d| d.into_inner());
-    if let Some(d) = decided.as_mut() {
-        d.0 = None;
-    }
-    let mut label = label.map(|l| l.into_inner());
-    if let Some(l) = label.as_mut() {
-        l.0 = None;
-    }
+    let (decided, label) = clear_decision(&mut proposed, decided, label);
     if !running(&episode) {
         return;
     }

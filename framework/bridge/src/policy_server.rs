@@ -192,6 +192,23 @@ impl Session {
     }
 }
 
+/// Runs `f` on the loaded session on a blocking worker (the policy is not shared between
+/// threads, and its calls must not stall the I/O reactor).
+async fn on_session<T: Send + 'static>(
+    session: Arc<Mutex<Option<Session>>>,
+    f: impl FnOnce(&mut Session) -> Result<T, Status> + Send + 'static,
+) -> Result<T, Status> {
+    tokio::task::spawn_blocking(move || {
+        let mut guard = session.lock().unwrap_or_else(|e| e.into_inner());
+        let s = guard
+            .as_mut()
+            .ok_or_else(|| Status::failed_precondition("no policy is loaded: call Load first"))?;
+        f(s)
+    })
+    .await
+    .map_err(|e| Status::internal(format!("the policy worker failed: {e}")))?
+}
+
 fn status(e: BridgeError) -> Status {
     match e {
         BridgeError::Wire { .. } | BridgeError::Param { .. } => {
@@ -228,16 +245,7 @@ impl PolicyServer {
         &self,
         f: impl FnOnce(&mut Session) -> Result<T, Status> + Send + 'static,
     ) -> Result<T, Status> {
-        let session = self.session.clone();
-        tokio::task::spawn_blocking(move || {
-            let mut guard = session.lock().unwrap_or_else(|e| e.into_inner());
-            let s = guard.as_mut().ok_or_else(|| {
-                Status::failed_precondition("no policy is loaded: call Load first")
-            })?;
-            f(s)
-        })
-        .await
-        .map_err(|e| Status::internal(format!("the policy worker failed: {e}")))?
+        on_session(self.session.clone(), f).await
     }
 
     /// The tonic service, with the protocol's message size limits.
@@ -339,18 +347,7 @@ impl proto::policy_service_server::PolicyService for PolicyServer {
             while let Some(next) = inbound.next().await {
                 let reply = match next {
                     Ok(req) => {
-                        let session = session.clone();
-                        tokio::task::spawn_blocking(move || {
-                            let mut guard = session.lock().unwrap_or_else(|e| e.into_inner());
-                            match guard.as_mut() {
-                                Some(s) => s.act(&req).map_err(status),
-                                None => Err(Status::failed_precondition(
-                                    "no policy is loaded: call Load first",
-                                )),
-                            }
-                        })
-                        .await
-                        .unwrap_or_else(|e| Err(Status::internal(format!("worker failed: {e}"))))
+                        on_session(session.clone(), move |s| s.act(&req).map_err(status)).await
                     }
                     Err(e) => Err(e),
                 };

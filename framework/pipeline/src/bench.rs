@@ -162,18 +162,7 @@ fn measure(
     let descriptors = trainable.needs().contains(DatasetNeeds::DESCRIPTORS);
     let mut rt = policy_runtime(pipeline, spec, checkpoint, Some(reference))?;
     let mut episode = 0;
-    let begin = |rt: &mut skil_runtime::Runtime, episode: &mut u64| {
-        let setup = EpisodeSetup {
-            seed: args.seed + *episode,
-            split: Split::Test,
-            situation: 0,
-            instance: None,
-        };
-        *episode += 1;
-        rt.reset_episode(setup)
-            .map_err(|e| anyhow::anyhow!("episode reset: {e}"))
-    };
-    begin(&mut rt, &mut episode)?;
+    next_test_episode(&mut rt, args.seed, &mut episode)?;
     let mut tick = LatencyStats::default();
     // The window of the last tick with a full observation, for timing the policy alone.
     let mut window: Option<ObsWindow> = None;
@@ -189,7 +178,7 @@ fn measure(
             window = Some(obs.clone());
         }
         if end.is_some() {
-            begin(&mut rt, &mut episode)?;
+            next_test_episode(&mut rt, args.seed, &mut episode)?;
         }
     }
     let window = window.with_context(|| {
@@ -248,6 +237,23 @@ fn measure(
     })
 }
 
+/// Starts the next timed episode: test split, seed `seed + episode`, and counts it.
+fn next_test_episode(
+    rt: &mut skil_runtime::Runtime,
+    seed: u64,
+    episode: &mut u64,
+) -> anyhow::Result<()> {
+    let setup = EpisodeSetup {
+        seed: seed + *episode,
+        split: Split::Test,
+        situation: 0,
+        instance: None,
+    };
+    *episode += 1;
+    rt.reset_episode(setup)
+        .map_err(|e| anyhow::anyhow!("episode reset: {e}"))
+}
+
 /// `args.ticks` real-time ticks at `hz` with asynchronous inference.
 fn async_run(
     pipeline: &Pipeline,
@@ -264,21 +270,10 @@ fn async_run(
         .with_pacing(skil_runtime::Pacing::RealTime, hz)
         .with_async_inference();
     let mut episode = 0;
-    let mut begin = |rt: &mut skil_runtime::Runtime| {
-        let setup = EpisodeSetup {
-            seed: args.seed + episode,
-            split: Split::Test,
-            situation: 0,
-            instance: None,
-        };
-        episode += 1;
-        rt.reset_episode(setup)
-            .map_err(|e| anyhow::anyhow!("episode reset: {e}"))
-    };
-    begin(&mut rt)?;
+    next_test_episode(&mut rt, args.seed, &mut episode)?;
     for _ in 0..args.ticks {
         if rt.tick().is_some() {
-            begin(&mut rt)?;
+            next_test_episode(&mut rt, args.seed, &mut episode)?;
         }
     }
     let m = rt.metrics();

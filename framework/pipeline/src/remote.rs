@@ -146,7 +146,6 @@ pub fn collect(
         };
         let data = rt.take_recording();
         let labels = rt.latest_frame().and_then(|f| f.labels.as_deref().cloned());
-        let success = end == EpisodeEnd::Success;
         match (&end, data) {
             (EpisodeEnd::Success, Some(data)) => {
                 report.successes += 1;
@@ -167,10 +166,9 @@ pub fn collect(
                     .last_rejection()
                     .map(|r| format!("; the guard last refused: {r}"))
                     .unwrap_or_default();
-                report.failures.push((
-                    setup.seed,
-                    format!("{} (success = {success}){message}", end_name(other)),
-                ));
+                report
+                    .failures
+                    .push((setup.seed, format!("{}{message}", end_name(other))));
             }
         }
         reporter.progress(&ProgressEvent {

@@ -211,19 +211,22 @@ fn act(
             .iter()
             .find(|(t, _)| *t == obs.tick)
             .map(|(_, d)| d.clone());
-        let descriptors = match (cached, perception.as_deref_mut(), &obs.frame) {
-            (Some(d), _, _) => d,
-            (None, Some(p), Some(frame)) => {
-                Some(p.perceive(frame).map_err(|e| format!("perception: {e}"))?)
+        let descriptors = match cached {
+            Some(d) => d,
+            None => {
+                let d = match (perception.as_deref_mut(), &obs.frame) {
+                    (Some(p), Some(frame)) => {
+                        Some(p.perceive(frame).map_err(|e| format!("perception: {e}"))?)
+                    }
+                    _ => None,
+                };
+                cache.push_back((obs.tick, d.clone()));
+                while cache.len() > horizon {
+                    cache.pop_front();
+                }
+                d
             }
-            (None, _, _) => None,
         };
-        if !cache.iter().any(|(t, _)| *t == obs.tick) {
-            cache.push_back((obs.tick, descriptors.clone()));
-            while cache.len() > horizon {
-                cache.pop_front();
-            }
-        }
         window.push(ObsFrame {
             descriptors,
             robot_state: obs.state.vector(),

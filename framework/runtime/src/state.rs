@@ -7,7 +7,9 @@ use bevy_ecs::component::Component;
 use bevy_ecs::resource::Resource;
 
 use skil_core::plugin::{Environment, EpisodeSetup, PluginResult, Policy};
-use skil_core::types::{Action, CameraFrame, Command, DescriptorFrame, ObsWindow, RobotState};
+use skil_core::types::{
+    Action, ActionChunk, CameraFrame, Command, DescriptorFrame, ObsWindow, RobotState,
+};
 use skil_hal::Hal;
 use skil_safety::CommandGuard;
 
@@ -151,6 +153,17 @@ pub struct Observations(pub ObsWindow);
 /// when the chunk had labels.
 #[derive(Resource, Debug, Clone, Default)]
 pub struct ActionQueue(pub VecDeque<(Action, Option<Action>)>);
+
+impl ActionQueue {
+    /// Appends the actions of `chunk` from step `from` on, each with its label when the chunk
+    /// has labels.
+    pub fn enqueue(&mut self, chunk: &ActionChunk, from: usize) {
+        self.0.extend((from..chunk.steps()).map(|t| {
+            let labelled = chunk.is_labelled().then(|| chunk.label(t).to_vec());
+            (chunk.step(t).to_vec(), labelled)
+        }));
+    }
+}
 
 /// The last command the guard let through, held when a command is rejected.
 #[derive(Resource, Debug, Clone, Default)]

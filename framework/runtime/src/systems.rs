@@ -133,10 +133,7 @@ pub(super) fn decide(
     {
         let t0 = Instant::now();
         match policy.get().act(&obs.0) {
-            Ok(chunk) => queue.0.extend((0..chunk.steps()).map(|t| {
-                let labelled = chunk.is_labelled().then(|| chunk.label(t).to_vec());
-                (chunk.step(t).to_vec(), labelled)
-            })),
+            Ok(chunk) => queue.enqueue(&chunk, 0),
             Err(e) => fault(&mut faults, SkilSet::Decide, format!("policy: {e}")),
         }
         metrics.record_stage("policy", t0.elapsed().as_secs_f64());
@@ -247,14 +244,9 @@ pub(super) fn decide_async(
         match done.chunk {
             Ok(chunk) => {
                 let late = (clock.tick.saturating_sub(done.tick) as usize).min(chunk.steps());
-                for _ in 0..late {
-                    metrics.count(ASYNC_STALE_ACTIONS);
-                }
+                metrics.add(ASYNC_STALE_ACTIONS, late as u64);
                 queue.0.clear();
-                queue.0.extend((late..chunk.steps()).map(|t| {
-                    let labelled = chunk.is_labelled().then(|| chunk.label(t).to_vec());
-                    (chunk.step(t).to_vec(), labelled)
-                }));
+                queue.enqueue(&chunk, late);
             }
             Err(e) => fault(&mut faults, SkilSet::Decide, e),
         }

@@ -351,7 +351,7 @@ class MetaWorldServer(EnvServer):
         upright: bool = True,
         benchmark_seed: int = 0,
         shadow_size: int = 1024,
-        check_observations: bool = True,
+        check_observations: str = "reset",
     ):
         if task not in metaworld.ML1.ENV_NAMES:
             raise ValueError(f"{task!r} is not a MetaWorld v3 task; one of {supported_tasks()}")

@@ -251,17 +251,28 @@ def frame_message(
     return obs
 
 
+#: Which outgoing observations ``EnvServer`` checks: every one, the first of each episode, none.
+CHECK_MODES = ("all", "reset", "none")
+
+
 class EnvServer(abc.ABC):
     """Serves one env over ``EnvService``; subclass it and pass an instance to ``serve``.
 
     ``env`` is the wrapped gymnasium env (None when the subclass drives something else). The
     defaults of ``reset`` and ``step`` call it and keep its latest ``(obs, info)`` in
     ``last_obs`` / ``last_info`` for ``observe``. ``steps`` counts the steps since the reset.
-    Set ``check_observations=False`` to skip the check of outgoing observations (it costs a
-    pass over the images).
+    ``check_observations`` says which outgoing observations are checked against the
+    description before they are sent: ``"reset"`` (the default) the first of each episode, which
+    catches a wrong camera, image size, format or vector length where it starts; ``"all"`` every
+    one (about 0.5 ms for a 128² RGB-D + segmentation frame); ``"none"`` none. The client checks
+    every observation on arrival in any case (skil does).
     """
 
-    def __init__(self, spec: EnvSpec, env: Any = None, *, check_observations: bool = True):
+    def __init__(self, spec: EnvSpec, env: Any = None, *, check_observations: str = "reset"):
+        if check_observations not in CHECK_MODES:
+            raise ValueError(
+                f"check_observations = {check_observations!r}: one of {', '.join(CHECK_MODES)}"
+            )
         self.spec = spec
         self.env = env
         self.check_observations = check_observations
@@ -387,12 +398,16 @@ class _Servicer(env_pb2_grpc.EnvServiceServicer):
         context.abort(code, text)
         raise AssertionError("unreachable: context.abort raises")
 
-    def _reply(self, outcome: StepOutcome, started: float) -> env_pb2.StepReply:
-        """The reply to a call that began at ``started`` (``time.perf_counter()``)."""
+    def _reply(self, outcome: StepOutcome, started: float, *, first: bool) -> env_pb2.StepReply:
+        """The reply to a call that began at ``started`` (``time.perf_counter()``).
+
+        ``first``: the reply to a reset, which carries the episode's first observation.
+        """
         frame = self._env.observe()
         env_seconds = time.perf_counter() - started
         obs = frame_message(frame, self._desc.cameras, self._env.steps / self._desc.control_hz)
-        if self._env.check_observations:
+        mode = self._env.check_observations
+        if mode == "all" or (mode == "reset" and first):
             check_observation(obs, self._desc)
         return env_pb2.StepReply(
             observation=obs,
@@ -423,7 +438,7 @@ class _Servicer(env_pb2_grpc.EnvServiceServicer):
             self._env.reset(request.seed, request.split, instance, request.situation)
             self._episode = False
             self._env.steps = 0
-            reply = self._reply(StepOutcome(), started)
+            reply = self._reply(StepOutcome(), started, first=True)
             self._episode, self._ended = True, ""
             return reply
 
@@ -461,7 +476,7 @@ class _Servicer(env_pb2_grpc.EnvServiceServicer):
             started = time.perf_counter()
             outcome = self._env.step(action, np.asarray(request.joint_targets, dtype=np.float64))
             self._env.steps += 1
-            reply = self._reply(outcome, started)
+            reply = self._reply(outcome, started, first=False)
             if outcome.terminated or outcome.truncated:
                 how = "terminated" if outcome.terminated else "truncated"
                 self._episode = False
@@ -582,9 +597,18 @@ def _positive(text: str) -> int:
 
 
 def add_server_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add ``--port``, ``--host`` and the fault-injection flags to a command-line parser."""
+    """Add the server flags to a command-line parser.
+
+    They are ``--port``, ``--host``, ``--check-observations`` and the fault-injection flags.
+    """
     parser.add_argument("--port", type=int, required=True, help="port to listen on (0: any)")
     parser.add_argument("--host", default="127.0.0.1", help="address to listen on")
+    parser.add_argument(
+        "--check-observations",
+        choices=CHECK_MODES,
+        help="which outgoing observations to check against the description: all, the first of "
+        "each episode (reset), or none. Default: the env server's own setting (reset)",
+    )
     faults = parser.add_argument_group(
         "fault injection (for the client's fault tests; Step requests are counted over the "
         "whole process life, from 1)"
@@ -649,6 +673,8 @@ def run_server(
     if stop.is_set():  # a signal arrived while the env was being built
         env_server.close()
         return 0
+    if getattr(args, "check_observations", None) is not None:
+        env_server.check_observations = args.check_observations
     try:
         handle = serve(env_server, args.port, args.host, faults=faults_from_args(args))
     except OSError as error:
@@ -686,6 +712,7 @@ __all__ = [
     "ACTION_KIND_JOINT_POSITIONS",
     "ACTION_KIND_VECTOR",
     "BAD_KINDS",
+    "CHECK_MODES",
     "SPLIT_TEST",
     "SPLIT_TRAIN",
     "CameraFrame",

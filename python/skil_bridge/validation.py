@@ -1,8 +1,8 @@
 """Checks of protocol messages against an ``EnvDescription``; each error names the field.
 
-The server runs ``check_action`` on every ``StepRequest`` and, unless told not to,
-``check_observation`` on every observation its env produces; a client can run the latter on what
-it receives.
+The server runs ``check_action`` on every ``StepRequest`` and ``check_observation`` on the
+observations its env produces (``EnvServer.check_observations``: by default the first of each
+episode); a client can run the latter on what it receives.
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ from skil_bridge.envs import reach
 from skil_bridge.geometry import matrix_from_quaternion, pose_matrix
 from skil_bridge.images import depth_metres, image_array
 from skil_bridge.proto import GRPC_OPTIONS, PROTOCOL, env_pb2, env_pb2_grpc, types_pb2
-from skil_bridge.server import serve
+from skil_bridge.server import EnvServer, serve
 from skil_bridge.validation import check_description, check_observation
 
 
@@ -287,3 +287,55 @@ def test_cli_help_documents_the_fault_flags() -> None:
     for flag in ("--die-at-step", "--hang-at-step", "--bad-observation-at-step", "--bad-kind"):
         assert flag in out
     assert "nan-state" in out and "wrong-image-size" in out and "--hand-start" in out
+
+
+class _NanAfterReset(reach.ReachServer):
+    """A reach server whose observations after the first of an episode carry a NaN state."""
+
+    def observe(self):
+        frame = super().observe()
+        if self.steps > 0:
+            frame.state = [math.nan, *frame.state[1:]]
+        return frame
+
+
+@pytest.mark.parametrize(("mode", "checked"), [("all", True), ("reset", False), ("none", False)])
+def test_check_observations_chooses_what_the_server_checks(mode: str, checked: bool) -> None:
+    server = _NanAfterReset()
+    server.check_observations = mode
+    with serve(server, 0) as handle:
+        channel = grpc.insecure_channel(handle.address, options=list(GRPC_OPTIONS))
+        s = env_pb2_grpc.EnvServiceStub(channel)
+        check_observation(reset(s).observation, s.Describe(env_pb2.DescribeRequest(), timeout=10))
+        if checked:
+            error = rpc_error(s.Step, env_pb2.StepRequest(action=[0, 0, 0, 0]))
+            assert error.code() == grpc.StatusCode.INTERNAL
+            assert "Observation.robot.state" in error.details()
+        else:
+            # Sent as it is: the client's own check on arrival names the field.
+            assert math.isnan(step(s, [0, 0, 0, 0]).observation.robot.state[0])
+        channel.close()
+
+
+def test_a_bad_first_observation_is_refused_by_default() -> None:
+    class NanAlways(reach.ReachServer):
+        def observe(self):
+            frame = super().observe()
+            frame.state = [math.nan, *frame.state[1:]]
+            return frame
+
+    with serve(NanAlways(), 0) as handle:
+        channel = grpc.insecure_channel(handle.address, options=list(GRPC_OPTIONS))
+        error = rpc_error(env_pb2_grpc.EnvServiceStub(channel).Reset, env_pb2.ResetRequest())
+        assert error.code() == grpc.StatusCode.INTERNAL
+        assert "Observation.robot.state" in error.details()
+        channel.close()
+
+
+def test_an_unknown_check_mode_is_refused() -> None:
+    class Bare(EnvServer):
+        def observe(self):
+            raise NotImplementedError
+
+    with pytest.raises(ValueError, match="check_observations = 'some': one of all, reset, none"):
+        Bare(reach.reach_spec(), check_observations="some")

@@ -11,6 +11,10 @@ use crate::proto::{self, env_service_client::EnvServiceClient};
 /// Largest message either side accepts (several camera images of a large frame).
 pub const MAX_MESSAGE_BYTES: usize = 64 << 20;
 
+/// HTTP/2 flow-control window the client grants the server: a whole observation of several
+/// cameras arrives without waiting for window updates.
+pub const WINDOW_BYTES: u32 = 16 << 20;
+
 /// A connection to one env server.
 #[derive(Debug)]
 pub struct EnvClient {
@@ -34,7 +38,11 @@ impl EnvClient {
         let endpoint = Endpoint::from_shared(format!("http://{address}"))
             .map_err(|e| fail(format!("not an address: {e}")))?
             .connect_timeout(timeout)
-            .tcp_nodelay(true);
+            .tcp_nodelay(true)
+            // HTTP/2's default 64 KiB windows would make the server wait for a window update
+            // about every 64 KiB of a frame's images: a few round trips per step.
+            .initial_stream_window_size(WINDOW_BYTES)
+            .initial_connection_window_size(WINDOW_BYTES);
         let channel = runtime
             .block_on(endpoint.connect())
             .map_err(|e| fail(source_chain(&e)))?;

@@ -744,4 +744,8 @@ impl JointBackend for TcpFollower {
     fn reset(&mut self, _positions: &[f64]) -> PluginResult<()> {
         Ok(())
     }
+
+    fn joints_are_fitted(&self) -> bool {
+        true
+    }
 }

@@ -272,4 +272,13 @@ fn with_robot_state_tcp_the_robot_model_follows_the_measured_hand() {
     assert_eq!(end, EpisodeEnd::Success);
     // IK's position tolerance is 1 mm; the state is read before the tick's step.
     assert!(worst < 2e-3, "the TCP state was {worst:.4} m from the hand");
+    // The fitted arm's joint speeds are not the robot's: the guard passes the expert's commands
+    // as they are (it checks the workspace and collisions).
+    let m = rt.metrics();
+    assert_eq!(
+        (m.counter("guard_clamp"), m.counter("guard_reject")),
+        (0, 0),
+        "{:?}",
+        m.counters()
+    );
 }

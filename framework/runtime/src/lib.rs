@@ -277,10 +277,6 @@ impl Runtime {
             .map_err(|e| spec.error_at("robot.plugin", e.to_string()))?;
         let mut robot =
             Hal::new(robot).map_err(|e| spec.error_at("robot.plugin", e.to_string()))?;
-        // The guard checks commands against the model of the robot's own URDF.
-        let guard = SafetyGuard::new(robot.model().clone(), SafetyConfig::from_spec(spec))
-            .map_err(|e| spec.error_at("safety", e))?;
-        rt = rt.with_guard(Box::new(guard));
         let env = match (supplied.environment, &spec.task.environment) {
             (Some(env), _) => Some(env),
             // An environment reads `[task.params]` and the spec's own sections (a simulator
@@ -295,17 +291,24 @@ impl Runtime {
             }
             (None, None) => None,
         };
+        let mut safety = SafetyConfig::from_spec(spec);
         if let Some(mut env) = env {
             let backend = env
                 .connect_robot(robot.description())
                 .map_err(|e| spec.error_at("task.environment", e.to_string()))?;
             if let Some(backend) = backend {
+                safety.joints_fitted = backend.joints_are_fitted();
                 robot
                     .set_backend(backend)
                     .map_err(|e| spec.error_at("task.environment", e.to_string()))?;
             }
             rt = rt.with_environment(env);
         }
+        // The guard checks commands against the model of the robot's own URDF, knowing whether
+        // the environment measures its joints or only its TCP.
+        let guard = SafetyGuard::new(robot.model().clone(), safety)
+            .map_err(|e| spec.error_at("safety", e))?;
+        rt = rt.with_guard(Box::new(guard));
         rt = rt.with_robot(robot);
         let policy = match (supplied.policy, &spec.policy) {
             (Some(policy), _) => Some(policy),

@@ -63,6 +63,11 @@ pub struct SafetyConfig {
     /// palm when grasps press them together; pairs that touch in the zero pose and adjacent links
     /// are excluded without being listed.
     pub allowed_contacts: Vec<[String; 2]>,
+    /// The robot's joint positions are an IK fit to a measured TCP pose, not measurements (an
+    /// environment that moves a hand, e.g. MetaWorld's mocap Sawyer): the per-tick joint-speed
+    /// limit is left out, because one TCP motion can move the fit's joints by any amount; the
+    /// TCP speed, the workspace box and the collisions along the path are still checked.
+    pub joints_fitted: bool,
 }
 
 impl Default for SafetyConfig {
@@ -80,6 +85,7 @@ impl Default for SafetyConfig {
             ik_position_tolerance: 5e-3,
             ik_angle_tolerance: 5e-2,
             allowed_contacts: Vec::new(),
+            joints_fitted: false,
         }
     }
 }

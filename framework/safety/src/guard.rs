@@ -2,8 +2,9 @@
 //!
 //! Order of the checks, cheapest first: numbers and lengths; joint limits (clamp within a
 //! tolerance, reject beyond); IK success (the command's `ee_target` against the FK of its joint
-//! targets); per-tick joint speed and TCP speed (scale the motion down: clamp); the workspace box
-//! and collisions at every sample of the joint-space path (reject).
+//! targets); per-tick joint speed (unless the joints are an IK fit to a measured TCP) and TCP
+//! speed (scale the motion down: clamp); the workspace box and collisions at every sample of the
+//! joint-space path (reject).
 //!
 //! The path is sampled finely enough that no point of any link moves more than a third of the
 //! margin between samples (a bound from the joint changes and each joint's lever arm), so a
@@ -370,12 +371,15 @@ impl SafetyGuard {
             }
         }
 
-        // Per-tick joint speed: scale the whole motion so its direction is kept.
+        // Per-tick joint speed: scale the whole motion so its direction is kept (not for fitted
+        // joints, whose motion says nothing about the robot's).
         let mut alpha: f64 = 1.0;
-        for ((a, b), limit) in current.iter().zip(&target).zip(&self.step_limits) {
-            let d = (b - a).abs();
-            if d > *limit {
-                alpha = alpha.min(limit / d);
+        if !self.config.joints_fitted {
+            for ((a, b), limit) in current.iter().zip(&target).zip(&self.step_limits) {
+                let d = (b - a).abs();
+                if d > *limit {
+                    alpha = alpha.min(limit / d);
+                }
             }
         }
         let fingers: Vec<bool> = m

@@ -268,6 +268,45 @@ fn speed_limits_scale_the_motion() {
 }
 
 #[test]
+fn fitted_joints_are_not_speed_limited_but_the_tcp_is() {
+    let m = panda();
+    let s = state_at(&m, &READY, 0.04);
+    let fitted = |max_ee_speed| {
+        SafetyGuard::new(
+            m.clone(),
+            SafetyConfig {
+                max_ee_speed,
+                joints_fitted: true,
+                ..config()
+            },
+        )
+        .unwrap()
+    };
+    // The flange joint turns the hand about the TCP axis: the TCP stays put.
+    let mut spin = READY;
+    spin[6] += 0.3; // 3 rad/s against the 2 rad/s joint limit
+    assert_eq!(fitted(None).check(&s, &command_to(&spin)), Verdict::Accept);
+    let Verdict::Clamp { .. } = scene_guard().check(&s, &command_to(&spin)) else {
+        panic!("measured joints: the same command is speed-limited")
+    };
+    // A large shoulder motion still meets the TCP limit (1 m/s = 0.1 m per tick).
+    let mut swing = READY;
+    swing[0] += 0.5;
+    let Verdict::Clamp { command, reason } = fitted(Some(1.0)).check(&s, &command_to(&swing))
+    else {
+        panic!("not clamped")
+    };
+    assert!(reason.contains("TCP speed"), "{reason}");
+    let a = m.tcp_pose(&READY).unwrap().translation.vector;
+    let b = m
+        .tcp_pose(&command.joint_targets)
+        .unwrap()
+        .translation
+        .vector;
+    assert!((b - a).norm() <= 0.1 + 1e-9);
+}
+
+#[test]
 fn workspace_ik_table_and_self_collisions_are_rejected() {
     let m = panda();
     let s = state_at(&m, &READY, 0.04);

@@ -129,6 +129,12 @@ pub trait JointBackend: Send {
     fn write(&mut self, targets: &[f64], dt: f64) -> PluginResult<()>;
     /// Puts the joints at `positions` at rest (a new episode).
     fn reset(&mut self, positions: &[f64]) -> PluginResult<()>;
+    /// Whether `read` gives joint positions fitted to a measured TCP pose (by IK) rather than
+    /// measured ones. The guard then checks the TCP's motion and leaves out per-tick joint speeds,
+    /// which would limit the fit, not the robot.
+    fn joints_are_fitted(&self) -> bool {
+        false
+    }
 }
 
 /// How an episode is set up: which objects and which environment changes.

@@ -6,7 +6,7 @@ A *pose-like* value is either a ``(position, quaternion)`` pair or a 4×4 homoge
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Union
 
 import numpy as np
@@ -89,15 +89,15 @@ def look_at(
     return np.stack([right, down, forward], axis=1)
 
 
-def pose_parts(pose: PoseLike, field: str) -> tuple[np.ndarray, np.ndarray]:
-    """Split a pose-like value into (position (3,), unit quaternion (4,)), checked.
+def _pose_floats(pose: PoseLike, field: str) -> tuple[list[float], list[float]]:
+    """``pose_parts`` as plain lists.
 
-    Raises ValueError naming ``field`` when a length is wrong, a value is not finite or the
-    quaternion is far from unit length.
+    The checks run on Python floats: for seven numbers that is several times faster than numpy's
+    per-call overhead, and an observation carries dozens of poses.
     """
     if isinstance(pose, (tuple, list)) and len(pose) == 2:
-        position = np.asarray(pose[0], dtype=np.float64).reshape(-1)
-        quaternion = np.asarray(pose[1], dtype=np.float64).reshape(-1)
+        position = np.asarray(pose[0], dtype=np.float64).reshape(-1).tolist()
+        quaternion = np.asarray(pose[1], dtype=np.float64).reshape(-1).tolist()
     else:
         matrix = np.asarray(pose, dtype=np.float64)
         if matrix.shape != (4, 4):
@@ -105,26 +105,69 @@ def pose_parts(pose: PoseLike, field: str) -> tuple[np.ndarray, np.ndarray]:
                 f"{field}: expected (position, quaternion) or a 4×4 matrix, got shape "
                 f"{matrix.shape}"
             )
-        position = matrix[:3, 3].copy()
-        quaternion = quaternion_from_matrix(matrix[:3, :3])
-    if position.shape != (3,):
-        raise ValueError(f"{field}.position has {position.size} values, a position has 3")
-    if quaternion.shape != (4,):
+        position = matrix[:3, 3].tolist()
+        quaternion = quaternion_from_matrix(matrix[:3, :3]).tolist()
+    if len(position) != 3:
+        raise ValueError(f"{field}.position has {len(position)} values, a position has 3")
+    if len(quaternion) != 4:
         raise ValueError(
-            f"{field}.orientation has {quaternion.size} values, a quaternion [qx, qy, qz, qw] has 4"
+            f"{field}.orientation has {len(quaternion)} values, a quaternion [qx, qy, qz, qw] has 4"
         )
-    if not (np.all(np.isfinite(position)) and np.all(np.isfinite(quaternion))):
-        raise ValueError(f"{field}: non-finite value in {position.tolist()}, {quaternion.tolist()}")
-    norm = float(np.linalg.norm(quaternion))
+    if not all(math.isfinite(v) for v in (*position, *quaternion)):
+        raise ValueError(f"{field}: non-finite value in {position}, {quaternion}")
+    norm = math.sqrt(sum(v * v for v in quaternion))
     if abs(norm - 1.0) > 1e-3:
         raise ValueError(f"{field}.orientation has norm {norm:.6f}, a rotation quaternion has 1")
-    return position, quaternion / norm
+    return position, [v / norm for v in quaternion]
+
+
+def pose_parts(pose: PoseLike, field: str) -> tuple[np.ndarray, np.ndarray]:
+    """Split a pose-like value into (position (3,), unit quaternion (4,)), checked.
+
+    Raises ValueError naming ``field`` when a length is wrong, a value is not finite or the
+    quaternion is far from unit length.
+    """
+    position, quaternion = _pose_floats(pose, field)
+    return np.array(position), np.array(quaternion)
 
 
 def pose_message(pose: PoseLike, field: str = "pose") -> types_pb2.Pose:
     """A ``skil.v1.Pose`` from a pose-like value (see ``pose_parts`` for the checks)."""
-    position, quaternion = pose_parts(pose, field)
-    return types_pb2.Pose(position=position.tolist(), orientation=quaternion.tolist())
+    position, quaternion = _pose_floats(pose, field)
+    return types_pb2.Pose(position=position, orientation=quaternion)
+
+
+def pose_messages(
+    poses: Sequence[PoseLike], field_of: Callable[[int], str]
+) -> list[types_pb2.Pose]:
+    """``pose_message`` of many poses, checked in one vectorised pass.
+
+    ``field_of(i)`` names the i-th pose in errors. Poses that are not all ``(position,
+    quaternion)`` pairs of the right lengths, or that fail a check, go through ``pose_message``
+    one by one, so the results and the errors are the same as its own.
+    """
+    if poses and all(isinstance(p, (tuple, list)) and len(p) == 2 for p in poses):
+        try:
+            positions = np.array([p[0] for p in poses], dtype=np.float64)
+            quaternions = np.array([p[1] for p in poses], dtype=np.float64)
+        except ValueError:  # ragged: one of them is malformed
+            positions = quaternions = None
+        n = len(poses)
+        if (
+            positions is not None
+            and quaternions is not None
+            and positions.shape == (n, 3)
+            and quaternions.shape == (n, 4)
+        ):
+            norms = np.linalg.norm(quaternions, axis=1)
+            good = np.isfinite(positions).all(axis=1) & np.isfinite(norms)
+            if good.all() and bool((np.abs(norms - 1.0) <= 1e-3).all()):
+                quaternions /= norms[:, None]
+                return [
+                    types_pb2.Pose(position=p, orientation=q)
+                    for p, q in zip(positions.tolist(), quaternions.tolist(), strict=True)
+                ]
+    return [pose_message(p, field_of(i)) for i, p in enumerate(poses)]
 
 
 def pose_matrix(pose: types_pb2.Pose, field: str = "pose") -> np.ndarray:

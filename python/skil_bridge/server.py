@@ -38,7 +38,7 @@ from typing import Any, TypeVar
 import grpc
 import numpy as np
 
-from skil_bridge.geometry import PoseLike, pose_message
+from skil_bridge.geometry import PoseLike, pose_message, pose_messages
 from skil_bridge.images import DEPTH_F32, ImageError, depth_image, label_image, rgb_image
 from skil_bridge.proto import GRPC_OPTIONS, PROTOCOL, env_pb2, env_pb2_grpc, types_pb2
 from skil_bridge.validation import (
@@ -234,10 +234,13 @@ def frame_message(
         msg.depth.CopyFrom(depth_image(cam.depth, desc.depth_format, f"{f}.depth"))
         if cam.segmentation is not None:
             msg.segmentation.CopyFrom(label_image(cam.segmentation, f"{f}.segmentation"))
-        for seg_id, pose in sorted(cam.segment_poses.items()):
-            msg.segment_poses.add(
-                id=int(seg_id), pose=pose_message(pose, f"{f}.segment_poses[id {seg_id}]")
-            )
+        ids = sorted(cam.segment_poses)
+        poses = pose_messages(
+            [cam.segment_poses[i] for i in ids],
+            lambda k, f=f, ids=ids: f"{f}.segment_poses[id {ids[k]}]",
+        )
+        for seg_id, pose in zip(ids, poses, strict=True):
+            msg.segment_poses.add(id=int(seg_id), pose=pose)
     robot = obs.robot
     robot.joint_positions.extend(float(v) for v in frame.joint_positions)
     robot.joint_velocities.extend(float(v) for v in frame.joint_velocities)

@@ -50,6 +50,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let camera = &info.cameras[0];
     let zero = vec![0.0f32; info.action.dim];
     let (mut rtt, mut own, mut overhead) = (Vec::new(), Vec::new(), Vec::new());
+    let mut small = Vec::new();
+    let handle = env.handle();
     let mut seed = 0;
     env.reset(&EpisodeSetup {
         seed,
@@ -64,6 +66,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         // The frame the runtime would render this tick, converted and checked.
         let frame = env.render()?;
         let total = t0.elapsed().as_secs_f64();
+        if info.has_expert {
+            // A call with small messages both ways: the floor of one gRPC round trip.
+            let t2 = Instant::now();
+            handle.expert_action()?;
+            small.push(t2.elapsed().as_secs_f64());
+        }
         let env_s = env
             .last_env_seconds()
             .ok_or("the server does not report env_seconds")?;
@@ -97,5 +105,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     summary("Step round trip + frame conversion", rtt);
     summary("the env's own step + render (env_seconds)", own);
     summary("added by the bridge", overhead);
+    if !small.is_empty() {
+        summary("ExpertAction round trip (small messages)", small);
+    }
     Ok(())
 }

@@ -66,12 +66,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         // The frame the runtime would render this tick, converted and checked.
         let frame = env.render()?;
         let total = t0.elapsed().as_secs_f64();
-        if info.has_expert {
-            // A call with small messages both ways: the floor of one gRPC round trip.
-            let t2 = Instant::now();
-            handle.expert_action()?;
-            small.push(t2.elapsed().as_secs_f64());
-        }
+
         let env_s = env
             .last_env_seconds()
             .ok_or("the server does not report env_seconds")?;
@@ -79,7 +74,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         own.push(env_s);
         overhead.push(total - env_s);
         assert_eq!(frame.rgb.width(), camera.intrinsics.width);
-        if env.status()?.failed || env.status()?.success {
+        let status = env.status()?;
+        if info.has_expert && !(status.failed || status.success) {
+            // A call with small messages both ways: the floor of one gRPC round trip.
+            let t2 = Instant::now();
+            handle.expert_action()?;
+            small.push(t2.elapsed().as_secs_f64());
+        }
+        if status.failed || status.success {
             seed += 1;
             env.reset(&EpisodeSetup {
                 seed,

@@ -242,6 +242,12 @@ fn small_limit_excursions_are_clamped() {
     assert_eq!(command.joint_targets[6], 2.8973);
 }
 
+/// Straight-line distance the TCP moves from configuration `a` to `b`, metres.
+fn tcp_travel(m: &RobotModel, a: &[f64], b: &[f64]) -> f64 {
+    let p = |q: &[f64]| m.tcp_pose(q).unwrap().translation.vector;
+    (p(b) - p(a)).norm()
+}
+
 #[test]
 fn speed_limits_scale_the_motion() {
     let mut g = scene_guard();
@@ -256,13 +262,7 @@ fn speed_limits_scale_the_motion() {
     let dq = command.joint_targets[0] - READY[0];
     assert!(dq > 0.0 && dq <= 0.2 + 1e-12, "{dq}");
     // The TCP limit (1 m/s = 0.1 m per tick) holds for the clamped command.
-    let a = m.tcp_pose(&READY).unwrap().translation.vector;
-    let b = m
-        .tcp_pose(&command.joint_targets)
-        .unwrap()
-        .translation
-        .vector;
-    assert!((b - a).norm() <= 0.1 + 1e-9);
+    assert!(tcp_travel(&m, &READY, &command.joint_targets) <= 0.1 + 1e-9);
     // A clamped command is itself accepted.
     assert_eq!(g.check(&s, &command), Verdict::Accept);
 }
@@ -297,13 +297,7 @@ fn fitted_joints_are_not_speed_limited_but_the_tcp_is() {
         panic!("not clamped")
     };
     assert!(reason.contains("TCP speed"), "{reason}");
-    let a = m.tcp_pose(&READY).unwrap().translation.vector;
-    let b = m
-        .tcp_pose(&command.joint_targets)
-        .unwrap()
-        .translation
-        .vector;
-    assert!((b - a).norm() <= 0.1 + 1e-9);
+    assert!(tcp_travel(&m, &READY, &command.joint_targets) <= 0.1 + 1e-9);
 }
 
 #[test]

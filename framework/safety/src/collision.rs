@@ -127,11 +127,23 @@ impl CollisionWorld {
         table_height: Option<f64>,
         margin: f64,
     ) -> Self {
+        Self::of_links(model, obstacles, table_height, margin, |_| true)
+    }
+
+    /// [`Self::new`] with only the links for which `keep(link index)` holds (e.g. the hand of an
+    /// arm whose other links are not known: [`super::SafetyConfig::joints_fitted`]).
+    pub fn of_links(
+        model: &RobotModel,
+        obstacles: &[Obstacle],
+        table_height: Option<f64>,
+        margin: f64,
+        keep: impl Fn(usize) -> bool,
+    ) -> Self {
         let bodies: Vec<Body> = model
             .links()
             .iter()
             .enumerate()
-            .filter(|(_, l)| !l.collisions.is_empty())
+            .filter(|(i, l)| !l.collisions.is_empty() && keep(*i))
             .map(|(i, l)| Body {
                 link: i,
                 solids: l

@@ -64,9 +64,11 @@ pub struct SafetyConfig {
     /// are excluded without being listed.
     pub allowed_contacts: Vec<[String; 2]>,
     /// The robot's joint positions are an IK fit to a measured TCP pose, not measurements (an
-    /// environment that moves a hand, e.g. MetaWorld's mocap Sawyer): the per-tick joint-speed
-    /// limit is left out, because one TCP motion can move the fit's joints by any amount; the
-    /// TCP speed, the workspace box and the collisions along the path are still checked.
+    /// environment that moves a hand, e.g. MetaWorld's mocap Sawyer). Only the hand's pose is
+    /// known then: the guard checks the hand's links (those below the arm's last joint) along the
+    /// straight TCP path against the table and the obstacles, the workspace box along that path,
+    /// and the TCP speed as its length; it leaves out the per-tick joint speeds (one TCP motion
+    /// can move a fit's joints by any amount) and the fitted arm's other links.
     pub joints_fitted: bool,
 }
 

@@ -10,6 +10,11 @@
 //! margin between samples (a bound from the joint changes and each joint's lever arm), so a
 //! path whose samples all keep the margin keeps at least a third of it everywhere, also between
 //! two moving links: an accepted command's swept path does not collide.
+//!
+//! When the joints are an IK fit to a measured TCP ([`SafetyConfig::joints_fitted`]) only the
+//! hand is known: the guard checks the hand's links along the straight line from the measured to
+//! the commanded TCP pose, against the table and the obstacles, and leaves out the fitted arm's
+//! joint speeds, links and joint path.
 
 use nalgebra::Isometry3;
 
@@ -52,6 +57,9 @@ pub struct SafetyGuard {
     lever: Vec<f64>,
     /// Metres of link motion allowed between two samples.
     resolution: f64,
+    /// The links whose poses follow from the TCP pose and the fingers alone (below the arm's
+    /// last joint): with fitted joints, the only links the guard knows where they are.
+    hand: Vec<usize>,
     poses: Vec<Isometry3<f64>>,
     stats: GuardStats,
 }
@@ -95,16 +103,41 @@ fn lever_arms(model: &RobotModel) -> Vec<f64> {
         .collect()
 }
 
+/// The links below the last arm joint on the TCP's chain: their poses follow from the TCP pose
+/// and the finger joints alone. Every link when the TCP has no arm joint above it.
+fn hand_links(model: &RobotModel) -> Vec<usize> {
+    let tree = model.tree();
+    let wrist = tree
+        .joints_to(model.tcp_index())
+        .into_iter()
+        .rev()
+        .find(|j| model.arm_joints().contains(j));
+    (0..tree.links.len())
+        .filter(|&l| wrist.is_none_or(|w| tree.is_ancestor(tree.joints[w].child, l)))
+        .collect()
+}
+
 impl SafetyGuard {
     /// A guard for `model` enforcing `config`; the error names the bad config field.
     pub fn new(model: RobotModel, config: SafetyConfig) -> Result<Self, String> {
         config.validate()?;
-        let mut world = CollisionWorld::new(
-            &model,
-            &config.obstacles,
-            config.table_height,
-            config.margin,
-        );
+        let hand = hand_links(&model);
+        let mut world = if config.joints_fitted {
+            CollisionWorld::of_links(
+                &model,
+                &config.obstacles,
+                config.table_height,
+                config.margin,
+                |l| hand.contains(&l),
+            )
+        } else {
+            CollisionWorld::new(
+                &model,
+                &config.obstacles,
+                config.table_height,
+                config.margin,
+            )
+        };
         for (i, [a, b]) in config.allowed_contacts.iter().enumerate() {
             let find = |name: &str| {
                 model.tree().link_index(name).ok_or_else(|| {
@@ -142,6 +175,7 @@ impl SafetyGuard {
             step_limits,
             lever,
             resolution,
+            hand,
             world,
             config,
             model,
@@ -179,6 +213,12 @@ impl SafetyGuard {
 
     fn tcp_path_length(&self, from: &[f64], to: &[f64], steps: usize) -> Result<f64, Rejection> {
         let n = self.model.arm_dof();
+        if self.config.joints_fitted {
+            // The hand moves along the straight line (see `sweep_hand`).
+            let a = self.model.tcp_pose(&from[..n])?.translation.vector;
+            let b = self.model.tcp_pose(&to[..n])?.translation.vector;
+            return Ok((b - a).norm());
+        }
         let mut q = from[..n].to_vec();
         let mut last = self.model.tcp_pose(&q)?;
         let mut length = 0.0;
@@ -211,6 +251,9 @@ impl SafetyGuard {
     /// robot resting near the table can lift off); the path is then sampled finely enough that
     /// such a pair cannot touch between samples either.
     fn sweep(&mut self, from: &[f64], to: &[f64]) -> Result<(), Rejection> {
+        if self.config.joints_fitted {
+            return self.sweep_hand(from, to);
+        }
         let mut poses = std::mem::take(&mut self.poses);
         self.model.link_poses_into(from, &mut poses)?;
         let tolerated = self.world.within_margin(&poses);
@@ -267,6 +310,97 @@ impl SafetyGuard {
         })();
         self.poses = poses;
         result
+    }
+
+    /// [`Self::sweep`] for fitted joints: only the hand's pose is known, and the environment
+    /// moves it from the measured TCP pose towards the commanded one, so the hand's links are
+    /// checked along that straight line (positions interpolated, orientations slerped), with the
+    /// fingers at their targets from the first sample on. The fitted arm's joint path, which can
+    /// swing the fit's elbow anywhere, is not checked.
+    fn sweep_hand(&mut self, from: &[f64], to: &[f64]) -> Result<(), Rejection> {
+        let tcp = self.model.tcp_index();
+        let start = self.model.link_poses(from)?;
+        let mut poses = self.model.link_poses(to)?;
+        let (tcp0, tcp1) = (start[tcp], poses[tcp]);
+        // Each hand link relative to the TCP, where the command puts it.
+        let relative: Vec<Isometry3<f64>> = poses.iter().map(|p| tcp1.inverse() * p).collect();
+        let tolerated = self.world.within_margin(&start);
+        let closest = tolerated
+            .iter()
+            .map(|(_, d)| f64::from(*d))
+            .fold(f64::INFINITY, f64::min);
+        if closest <= 0.0 {
+            return Err(Rejection::InContact {
+                what: self.world.describe(tolerated[0].0),
+            });
+        }
+        // Motion bound of any hand point: the TCP's travel, the turn times the hand's reach,
+        // and the fingers' travel.
+        let tree = self.model.tree();
+        let reach = self
+            .hand
+            .iter()
+            .map(|&l| {
+                let solid = tree.links[l]
+                    .collisions
+                    .iter()
+                    .map(|c| c.reach())
+                    .fold(0.0, f64::max);
+                relative[l].translation.vector.norm() + solid
+            })
+            .fold(0.0, f64::max);
+        let fingers: f64 = self.model.gripper().map_or(0.0, |g| {
+            let joints = self.model.movable_joints();
+            g.joints
+                .iter()
+                .filter_map(|j| joints.iter().position(|m| m == j))
+                .map(|i| (to[i] - from[i]).abs())
+                .sum()
+        });
+        let motion = (tcp1.translation.vector - tcp0.translation.vector).norm()
+            + tcp0.rotation.angle_to(&tcp1.rotation) * reach
+            + fingers;
+        let resolution = self.resolution.min(closest / 3.0);
+        let steps = ((motion / resolution).ceil() as usize).max(1);
+        if steps > MAX_SWEEP_STEPS {
+            return Err(Rejection::MotionTooLarge {
+                steps,
+                max: MAX_SWEEP_STEPS,
+            });
+        }
+        for s in 1..=steps {
+            let t = s as f64 / steps as f64;
+            // `None` only for a half turn, whose axis is undefined: no tick turns a hand so far.
+            let hand = tcp0
+                .try_lerp_slerp(&tcp1, t, 1e-9)
+                .ok_or(Rejection::MotionTooLarge {
+                    steps,
+                    max: MAX_SWEEP_STEPS,
+                })?;
+            if let Some(w) = &self.config.workspace {
+                let p = hand.translation.vector;
+                if !w.contains(&p) {
+                    return Err(Rejection::Workspace {
+                        min: w.min,
+                        max: w.max,
+                        at: [p.x, p.y, p.z],
+                        fraction: t,
+                    });
+                }
+            }
+            for &l in &self.hand {
+                poses[l] = hand * relative[l];
+            }
+            if let Some(v) = self.world.first_violation_except(&poses, &tolerated) {
+                return Err(Rejection::Collision {
+                    what: v.what,
+                    distance: v.distance,
+                    margin: self.config.margin,
+                    fraction: t,
+                });
+            }
+        }
+        Ok(())
     }
 
     /// The verdict, as `Ok(None)` (accept), `Ok(Some(..))` (clamp) or `Err(reason)` (reject).

@@ -301,6 +301,88 @@ fn fitted_joints_are_not_speed_limited_but_the_tcp_is() {
 }
 
 #[test]
+fn with_fitted_joints_only_the_hand_is_checked_along_the_straight_tcp_path() {
+    let m = panda();
+    let s = state_at(&m, &READY, 0.04);
+    let full = m.full_configuration(&READY, Some(0.04), &[]).unwrap();
+    let links = m.link_poses(&full).unwrap();
+    let at = |name: &str| links[m.tree().link_index(name).unwrap()].translation.vector;
+    let guard = |obstacles: Vec<Obstacle>, joints_fitted| {
+        SafetyGuard::new(
+            m.clone(),
+            SafetyConfig {
+                obstacles,
+                joints_fitted,
+                ..config()
+            },
+        )
+        .unwrap()
+    };
+    // Only the links below the last arm joint are in the fitted guard's scene.
+    let names: Vec<String> = guard(Vec::new(), true)
+        .world()
+        .body_links()
+        .iter()
+        .map(|&l| m.links()[l].name.clone())
+        .collect();
+    assert!(
+        names.iter().all(|n| n.starts_with("panda_link7")
+            || n.starts_with("panda_link8")
+            || n.starts_with("panda_hand")
+            || n.ends_with("finger")),
+        "{names:?}"
+    );
+    assert!(names.iter().any(|n| n == "panda_leftfinger"), "{names:?}");
+    // A sphere on the fitted elbow: the measured arm is in contact, the fitted one is not known
+    // there.
+    let e = at("panda_link4");
+    let elbow = vec![Obstacle::Sphere {
+        radius: 0.03,
+        position: [e.x, e.y, e.z],
+    }];
+    let mut small = READY;
+    small[5] += 0.02;
+    let r = reject_reason(guard(elbow.clone(), false).check(&s, &command_to(&small)));
+    assert!(matches!(r, Rejection::InContact { .. }), "{r:?}");
+    assert_eq!(
+        guard(elbow, true).check(&s, &command_to(&small)),
+        Verdict::Accept
+    );
+    // A sphere halfway along the TCP's straight path of a command: the hand would pass through
+    // it although both ends are clear.
+    let mut step = READY;
+    step[0] += 0.3;
+    let p0 = m.tcp_pose(&READY).unwrap().translation.vector;
+    let p1 = m.tcp_pose(&step).unwrap().translation.vector;
+    assert!(
+        (p1 - p0).norm() > 0.12,
+        "the TCP moves {:.3} m",
+        (p1 - p0).norm()
+    );
+    let mid = (p0 + p1) / 2.0;
+    let in_the_way = vec![Obstacle::Sphere {
+        radius: 0.005,
+        position: [mid.x, mid.y, mid.z],
+    }];
+    let mut fitted = SafetyGuard::new(
+        m.clone(),
+        SafetyConfig {
+            obstacles: in_the_way,
+            joints_fitted: true,
+            margin: 0.005,
+            max_ee_speed: None,
+            ..config()
+        },
+    )
+    .unwrap();
+    let r = reject_reason(fitted.check(&s, &command_to(&step)));
+    let Rejection::Collision { fraction, .. } = r else {
+        panic!("{r:?}")
+    };
+    assert!(fraction > 0.0 && fraction < 1.0, "{fraction}");
+}
+
+#[test]
 fn workspace_ik_table_and_self_collisions_are_rejected() {
     let m = panda();
     let s = state_at(&m, &READY, 0.04);

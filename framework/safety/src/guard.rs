@@ -371,14 +371,14 @@ impl SafetyGuard {
         for s in 1..=steps {
             let t = s as f64 / steps as f64;
             // `None` only for a half turn, whose axis is undefined: no tick turns a hand so far.
-            let hand = tcp0
+            let tcp_t = tcp0
                 .try_lerp_slerp(&tcp1, t, 1e-9)
                 .ok_or(Rejection::MotionTooLarge {
                     steps,
                     max: MAX_SWEEP_STEPS,
                 })?;
             if let Some(w) = &self.config.workspace {
-                let p = hand.translation.vector;
+                let p = tcp_t.translation.vector;
                 if !w.contains(&p) {
                     return Err(Rejection::Workspace {
                         min: w.min,
@@ -389,7 +389,7 @@ impl SafetyGuard {
                 }
             }
             for &l in &self.hand {
-                poses[l] = hand * relative[l];
+                poses[l] = tcp_t * relative[l];
             }
             if let Some(v) = self.world.first_violation_except(&poses, &tolerated) {
                 return Err(Rejection::Collision {

@@ -130,8 +130,8 @@ pub trait JointBackend: Send {
     /// Puts the joints at `positions` at rest (a new episode).
     fn reset(&mut self, positions: &[f64]) -> PluginResult<()>;
     /// Whether `read` gives joint positions fitted to a measured TCP pose (by IK) rather than
-    /// measured ones. The guard then checks the TCP's motion and leaves out per-tick joint speeds,
-    /// which would limit the fit, not the robot.
+    /// measured ones. The guard then checks the hand alone, along the TCP's straight path: the
+    /// fit's joint speeds, other links and joint path are not the robot's.
     fn joints_are_fitted(&self) -> bool {
         false
     }

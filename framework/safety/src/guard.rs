@@ -16,12 +16,12 @@
 //! the commanded TCP pose, against the table and the obstacles, and leaves out the fitted arm's
 //! joint speeds, links and joint path.
 
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, Vector3};
 
 use skil_core::types::{Command, GripperCommand, RobotState};
 use skil_kinematics::{JointKind, JointLimits, RobotModel};
 
-use super::collision::CollisionWorld;
+use super::collision::{CollisionWorld, PairKey};
 use super::config::SafetyConfig;
 use super::{CommandGuard, Rejection, Verdict};
 
@@ -245,6 +245,56 @@ impl SafetyGuard {
         ((motion / resolution).ceil() as usize).max(1)
     }
 
+    /// The pairs within the margin where a motion starts (link poses `poses`), which may stay
+    /// there if they come no closer, and the smallest of their distances; a pair already in
+    /// contact is refused.
+    fn tolerated_at(
+        &mut self,
+        poses: &[Isometry3<f64>],
+    ) -> Result<(Vec<(PairKey, f32)>, f64), Rejection> {
+        let tolerated = self.world.within_margin(poses);
+        let closest = tolerated
+            .iter()
+            .map(|(_, d)| f64::from(*d))
+            .fold(f64::INFINITY, f64::min);
+        if closest <= 0.0 {
+            return Err(Rejection::InContact {
+                what: self.world.describe(tolerated[0].0),
+            });
+        }
+        Ok((tolerated, closest))
+    }
+
+    /// One sample of a path, at `fraction` of it: the TCP at `tcp` in the workspace box, and the
+    /// links at `poses` clear of everything but the `tolerated` pairs.
+    fn check_sample(
+        &mut self,
+        tcp: Vector3<f64>,
+        poses: &[Isometry3<f64>],
+        tolerated: &[(PairKey, f32)],
+        fraction: f64,
+    ) -> Result<(), Rejection> {
+        if let Some(w) = &self.config.workspace
+            && !w.contains(&tcp)
+        {
+            return Err(Rejection::Workspace {
+                min: w.min,
+                max: w.max,
+                at: [tcp.x, tcp.y, tcp.z],
+                fraction,
+            });
+        }
+        if let Some(v) = self.world.first_violation_except(poses, tolerated) {
+            return Err(Rejection::Collision {
+                what: v.what,
+                distance: v.distance,
+                margin: self.config.margin,
+                fraction,
+            });
+        }
+        Ok(())
+    }
+
     /// Checks every sample of the path from `from` to `to` for the workspace box and collisions.
     ///
     /// Pairs already within the margin at `from` may stay there if they do not come closer (a
@@ -256,18 +306,13 @@ impl SafetyGuard {
         }
         let mut poses = std::mem::take(&mut self.poses);
         self.model.link_poses_into(from, &mut poses)?;
-        let tolerated = self.world.within_margin(&poses);
-        let closest = tolerated
-            .iter()
-            .map(|(_, d)| f64::from(*d))
-            .fold(f64::INFINITY, f64::min);
-        if closest <= 0.0 {
-            let (k, _) = tolerated[0];
-            self.poses = poses;
-            return Err(Rejection::InContact {
-                what: self.world.describe(k),
-            });
-        }
+        let (tolerated, closest) = match self.tolerated_at(&poses) {
+            Ok(t) => t,
+            Err(e) => {
+                self.poses = poses;
+                return Err(e);
+            }
+        };
         let resolution = self.resolution.min(closest / 3.0);
         let steps = self.steps_at(from, to, resolution);
         if steps > MAX_SWEEP_STEPS {
@@ -286,25 +331,7 @@ impl SafetyGuard {
                     *x = from[i] + t * (to[i] - from[i]);
                 }
                 self.model.link_poses_into(&q, &mut poses)?;
-                if let Some(w) = &self.config.workspace {
-                    let p = poses[tcp].translation.vector;
-                    if !w.contains(&p) {
-                        return Err(Rejection::Workspace {
-                            min: w.min,
-                            max: w.max,
-                            at: [p.x, p.y, p.z],
-                            fraction: t,
-                        });
-                    }
-                }
-                if let Some(v) = self.world.first_violation_except(&poses, &tolerated) {
-                    return Err(Rejection::Collision {
-                        what: v.what,
-                        distance: v.distance,
-                        margin: self.config.margin,
-                        fraction: t,
-                    });
-                }
+                self.check_sample(poses[tcp].translation.vector, &poses, &tolerated, t)?;
             }
             Ok(())
         })();
@@ -324,16 +351,7 @@ impl SafetyGuard {
         let (tcp0, tcp1) = (start[tcp], poses[tcp]);
         // Each hand link relative to the TCP, where the command puts it.
         let relative: Vec<Isometry3<f64>> = poses.iter().map(|p| tcp1.inverse() * p).collect();
-        let tolerated = self.world.within_margin(&start);
-        let closest = tolerated
-            .iter()
-            .map(|(_, d)| f64::from(*d))
-            .fold(f64::INFINITY, f64::min);
-        if closest <= 0.0 {
-            return Err(Rejection::InContact {
-                what: self.world.describe(tolerated[0].0),
-            });
-        }
+        let (tolerated, closest) = self.tolerated_at(&start)?;
         // Motion bound of any hand point: the TCP's travel, the turn times the hand's reach,
         // and the fingers' travel.
         let tree = self.model.tree();
@@ -377,28 +395,10 @@ impl SafetyGuard {
                     steps,
                     max: MAX_SWEEP_STEPS,
                 })?;
-            if let Some(w) = &self.config.workspace {
-                let p = tcp_t.translation.vector;
-                if !w.contains(&p) {
-                    return Err(Rejection::Workspace {
-                        min: w.min,
-                        max: w.max,
-                        at: [p.x, p.y, p.z],
-                        fraction: t,
-                    });
-                }
-            }
             for &l in &self.hand {
                 poses[l] = tcp_t * relative[l];
             }
-            if let Some(v) = self.world.first_violation_except(&poses, &tolerated) {
-                return Err(Rejection::Collision {
-                    what: v.what,
-                    distance: v.distance,
-                    margin: self.config.margin,
-                    fraction: t,
-                });
-            }
+            self.check_sample(tcp_t.translation.vector, &poses, &tolerated, t)?;
         }
         Ok(())
     }

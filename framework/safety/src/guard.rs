@@ -122,22 +122,14 @@ impl SafetyGuard {
     pub fn new(model: RobotModel, config: SafetyConfig) -> Result<Self, String> {
         config.validate()?;
         let hand = hand_links(&model);
-        let mut world = if config.joints_fitted {
-            CollisionWorld::of_links(
-                &model,
-                &config.obstacles,
-                config.table_height,
-                config.margin,
-                |l| hand.contains(&l),
-            )
-        } else {
-            CollisionWorld::new(
-                &model,
-                &config.obstacles,
-                config.table_height,
-                config.margin,
-            )
-        };
+        // With fitted joints only the hand's links are where the model puts them.
+        let mut world = CollisionWorld::of_links(
+            &model,
+            &config.obstacles,
+            config.table_height,
+            config.margin,
+            |l| !config.joints_fitted || hand.contains(&l),
+        );
         for (i, [a, b]) in config.allowed_contacts.iter().enumerate() {
             let find = |name: &str| {
                 model.tree().link_index(name).ok_or_else(|| {

@@ -137,14 +137,14 @@ def pose_message(pose: PoseLike, field: str = "pose") -> types_pb2.Pose:
     return types_pb2.Pose(position=position, orientation=quaternion)
 
 
-def pose_messages(
+def pose_lists(
     poses: Sequence[PoseLike], field_of: Callable[[int], str]
-) -> list[types_pb2.Pose]:
-    """``pose_message`` of many poses, checked in one vectorised pass.
+) -> list[tuple[list[float], list[float]]]:
+    """Many poses as checked ``(position, unit quaternion)`` float lists, in one vectorised pass.
 
     ``field_of(i)`` names the i-th pose in errors. Poses that are not all ``(position,
-    quaternion)`` pairs of the right lengths, or that fail a check, go through ``pose_message``
-    one by one, so the results and the errors are the same as its own.
+    quaternion)`` pairs of the right lengths, or that fail a check, go through the one-pose
+    checks of ``pose_message`` one by one, so the results and the errors are the same as its own.
     """
     if poses and all(isinstance(p, (tuple, list)) and len(p) == 2 for p in poses):
         try:
@@ -163,11 +163,15 @@ def pose_messages(
             good = np.isfinite(positions).all(axis=1) & np.isfinite(norms)
             if good.all() and bool((np.abs(norms - 1.0) <= 1e-3).all()):
                 quaternions /= norms[:, None]
-                return [
-                    types_pb2.Pose(position=p, orientation=q)
-                    for p, q in zip(positions.tolist(), quaternions.tolist(), strict=True)
-                ]
-    return [pose_message(p, field_of(i)) for i, p in enumerate(poses)]
+                return list(zip(positions.tolist(), quaternions.tolist(), strict=True))
+    return [_pose_floats(p, field_of(i)) for i, p in enumerate(poses)]
+
+
+def pose_messages(
+    poses: Sequence[PoseLike], field_of: Callable[[int], str]
+) -> list[types_pb2.Pose]:
+    """``pose_message`` of many poses, checked in one vectorised pass (see ``pose_lists``)."""
+    return [types_pb2.Pose(position=p, orientation=q) for p, q in pose_lists(poses, field_of)]
 
 
 def pose_matrix(pose: types_pb2.Pose, field: str = "pose") -> np.ndarray:

@@ -38,7 +38,7 @@ from typing import Any, TypeVar
 import grpc
 import numpy as np
 
-from skil_bridge.geometry import PoseLike, pose_message, pose_messages
+from skil_bridge.geometry import PoseLike, pose_lists, pose_message
 from skil_bridge.images import DEPTH_F32, ImageError, depth_image, label_image, rgb_image
 from skil_bridge.proto import GRPC_OPTIONS, PROTOCOL, env_pb2, env_pb2_grpc, types_pb2
 from skil_bridge.validation import (
@@ -215,18 +215,23 @@ class StepOutcome:
 
 
 def frame_message(
-    frame: Frame, cameras: Sequence[env_pb2.CameraDescription], time: float
+    frame: Frame,
+    cameras: Sequence[env_pb2.CameraDescription],
+    time: float,
+    out: types_pb2.Observation | None = None,
 ) -> types_pb2.Observation:
     """The ``Observation`` message of a frame.
 
-    Images are converted with the dtype checks of ``skil_bridge.images``; errors (ImageError,
-    ValueError) name the field.
+    Written into ``out`` when given (an empty message, e.g. ``StepReply.observation``: that
+    saves copying the images once more). Images are converted with the dtype checks of
+    ``skil_bridge.images``; errors (ImageError, ValueError) name the field.
     """
-    obs = types_pb2.Observation(time=time if frame.time is None else float(frame.time))
     if len(frame.cameras) != len(cameras):
         raise ProtocolError(
             f"Frame.cameras has {len(frame.cameras)} entries, the spec has {len(cameras)} cameras"
         )
+    obs = types_pb2.Observation() if out is None else out
+    obs.time = time if frame.time is None else float(frame.time)
     for i, (cam, desc) in enumerate(zip(frame.cameras, cameras, strict=True)):
         f = f"Observation.cameras[{i}]"
         msg = obs.cameras.add(camera=desc.name)
@@ -235,12 +240,14 @@ def frame_message(
         if cam.segmentation is not None:
             msg.segmentation.CopyFrom(label_image(cam.segmentation, f"{f}.segmentation"))
         ids = sorted(cam.segment_poses)
-        poses = pose_messages(
+        poses = pose_lists(
             [cam.segment_poses[i] for i in ids],
             lambda k, f=f, ids=ids: f"{f}.segment_poses[id {ids[k]}]",
         )
-        for seg_id, pose in zip(ids, poses, strict=True):
-            msg.segment_poses.add(id=int(seg_id), pose=pose)
+        # Dozens of poses per frame: a dict initialiser is the cheapest way into upb here.
+        add = msg.segment_poses.add
+        for seg_id, (position, orientation) in zip(ids, poses, strict=True):
+            add(id=int(seg_id), pose={"position": position, "orientation": orientation})
     robot = obs.robot
     robot.joint_positions.extend(float(v) for v in frame.joint_positions)
     robot.joint_velocities.extend(float(v) for v in frame.joint_velocities)
@@ -408,12 +415,7 @@ class _Servicer(env_pb2_grpc.EnvServiceServicer):
         """
         frame = self._env.observe()
         env_seconds = time.perf_counter() - started
-        obs = frame_message(frame, self._desc.cameras, self._env.steps / self._desc.control_hz)
-        mode = self._env.check_observations
-        if mode == "all" or (mode == "reset" and first):
-            check_observation(obs, self._desc)
-        return env_pb2.StepReply(
-            observation=obs,
+        reply = env_pb2.StepReply(
             reward=outcome.reward,
             success=outcome.success,
             terminated=outcome.terminated,
@@ -421,6 +423,16 @@ class _Servicer(env_pb2_grpc.EnvServiceServicer):
             message=outcome.message,
             env_seconds=env_seconds,
         )
+        obs = frame_message(
+            frame,
+            self._desc.cameras,
+            self._env.steps / self._desc.control_hz,
+            out=reply.observation,
+        )
+        mode = self._env.check_observations
+        if mode == "all" or (mode == "reset" and first):
+            check_observation(obs, self._desc)
+        return reply
 
     def Describe(self, request: env_pb2.DescribeRequest, context: grpc.ServicerContext):  # noqa: N802
         """EnvService.Describe."""

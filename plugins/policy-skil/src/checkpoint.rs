@@ -17,13 +17,17 @@ use skil_nn::NnError;
 use skil_nn::params::{NamedTensors, load_params};
 use skil_tensor_io::{Dtype, TensorFile, TensorWriter};
 
+use crate::config::ADDED_FIELDS;
 use crate::train_state::TrainState;
 use crate::{PolicyError, PolicyNormalizer, SkilModel, SkilPolicyConfig};
 
 /// The value of the `format` field.
 pub const CHECKPOINT_FORMAT: &str = "skil-policy-checkpoint";
-/// The current checkpoint version.
-pub const CHECKPOINT_VERSION: u32 = 1;
+/// The current checkpoint version. Version 2 added the TCP-relative fields of the
+/// configuration ([`ADDED_FIELDS`]); version 1 checkpoints read with their defaults.
+pub const CHECKPOINT_VERSION: u32 = 2;
+/// The oldest checkpoint version this build reads.
+pub const OLDEST_CHECKPOINT_VERSION: u32 = 1;
 const META_KEY: &str = "skil_policy";
 const OPTIMIZER_TENSOR: &str = "optimizer";
 
@@ -146,11 +150,28 @@ impl Checkpoint {
                 "no `{META_KEY}` metadata (not a SKIL policy checkpoint)"
             ))
         })?;
-        let meta: CheckpointMeta =
+        let mut value: serde_json::Value =
             serde_json::from_str(json).map_err(|e| bad(format!("metadata: {e}")))?;
-        if meta.format != CHECKPOINT_FORMAT || meta.version != CHECKPOINT_VERSION {
+        // Fields added to the configuration after version 1 read as what older checkpoints were
+        // trained with.
+        let old = value.get("version").and_then(|v| v.as_u64()) == Some(1);
+        if let Some(config) = value
+            .get_mut("config")
+            .and_then(|c| c.as_object_mut())
+            .filter(|_| old)
+        {
+            for (field, default) in ADDED_FIELDS {
+                config
+                    .entry(field)
+                    .or_insert(serde_json::Value::Bool(default));
+            }
+        }
+        let meta: CheckpointMeta =
+            serde_json::from_value(value).map_err(|e| bad(format!("metadata: {e}")))?;
+        let versions = OLDEST_CHECKPOINT_VERSION..=CHECKPOINT_VERSION;
+        if meta.format != CHECKPOINT_FORMAT || !versions.contains(&meta.version) {
             return Err(bad(format!(
-                "format `{}` version {} (this build reads `{CHECKPOINT_FORMAT}` version {CHECKPOINT_VERSION})",
+                "format `{}` version {} (this build reads `{CHECKPOINT_FORMAT}` versions {OLDEST_CHECKPOINT_VERSION} to {CHECKPOINT_VERSION})",
                 meta.format, meta.version
             )));
         }
@@ -253,24 +274,78 @@ impl Checkpoint {
 mod tests {
     use super::*;
 
-    /// `fuzz/seeds_checkpoint/tiny.safetensors` is a resume checkpoint written before
-    /// checkpoints went through skil-tensor-io.
+    /// `fuzz/seeds_checkpoint/tiny.safetensors` is a version-1 resume checkpoint, written before
+    /// checkpoints went through skil-tensor-io and before the TCP-relative fields.
     #[test]
-    fn a_checkpoint_of_the_previous_writer_reads_and_rewrites_byte_for_byte() {
+    fn a_version_1_checkpoint_reads_with_the_added_defaults_and_rewrites_its_tensors_byte_for_byte()
+    {
         let path = Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("../../fuzz/seeds_checkpoint/tiny.safetensors");
         let old = std::fs::read(&path).unwrap();
-        let ckpt = Checkpoint::read(&path).unwrap();
+        let mut ckpt = Checkpoint::read(&path).unwrap();
+        assert_eq!(ckpt.meta.version, 1);
+        assert!(!ckpt.meta.config.tcp_relative());
         assert!(!ckpt.ema.is_empty());
         let model = ckpt.ema_model(&Device::flex()).unwrap();
         assert_eq!(skil_nn::params::export_params(&model).unwrap(), ckpt.ema);
         let dir = tempfile::tempdir().unwrap();
         let copy = dir.path().join("copy.safetensors");
         ckpt.save(&copy).unwrap();
-        assert_eq!(std::fs::read(&copy).unwrap(), old);
         let again = Checkpoint::read(&copy).unwrap();
         assert_eq!(again.meta, ckpt.meta);
         assert_eq!(again.model, ckpt.model);
         assert_eq!(again.optimizer, ckpt.optimizer);
+        // Everything but the metadata is as the old writer wrote it: the same tensors at the same
+        // offsets, so the files end alike.
+        let new = std::fs::read(&copy).unwrap();
+        let tensor_bytes =
+            |b: &[u8]| b.len() - 8 - u64::from_le_bytes(b[..8].try_into().unwrap()) as usize;
+        assert_eq!(tensor_bytes(&new), tensor_bytes(&old));
+        assert_eq!(
+            new[new.len() - tensor_bytes(&new)..],
+            old[old.len() - tensor_bytes(&old)..]
+        );
+        // Version 2 of the same metadata writes the added fields.
+        ckpt.meta.version = CHECKPOINT_VERSION;
+        ckpt.save(&copy).unwrap();
+        let json = TensorFile::parse(&std::fs::read(&copy).unwrap())
+            .unwrap()
+            .metadata(META_KEY)
+            .unwrap()
+            .to_string();
+        for (field, _) in ADDED_FIELDS {
+            assert!(json.contains(&format!("\"{field}\":false")), "{json}");
+        }
+        assert_eq!(
+            Checkpoint::read(&copy).unwrap().meta.config,
+            ckpt.meta.config
+        );
+    }
+
+    #[test]
+    fn a_version_2_checkpoint_without_an_added_field_is_refused() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../fuzz/seeds_checkpoint/tiny.safetensors");
+        let mut ckpt = Checkpoint::read(&path).unwrap();
+        ckpt.meta.version = CHECKPOINT_VERSION;
+        let dir = tempfile::tempdir().unwrap();
+        let copy = dir.path().join("copy.safetensors");
+        ckpt.save(&copy).unwrap();
+        // A version-1 file never has the added fields; a version-2 file that lacks one is
+        // damaged. Rename the field in place (the metadata is a JSON string in the header).
+        let bytes = std::fs::read(&copy).unwrap();
+        let (from, to) = (
+            br#"\"tcp_relative_actions\":false"#.as_slice(),
+            br#"\"tcp_relative_action\":false "#.as_slice(),
+        );
+        let at = bytes
+            .windows(from.len())
+            .position(|w| w == from)
+            .expect("the field in the header");
+        let mut damaged = bytes.clone();
+        damaged[at..at + to.len()].copy_from_slice(to);
+        std::fs::write(&copy, damaged).unwrap();
+        let err = Checkpoint::read(&copy).expect_err("missing field");
+        assert!(err.to_string().contains("tcp_relative_actions"), "{err}");
     }
 }

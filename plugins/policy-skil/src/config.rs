@@ -94,7 +94,23 @@ pub struct SkilPolicyConfig {
     /// [−1, 1] already).
     #[config(default = true)]
     pub normalize_positions: bool,
+    /// Express the keypoints' 3D points and the observed TCP positions relative to the TCP
+    /// position of the newest frame of the window (`crate::frame`).
+    #[config(default = false)]
+    pub tcp_relative_observations: bool,
+    /// Predict the actions' first three values relative to the TCP position of the newest frame
+    /// of the window; for action spaces that start with an absolute TCP position (`franka`'s
+    /// absolute mode).
+    #[config(default = false)]
+    pub tcp_relative_actions: bool,
 }
+
+/// The configuration fields added after checkpoint version 1 was first written, with the value
+/// that reproduces what older checkpoints were trained with (read in their place when absent).
+pub const ADDED_FIELDS: [(&str, bool); 2] = [
+    ("tcp_relative_observations", false),
+    ("tcp_relative_actions", false),
+];
 
 /// Largest keypoint count, state and action size [`SkilPolicyConfig::validate`] accepts.
 pub const MAX_DIM: usize = 4096;
@@ -162,7 +178,8 @@ impl SkilPolicyConfig {
     /// Applies the model-size keys of a spec's `[policy.params]` table (`d_model`, `n_heads`,
     /// `d_ff`, `encoder_layers`, `encoder_dropout`, `fusion_hidden`, `cond_dim`, `down_dims`,
     /// `kernel_size`, `n_groups`, `diffusion_step_embed_dim`, `token_dropout`, `ensemble`,
-    /// `train_timesteps`, `inference_steps`, `normalize_positions`). Other keys are left to the
+    /// `train_timesteps`, `inference_steps`, `normalize_positions`, `tcp_relative_observations`,
+    /// `tcp_relative_actions`). Other keys are left to the
     /// caller (`checkpoint`, `seed`); an ill-typed value is an error naming its key.
     pub fn apply_params(mut self, params: &Table, prefix: &str) -> Result<Self, PolicyError> {
         let key = |k: &str| format!("{prefix}.{k}");
@@ -212,11 +229,25 @@ impl SkilPolicyConfig {
         if let Some(v) = float("token_dropout")? {
             self.token_dropout = v;
         }
-        if let Some(v) = params.get("normalize_positions") {
-            self.normalize_positions = v.as_bool().ok_or_else(|| PolicyError::Config {
-                field: key("normalize_positions"),
-                message: format!("expected a boolean, got {v}"),
-            })?;
+        let boolean = |k: &str| -> Result<Option<bool>, PolicyError> {
+            params
+                .get(k)
+                .map(|v| {
+                    v.as_bool().ok_or_else(|| PolicyError::Config {
+                        field: key(k),
+                        message: format!("expected a boolean, got {v}"),
+                    })
+                })
+                .transpose()
+        };
+        if let Some(v) = boolean("normalize_positions")? {
+            self.normalize_positions = v;
+        }
+        if let Some(v) = boolean("tcp_relative_observations")? {
+            self.tcp_relative_observations = v;
+        }
+        if let Some(v) = boolean("tcp_relative_actions")? {
+            self.tcp_relative_actions = v;
         }
         if let Some(v) = params.get("down_dims") {
             let arr = v.as_array().ok_or_else(|| PolicyError::Config {
@@ -235,6 +266,12 @@ impl SkilPolicyConfig {
                 .collect::<Result<_, _>>()?;
         }
         Ok(self)
+    }
+
+    /// Whether any position is taken relative to the TCP (then the values of a training window
+    /// depend on its newest frame and are normalised per window).
+    pub fn tcp_relative(&self) -> bool {
+        self.tcp_relative_observations || self.tcp_relative_actions
     }
 
     /// Descriptor token width N + 3.
@@ -338,6 +375,33 @@ impl SkilPolicyConfig {
                     self.prediction_horizon, self.down_dims
                 ),
             );
+        }
+        for (field, on, dim, what) in [
+            (
+                "tcp_relative_observations",
+                self.tcp_relative_observations,
+                self.state_dim,
+                "state_dim",
+            ),
+            (
+                "tcp_relative_actions",
+                self.tcp_relative_actions,
+                self.state_dim,
+                "state_dim",
+            ),
+            (
+                "tcp_relative_actions",
+                self.tcp_relative_actions,
+                self.action_dim,
+                "action_dim",
+            ),
+        ] {
+            if on && dim < 3 {
+                return fail(
+                    field,
+                    format!("needs a TCP position (3 values) in front, but {what} is {dim}"),
+                );
+            }
         }
         if !(0.0..1.0).contains(&self.token_dropout) {
             return fail(

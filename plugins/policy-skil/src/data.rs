@@ -9,7 +9,7 @@ use skil_dataset::EpisodeData;
 use skil_keypoints::EpisodeDescriptors;
 use skil_nn::MinMaxNormalizer;
 
-use crate::{PolicyError, SkilPolicyConfig};
+use crate::{PolicyError, SkilPolicyConfig, frame};
 
 /// One demonstration for training: per frame the N × (N+3) descriptors, the robot state and
 /// the action, as flat row-major arrays (`[T, N, N+3]`, `[T, S]`, `[T, A]`).
@@ -199,8 +199,12 @@ pub struct PolicyNormalizer {
 }
 
 impl PolicyNormalizer {
-    /// Fits the limits on `episodes` (the training split).
+    /// Fits the limits on `episodes` (the training split). With TCP-relative positions the
+    /// limits are those of the relative values of every training window.
     pub fn fit(episodes: &[&TrainEpisode], config: &SkilPolicyConfig) -> Self {
+        if config.tcp_relative() {
+            return Self::fit_windows(episodes, config);
+        }
         let (s, a, w) = (config.state_dim, config.action_dim, config.token_dim());
         let state = fit_finite(episodes.iter().flat_map(|e| e.states.chunks_exact(s)), s);
         let action = fit_finite(episodes.iter().flat_map(|e| e.actions.chunks_exact(a)), a);
@@ -216,6 +220,30 @@ impl PolicyNormalizer {
             state,
             action,
             position,
+        }
+    }
+
+    /// The limits of the values training windows take: each window's observations and actions
+    /// expressed relative to its newest frame's TCP position.
+    fn fit_windows(episodes: &[&TrainEpisode], config: &SkilPolicyConfig) -> Self {
+        let (s, a, w) = (config.state_dim, config.action_dim, config.token_dim());
+        let (mut positions, mut states, mut actions) = (Vec::new(), Vec::new(), Vec::new());
+        for e in episodes {
+            let view = e.view();
+            for start in window_starts(e.frames, config) {
+                let mut window = view.window(start, config);
+                window.make_relative(config);
+                positions.extend(window.descriptors.chunks_exact(w).flat_map(|t| &t[w - 3..]));
+                states.extend_from_slice(&window.states);
+                actions.extend_from_slice(&window.actions);
+            }
+        }
+        Self {
+            state: fit_finite(states.chunks_exact(s), s),
+            action: fit_finite(actions.chunks_exact(a), a),
+            position: config
+                .normalize_positions
+                .then(|| fit_finite(positions.chunks_exact(3), 3)),
         }
     }
 
@@ -271,7 +299,9 @@ impl PolicyNormalizer {
     }
 }
 
-/// An episode with its values normalised once for training.
+/// An episode ready for training: its values normalised once, or — with TCP-relative positions,
+/// whose values depend on each window's newest frame — kept as they are and normalised per
+/// window by [`assemble`].
 #[derive(Debug, Clone)]
 pub(crate) struct NormEpisode {
     pub label: String,
@@ -284,12 +314,14 @@ pub(crate) struct NormEpisode {
 impl NormEpisode {
     pub fn new(e: &TrainEpisode, norm: &PolicyNormalizer, config: &SkilPolicyConfig) -> Self {
         let mut descriptors = e.descriptors.clone();
-        norm.normalize_descriptors(config.token_dim(), &mut descriptors);
-        // Dimensions were checked, so these cannot fail; NaN stays NaN for the batch check.
         let mut states = e.states.clone();
-        let _ = norm.state.normalize_in_place(&mut states);
         let mut actions = e.actions.clone();
-        let _ = norm.action.normalize_in_place(&mut actions);
+        if !config.tcp_relative() {
+            norm.normalize_descriptors(config.token_dim(), &mut descriptors);
+            // Dimensions were checked, so these cannot fail; NaN stays NaN for the batch check.
+            let _ = norm.state.normalize_in_place(&mut states);
+            let _ = norm.action.normalize_in_place(&mut actions);
+        }
         Self {
             label: e.label.clone(),
             frames: e.frames,
@@ -298,6 +330,102 @@ impl NormEpisode {
             actions,
         }
     }
+
+    fn view(&self) -> EpisodeView<'_> {
+        EpisodeView {
+            frames: self.frames,
+            descriptors: &self.descriptors,
+            states: &self.states,
+            actions: &self.actions,
+        }
+    }
+}
+
+impl TrainEpisode {
+    fn view(&self) -> EpisodeView<'_> {
+        EpisodeView {
+            frames: self.frames,
+            descriptors: &self.descriptors,
+            states: &self.states,
+            actions: &self.actions,
+        }
+    }
+}
+
+/// The arrays of one episode, raw or normalised.
+struct EpisodeView<'a> {
+    frames: usize,
+    descriptors: &'a [f32],
+    states: &'a [f32],
+    actions: &'a [f32],
+}
+
+/// The values of one window: T_o observation frames and T_p action frames, padded.
+struct WindowValues {
+    descriptors: Vec<f32>,
+    states: Vec<f32>,
+    actions: Vec<f32>,
+}
+
+impl EpisodeView<'_> {
+    /// Frame `start + i` of the window, clamped into the episode (padding repeats the first or
+    /// last frame).
+    fn frame(&self, start: i64, i: usize) -> usize {
+        (start + i as i64).clamp(0, self.frames as i64 - 1) as usize
+    }
+
+    fn window(&self, start: i64, config: &SkilPolicyConfig) -> WindowValues {
+        let (nw, s, a) = (
+            config.num_keypoints * config.token_dim(),
+            config.state_dim,
+            config.action_dim,
+        );
+        let mut out = WindowValues {
+            descriptors: Vec::with_capacity(config.obs_horizon * nw),
+            states: Vec::with_capacity(config.obs_horizon * s),
+            actions: Vec::with_capacity(config.prediction_horizon * a),
+        };
+        for i in 0..config.obs_horizon {
+            let f = self.frame(start, i);
+            out.descriptors
+                .extend_from_slice(&self.descriptors[f * nw..(f + 1) * nw]);
+            out.states
+                .extend_from_slice(&self.states[f * s..(f + 1) * s]);
+        }
+        for i in 0..config.prediction_horizon {
+            let f = self.frame(start, i);
+            out.actions
+                .extend_from_slice(&self.actions[f * a..(f + 1) * a]);
+        }
+        out
+    }
+}
+
+impl WindowValues {
+    fn make_relative(&mut self, config: &SkilPolicyConfig) {
+        let origin = frame::window_origin(config, &self.states);
+        frame::to_relative(
+            config,
+            origin,
+            &mut self.descriptors,
+            &mut self.states,
+            Some(&mut self.actions),
+        );
+    }
+
+    fn normalize(&mut self, config: &SkilPolicyConfig, norm: &PolicyNormalizer) {
+        norm.normalize_descriptors(config.token_dim(), &mut self.descriptors);
+        // Dimensions were checked, so these cannot fail; NaN stays NaN for the batch check.
+        let _ = norm.state.normalize_in_place(&mut self.states);
+        let _ = norm.action.normalize_in_place(&mut self.actions);
+    }
+}
+
+/// The window starts of an episode of `frames` frames (see [`windows`]).
+fn window_starts(frames: usize, config: &SkilPolicyConfig) -> std::ops::RangeInclusive<i64> {
+    let pad_before = config.obs_horizon as i64 - 1;
+    let pad_after = config.action_horizon as i64 - 1;
+    -pad_before..=frames as i64 - config.prediction_horizon as i64 + pad_after
 }
 
 /// A training sample: T_p consecutive frames of one episode starting at `start` (negative when
@@ -316,17 +444,12 @@ pub(crate) fn windows(
     indices: &[usize],
     config: &SkilPolicyConfig,
 ) -> Vec<Window> {
-    let pad_before = config.obs_horizon as i64 - 1;
-    let pad_after = config.action_horizon as i64 - 1;
-    let mut out = Vec::new();
-    for &e in indices {
-        let t = episodes[e].frames as i64;
-        let last = t - config.prediction_horizon as i64 + pad_after;
-        for start in -pad_before..=last {
-            out.push(Window { episode: e, start });
-        }
-    }
-    out
+    indices
+        .iter()
+        .flat_map(|&e| {
+            window_starts(episodes[e].frames, config).map(move |start| Window { episode: e, start })
+        })
+        .collect()
 }
 
 /// A batch on the host, ready for upload.
@@ -371,10 +494,13 @@ fn find_non_finite(values: &[f32]) -> Option<(usize, f32)> {
 }
 
 /// Assembles the windows into a batch: padded observation frames `[0, T_o)` and action frames
-/// `[0, T_p)` of each window, DDPM steps and noise from `rng`, and token keep-masks when
-/// `dropout`. A non-finite input value is an error naming the step, episode, frame and array.
+/// `[0, T_p)` of each window (made TCP-relative and normalised with `norm` here when the
+/// configuration asks for relative positions), DDPM steps and noise from `rng`, and token
+/// keep-masks when `dropout`. A non-finite input value is an error naming the step, episode,
+/// frame and array.
 pub(crate) fn assemble(
     episodes: &[NormEpisode],
+    norm: &PolicyNormalizer,
     batch: &[Window],
     config: &SkilPolicyConfig,
     step: usize,
@@ -392,38 +518,35 @@ pub(crate) fn assemble(
     let mut descriptors = Vec::with_capacity(b * t_o * n * w);
     let mut states = Vec::with_capacity(b * t_o * s);
     let mut actions = Vec::with_capacity(b * t_p * a);
-    let non_finite =
-        |field: &str, e: &NormEpisode, frame: usize, value: f32| PolicyError::NonFinite {
-            step,
-            field: field.into(),
-            episode: e.label.clone(),
-            frame,
-            value,
-        };
     for win in batch {
         let e = &episodes[win.episode];
-        let clamp = |i: i64| (win.start + i).clamp(0, e.frames as i64 - 1) as usize;
-        for i in 0..t_o as i64 {
-            let f = clamp(i);
-            let d = &e.descriptors[f * n * w..(f + 1) * n * w];
-            if let Some((_, v)) = find_non_finite(d) {
-                return Err(non_finite("descriptors", e, f, v));
+        let view = e.view();
+        let mut window = view.window(win.start, config);
+        // Report the first non-finite value by the frame it came from.
+        let rows = [
+            ("descriptors", &window.descriptors, n * w, t_o),
+            ("state", &window.states, s, t_o),
+            ("action", &window.actions, a, t_p),
+        ];
+        for (field, values, len, count) in rows {
+            if let Some((i, v)) = find_non_finite(values) {
+                let frame = view.frame(win.start, (i / len).min(count - 1));
+                return Err(PolicyError::NonFinite {
+                    step,
+                    field: field.into(),
+                    episode: e.label.clone(),
+                    frame,
+                    value: v,
+                });
             }
-            descriptors.extend_from_slice(d);
-            let st = &e.states[f * s..(f + 1) * s];
-            if let Some((_, v)) = find_non_finite(st) {
-                return Err(non_finite("state", e, f, v));
-            }
-            states.extend_from_slice(st);
         }
-        for i in 0..t_p as i64 {
-            let f = clamp(i);
-            let ac = &e.actions[f * a..(f + 1) * a];
-            if let Some((_, v)) = find_non_finite(ac) {
-                return Err(non_finite("action", e, f, v));
-            }
-            actions.extend_from_slice(ac);
+        if config.tcp_relative() {
+            window.make_relative(config);
+            window.normalize(config, norm);
         }
+        descriptors.extend_from_slice(&window.descriptors);
+        states.extend_from_slice(&window.states);
+        actions.extend_from_slice(&window.actions);
     }
     let timesteps: Vec<usize> = (0..b)
         .map(|_| rng.random_range(0..config.train_timesteps))
@@ -495,7 +618,7 @@ mod tests {
             vec![-1, 0, 1, 2]
         );
         let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let b = assemble(&ne, &[w[0], w[3]], &cfg, 0, &mut rng, true).expect("batch");
+        let b = assemble(&ne, &norm, &[w[0], w[3]], &cfg, 0, &mut rng, true).expect("batch");
         // States are t normalised over [0, 4]: frame t ↦ t/2 − 1.
         let st = |t: f32| t / 2.0 - 1.0;
         assert_eq!(b.states, vec![st(0.), st(0.), st(2.), st(3.)]);
@@ -520,6 +643,51 @@ mod tests {
         let err = TrainEpisode::new("bad", 2, 1, 1, vec![0.0; 9], vec![0.0; 1], vec![0.0])
             .expect_err("length");
         assert!(err.to_string().contains("[1, 2, 5]"), "{err}");
+    }
+
+    #[test]
+    fn tcp_relative_windows_are_fitted_and_normalised_per_window() {
+        // N = 1, S = A = 3: keypoint at (1, 2, 3) + t, TCP at (t, 0, 0), action = next TCP.
+        let cfg = SkilPolicyConfig::cpu(1, 3, 3)
+            .with_horizons(2, 4, 2)
+            .with_tcp_relative_observations(true)
+            .with_tcp_relative_actions(true);
+        let frames = 6;
+        let desc: Vec<f32> = (0..frames)
+            .flat_map(|t| [1.0, 1.0 + t as f32, 2.0, 3.0])
+            .collect();
+        let states: Vec<f32> = (0..frames).flat_map(|t| [t as f32, 0.0, 0.0]).collect();
+        let actions: Vec<f32> = (0..frames)
+            .flat_map(|t| [t as f32 + 1.0, 0.0, 0.0])
+            .collect();
+        let e = TrainEpisode::new("ep", 1, 3, 3, desc, states, actions).expect("episode");
+        let norm = PolicyNormalizer::fit(&[&e], &cfg);
+        // Relative to the newest TCP the keypoint is at (1 + t − t, 2, 3) = (1, 2, 3) in every
+        // window but the padded first, whose older frame repeats frame 0.
+        let p = norm.position.as_ref().expect("positions");
+        assert_eq!((p.dim(), norm.state.dim(), norm.action.dim()), (3, 3, 3));
+        let ne = vec![NormEpisode::new(&e, &norm, &cfg)];
+        assert_eq!(ne[0].states, e.states, "kept raw, normalised per window");
+        let w = windows(&ne, &[0], &cfg);
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let b = assemble(&ne, &norm, &w, &cfg, 0, &mut rng, false).expect("batch");
+        let within = |v: &[f32]| v.iter().all(|x| (-1.0 - 1e-6..=1.0 + 1e-6).contains(x));
+        assert!(within(&b.states) && within(&b.actions), "{b:?}");
+        // Window 2 (start 1): frames 1, 2 observed, TCP origin x = 2; actions of frames 1..=4
+        // are x = 2, 3, 4, 5, i.e. 0, 1, 2, 3 relative; the newest state is the origin.
+        let mut expect_state = vec![-1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        norm.state
+            .normalize_in_place(&mut expect_state)
+            .expect("dims");
+        assert_eq!(b.states[2 * 6..3 * 6], expect_state[..]);
+        let mut expect_actions: Vec<f32> = (0..4).flat_map(|k| [k as f32, 0.0, 0.0]).collect();
+        norm.action
+            .normalize_in_place(&mut expect_actions)
+            .expect("dims");
+        assert_eq!(b.actions[2 * 12..3 * 12], expect_actions[..]);
+        let mut expect_desc = vec![1.0, 0.0, 2.0, 3.0, 1.0, 1.0, 2.0, 3.0];
+        norm.normalize_descriptors(4, &mut expect_desc);
+        assert_eq!(b.descriptors[2 * 8..3 * 8], expect_desc[..]);
     }
 
     #[test]

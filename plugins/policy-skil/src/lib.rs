@@ -20,6 +20,7 @@ mod checkpoint;
 mod config;
 mod data;
 mod error;
+mod frame;
 mod model;
 mod plot;
 mod policy;

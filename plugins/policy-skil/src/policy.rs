@@ -13,7 +13,7 @@ use skil_nn::DdimSampler;
 
 use crate::checkpoint::Checkpoint;
 use crate::data::{gaussian, keep_masks};
-use crate::{PolicyError, PolicyNormalizer, SkilModel, SkilPolicyConfig};
+use crate::{PolicyError, PolicyNormalizer, SkilModel, SkilPolicyConfig, frame};
 
 /// The plugin name.
 pub const PLUGIN_NAME: &str = "skil";
@@ -235,6 +235,8 @@ impl SkilPolicy {
                 format!("a value {v}"),
             ));
         }
+        let origin = frame::window_origin(c, &state);
+        frame::to_relative(c, origin, &mut desc, &mut state, None);
         self.normalizer.normalize_descriptors(w, &mut desc);
         self.normalizer.normalize_states(&mut state)?;
         let e = self.ensemble;
@@ -255,6 +257,7 @@ impl SkilPolicy {
             .map_err(|e| PolicyError::Nn(skil_nn::NnError::Data(format!("{e:?}"))))?;
         let mut chunk = median_over_samples(&values, e, t_p * a);
         self.normalizer.unnormalize_actions(&mut chunk)?;
+        frame::actions_to_absolute(&self.config, origin, &mut chunk);
         Ok(chunk)
     }
 
@@ -367,7 +370,7 @@ impl Policy for SkilPolicy {
 
 /// Model-size keys of `[policy.params]` that training reads; the plugin checks them against
 /// the checkpoint.
-const WIDTH_KEYS: [&str; 16] = [
+const WIDTH_KEYS: [&str; 18] = [
     "d_model",
     "n_heads",
     "d_ff",
@@ -384,6 +387,8 @@ const WIDTH_KEYS: [&str; 16] = [
     "train_timesteps",
     "inference_steps",
     "normalize_positions",
+    "tcp_relative_observations",
+    "tcp_relative_actions",
 ];
 
 /// Registers the `skil` policy plugin. Parameters: `checkpoint` (path, required), `seed`,

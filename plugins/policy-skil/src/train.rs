@@ -175,7 +175,15 @@ impl Run<'_> {
         let mut rng = ChaCha8Rng::seed_from_u64(mix(self.settings.seed, STREAM_VAL, 0));
         let mut sum = 0.0f64;
         for chunk in val.chunks(self.settings.batch_size) {
-            let host = assemble(&self.episodes, chunk, self.config, step, &mut rng, false)?;
+            let host = assemble(
+                &self.episodes,
+                &self.normalizer,
+                chunk,
+                self.config,
+                step,
+                &mut rng,
+                false,
+            )?;
             let b = host.upload(self.config, &device);
             let loss = model
                 .loss(
@@ -425,7 +433,15 @@ pub fn train(
             .map(|i| train_windows[*i])
             .collect();
         let mut rng = ChaCha8Rng::seed_from_u64(mix(settings.seed, STREAM_STEP, step as u64));
-        let host = assemble(&run.episodes, &batch, config, step, &mut rng, true)?;
+        let host = assemble(
+            &run.episodes,
+            &run.normalizer,
+            &batch,
+            config,
+            step,
+            &mut rng,
+            true,
+        )?;
         let b = host.upload(config, &device);
         // The step's dropout masks come from (seed, step) alone, so a resumed run draws the
         // masks of an uninterrupted one and nothing else in the process can change them.

@@ -29,6 +29,7 @@ fn normalizer() -> PolicyNormalizer {
         state: lim(S),
         action: lim(A),
         position: Some(lim(3)),
+        absolute_action: None,
     }
 }
 

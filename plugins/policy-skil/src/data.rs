@@ -196,6 +196,12 @@ pub struct PolicyNormalizer {
     pub action: MinMaxNormalizer,
     /// Keypoint positions, 3 axes (absent: positions are used as they are).
     pub position: Option<MinMaxNormalizer>,
+    /// With TCP-relative actions, the limits of the demonstrations' actions as the robot takes
+    /// them: predictions are clamped to these after the translation back, so that a relative
+    /// prediction cannot take the hand where no demonstration went (below the grasp height,
+    /// say). Absent otherwise, and in checkpoints written without it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub absolute_action: Option<MinMaxNormalizer>,
 }
 
 impl PolicyNormalizer {
@@ -220,6 +226,7 @@ impl PolicyNormalizer {
             state,
             action,
             position,
+            absolute_action: None,
         }
     }
 
@@ -244,6 +251,9 @@ impl PolicyNormalizer {
             position: config
                 .normalize_positions
                 .then(|| fit_finite(positions.chunks_exact(3), 3)),
+            absolute_action: config
+                .tcp_relative_actions
+                .then(|| fit_finite(episodes.iter().flat_map(|e| e.actions.chunks_exact(a)), a)),
         }
     }
 
@@ -269,6 +279,15 @@ impl PolicyNormalizer {
         Ok(self.action.clamp_to_limits(values)?)
     }
 
+    /// Clamps actions in the robot's action space (last axis A) to the demonstrations' absolute
+    /// limits, when TCP-relative actions recorded them.
+    pub fn clamp_absolute_actions(&self, values: &mut [f32]) -> Result<(), PolicyError> {
+        match &self.absolute_action {
+            Some(limits) => Ok(limits.clamp_to_limits(values)?),
+            None => Ok(()),
+        }
+    }
+
     /// Checks the dimensions against a configuration.
     pub(crate) fn check(&self, config: &SkilPolicyConfig) -> Result<(), String> {
         if self.state.dim() != config.state_dim {
@@ -287,6 +306,16 @@ impl PolicyNormalizer {
         }
         if self.position.as_ref().is_some_and(|p| p.dim() != 3) {
             return Err("position normaliser must have 3 axes".into());
+        }
+        if let Some(limits) = &self.absolute_action
+            && (!config.tcp_relative_actions || limits.dim() != config.action_dim)
+        {
+            return Err(format!(
+                "absolute action limits of {} dimensions, but tcp_relative_actions is {} and the network has {} action dimensions",
+                limits.dim(),
+                config.tcp_relative_actions,
+                config.action_dim
+            ));
         }
         if self.position.is_some() != config.normalize_positions {
             return Err(format!(

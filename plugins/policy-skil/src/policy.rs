@@ -258,6 +258,7 @@ impl SkilPolicy {
         let mut chunk = median_over_samples(&values, e, t_p * a);
         self.normalizer.unnormalize_actions(&mut chunk)?;
         frame::actions_to_absolute(&self.config, origin, &mut chunk);
+        self.normalizer.clamp_absolute_actions(&mut chunk)?;
         Ok(chunk)
     }
 
@@ -433,6 +434,18 @@ pub fn register(registry: &Registry) -> PluginResult<()> {
             "integer in 1..=T_p − T_o + 1",
             "action_horizon",
             "actions executed per predicted chunk (evaluation only)",
+        ),
+        ParamDoc::new(
+            "tcp_relative_observations",
+            "boolean",
+            "false",
+            "training: keypoint 3D points and observed TCP positions relative to the newest TCP position (must match the checkpoint)",
+        ),
+        ParamDoc::new(
+            "tcp_relative_actions",
+            "boolean",
+            "false",
+            "training: the actions' first three values (an absolute TCP position) predicted relative to the newest TCP position (must match the checkpoint)",
         ),
         ParamDoc::new(
             "num_keypoints / state_dim / action_dim / *_horizon",

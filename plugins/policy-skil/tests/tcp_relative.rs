@@ -10,8 +10,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use skil_core::types::{DescriptorFrame, ObsFrame};
 use skil_policy_skil::{
-    BEST_CHECKPOINT, PolicyNormalizer, SkilModel, SkilPolicy, SkilPolicyConfig, TrainEpisode,
-    TrainOptions, TrainSettings, train,
+    BEST_CHECKPOINT, Checkpoint, PolicyNormalizer, SkilModel, SkilPolicy, SkilPolicyConfig,
+    TrainEpisode, TrainOptions, TrainSettings, train,
 };
 
 const N: usize = 4;
@@ -122,7 +122,14 @@ fn moving_the_whole_scene_moves_the_predicted_positions_by_as_much() {
     let config = config(true);
     let episodes: Vec<TrainEpisode> = (0..6).map(episode).collect();
     let refs: Vec<&TrainEpisode> = episodes.iter().collect();
-    let normalizer = PolicyNormalizer::fit(&refs, &config);
+    let fitted = PolicyNormalizer::fit(&refs, &config);
+    // The demonstrations' absolute action limits clamp what a relative prediction may reach;
+    // without them the translation is all there is between the two predictions.
+    let limits = fitted.absolute_action.clone().expect("absolute limits");
+    let normalizer = PolicyNormalizer {
+        absolute_action: None,
+        ..fitted.clone()
+    };
     let model = || SkilModel::init(&config, &burn::tensor::Device::flex(), 3).expect("model");
     let target = ([0.2, -0.1, 0.05], [-0.1, 0.3, 0.0]);
     let (s0, s1) = ([0.0, 0.0, 0.0], [0.1, -0.05, 0.025]);
@@ -148,6 +155,19 @@ fn moving_the_whole_scene_moves_the_predicted_positions_by_as_much() {
             );
         }
     }
+    // With the limits (the default), the moved prediction stays where the demonstrations went.
+    let mut clamped = SkilPolicy::new(model(), config.clone(), fitted)
+        .expect("policy")
+        .with_seed(9);
+    let (f0, f1) = (frame(target, s0, shift, 0.0), frame(target, s1, shift, 0.1));
+    let chunk = clamped.predict(&[&f0, &f1]).expect("predict");
+    let mut inside = chunk.clone();
+    limits.clamp_to_limits(&mut inside).expect("dims");
+    assert_eq!(chunk, inside);
+    assert_ne!(
+        chunk, moved,
+        "the moved scene leaves the demonstrated range"
+    );
     // In the base frame the same network sees a new scene and answers something else.
     let absolute = config
         .clone()
@@ -215,8 +235,19 @@ fn trained(relative: bool) -> SkilPolicy {
     .expect("train");
     let (best_val, _) = report.best_val.expect("validation");
     assert!(best_val < 0.05, "validation loss {best_val}");
-    SkilPolicy::load(dir.path().join(BEST_CHECKPOINT))
-        .expect("load")
+    // What the network learned, without the clamp to the demonstrations' absolute range (which
+    // would hold the hand inside it 0.6 m away).
+    let ckpt = Checkpoint::read(dir.path().join(BEST_CHECKPOINT)).expect("checkpoint");
+    assert_eq!(ckpt.meta.normalizer.absolute_action.is_some(), relative);
+    let normalizer = PolicyNormalizer {
+        absolute_action: None,
+        ..ckpt.meta.normalizer.clone()
+    };
+    let model = ckpt
+        .ema_model(&burn::tensor::Device::flex())
+        .expect("model");
+    SkilPolicy::new(model, ckpt.meta.config.clone(), normalizer)
+        .expect("policy")
         .with_seed(1)
 }
 

@@ -70,6 +70,10 @@ pub struct SafetyConfig {
     /// and the TCP speed as its length; it leaves out the per-tick joint speeds (one TCP motion
     /// can move a fit's joints by any amount) and the fitted arm's other links.
     pub joints_fitted: bool,
+    /// Cut a command whose path breaks the margin or leaves the workspace box at its last safe
+    /// point (a clamp: the robot moves up to the margin and stops) instead of refusing it (the
+    /// robot holds its last safe command). `[safety] stop_before_collision`.
+    pub stop_before_collision: bool,
 }
 
 impl Default for SafetyConfig {
@@ -88,6 +92,7 @@ impl Default for SafetyConfig {
             ik_angle_tolerance: 5e-2,
             allowed_contacts: Vec::new(),
             joints_fitted: false,
+            stop_before_collision: false,
         }
     }
 }

@@ -29,6 +29,7 @@ impl SafetyConfig {
             max_ee_speed: s.max_ee_speed,
             max_joint_speed: s.max_joint_speed,
             obstacles: s.obstacles.clone(),
+            stop_before_collision: s.stop_before_collision,
             table_height,
             tick_period: 1.0 / spec.task.control_hz,
             ..defaults

@@ -395,6 +395,47 @@ impl SafetyGuard {
         Ok(())
     }
 
+    /// The longest prefix of the motion `from → to` that keeps the margin and the workspace box
+    /// ([`SafetyConfig::stop_before_collision`]) and the fraction of the motion it covers. The
+    /// arm and hand joints stop part-way, the fingers keep their targets (as a speed limit
+    /// scales a motion). `refused` is the sweep's verdict on the whole motion: a collision or a
+    /// box exit at some fraction of it; anything else, a prefix too short to move (under 1 %),
+    /// or no safe prefix after a few cuts is refused with it.
+    fn safe_prefix(
+        &mut self,
+        from: &[f64],
+        to: &[f64],
+        fingers: &[bool],
+        mut refused: Rejection,
+    ) -> Result<(Vec<f64>, f64), Rejection> {
+        let mut at = 1.0;
+        for _ in 0..8 {
+            let fraction = match &refused {
+                Rejection::Collision { fraction, .. } | Rejection::Workspace { fraction, .. } => {
+                    *fraction
+                }
+                _ => return Err(refused),
+            };
+            // The sample that broke the limit lies at `fraction` of the last motion tried; stop
+            // a little before it.
+            at *= 0.95 * fraction;
+            if at < 0.01 {
+                return Err(refused);
+            }
+            let prefix: Vec<f64> = from
+                .iter()
+                .zip(to)
+                .zip(fingers)
+                .map(|((a, b), f)| if *f { *b } else { a + at * (b - a) })
+                .collect();
+            match self.sweep(from, &prefix) {
+                Ok(()) => return Ok((prefix, at)),
+                Err(e) => refused = e,
+            }
+        }
+        Err(refused)
+    }
+
     /// The verdict, as `Ok(None)` (accept), `Ok(Some(..))` (clamp) or `Err(reason)` (reject).
     fn judge(
         &mut self,
@@ -561,7 +602,18 @@ impl SafetyGuard {
             }
         }
 
-        self.sweep(&current, &goal)?;
+        match self.sweep(&current, &goal) {
+            Ok(()) => {}
+            Err(refused) if self.config.stop_before_collision => {
+                let (safe, at) = self.safe_prefix(&current, &goal, &fingers, refused)?;
+                reasons.push(format!(
+                    "stopped before the margin or the workspace box at {:.1} % of the motion",
+                    100.0 * at
+                ));
+                goal = safe;
+            }
+            Err(refused) => return Err(refused),
+        }
 
         if reasons.is_empty() {
             return Ok(None);

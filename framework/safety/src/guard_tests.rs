@@ -435,6 +435,47 @@ fn workspace_ik_table_and_self_collisions_are_rejected() {
     let r = reject_reason(g.check(&sl, &command_to(&lower)));
     assert!(r.is_collision(), "{r:?}");
     assert!(r.to_string().contains("the table"), "{r}");
+    // With `stop_before_collision` the same command goes down to the margin and stops there.
+    let stopping = SafetyConfig {
+        stop_before_collision: true,
+        ..config()
+    };
+    let mut stop = SafetyGuard::new(m.clone(), stopping.clone()).unwrap();
+    let Verdict::Clamp { command, reason } = stop.check(&sl, &command_to(&lower)) else {
+        panic!("expected a clamp");
+    };
+    assert!(reason.contains("stopped before the margin"), "{reason}");
+    let z_stop = m.tcp_pose(&command.joint_targets).unwrap().translation.z;
+    assert!(z_stop < z_low - 0.005, "moved down: {z_low} → {z_stop}");
+    // The stopped command is one the plain guard accepts, and the next push down is refused:
+    // the robot is at the margin.
+    let at = state_at(&m, &command.joint_targets, 0.04);
+    assert!(matches!(g.check(&sl, &command), Verdict::Accept));
+    let mut further = command.joint_targets.clone();
+    further[1] += 0.05;
+    assert!(reject_reason(stop.check(&at, &command_to(&further))).is_collision());
+    // And a motion that leaves the workspace box stops inside it.
+    let mut tight_stop = SafetyGuard::new(
+        m.clone(),
+        SafetyConfig {
+            workspace: Some(WorkspaceBox { min, max }),
+            ..stopping
+        },
+    )
+    .unwrap();
+    let Verdict::Clamp { command, .. } = tight_stop.check(&s, &command_to(&down)) else {
+        panic!("expected a clamp");
+    };
+    let p = m
+        .tcp_pose(&command.joint_targets)
+        .unwrap()
+        .translation
+        .vector;
+    assert!((0..3).all(|k| p[k] >= min[k] && p[k] <= max[k]), "{p:?}");
+    assert!(
+        (p - p0).norm() > 0.2 * d.norm(),
+        "it moved: {p:?} from {p0:?}"
+    );
 
     // Self collision: find a configuration where links touch (no table, no obstacles), then
     // command a small step into it from just before the first contact on the way from READY.
@@ -629,8 +670,36 @@ impl Lcg {
 
 #[test]
 fn guard_never_accepts_a_colliding_sweep_and_accepts_clear_ones() {
+    let counts = sweep_property(scene_guard(), 10_000);
+    // Both outcomes must be well represented for the property to mean anything.
+    assert!(counts.accepted + counts.clamped > 1000, "{counts:?}");
+    assert!(counts.rejected_collision > 300, "{counts:?}");
+}
+
+#[test]
+fn commands_stopped_before_the_margin_never_collide_either() {
+    let mut config = scene_guard().config().clone();
+    config.stop_before_collision = true;
+    let guard = SafetyGuard::new(panda(), config).unwrap();
+    let counts = sweep_property(guard, 3_000);
+    let plain = sweep_property(scene_guard(), 3_000);
+    // The same commands: those the plain guard refuses for a collision part-way are now cut
+    // short and executed, and every executed path was checked densely above.
+    assert!(
+        counts.clamped > plain.clamped + 200,
+        "{counts:?} vs {plain:?}"
+    );
+    assert!(
+        counts.rejected_collision < plain.rejected_collision,
+        "{counts:?} vs {plain:?}"
+    );
+}
+
+/// Random commands from random collision-free starts in the ten-obstacle scene, each checked
+/// by `guard`: every executed path (accepted or clamped) must be clear under independent dense
+/// sampling, and every collision refusal must have a real violation on its path.
+fn sweep_property(mut guard: SafetyGuard, default_commands: usize) -> SweepCounts {
     let model = panda();
-    let mut guard = scene_guard();
     // The independent checker: the same solids and scene, asked only "do any touch?".
     let mut checker = CollisionWorld::new(&model, &ten_obstacles(), Some(0.0), 0.02);
     let limits = model.arm_limits();
@@ -645,7 +714,7 @@ fn guard_never_accepts_a_colliding_sweep_and_accepts_clear_ones() {
             let (n, s) = v.split_once(',')?;
             Some((n.parse().ok()?, s.parse().ok()?))
         })
-        .unwrap_or((10_000, 0x5afe));
+        .unwrap_or((default_commands, 0x5afe));
     let mut rng = Lcg(seed);
     let mut counts = SweepCounts::default();
     let mut starts = 0;
@@ -732,7 +801,5 @@ fn guard_never_accepts_a_colliding_sweep_and_accepts_clear_ones() {
     );
     let stats = guard.stats();
     assert_eq!(stats.accepted as usize, counts.accepted);
-    // Both outcomes must be well represented for the property to mean anything.
-    assert!(counts.accepted + counts.clamped > 1000, "{counts:?}");
-    assert!(counts.rejected_collision > 300, "{counts:?}");
+    counts
 }

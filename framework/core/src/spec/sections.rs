@@ -286,6 +286,11 @@ pub struct SafetySection {
     /// Static obstacles besides the table.
     #[serde(default)]
     pub obstacles: Vec<Obstacle>,
+    /// Cut a command whose path would break the margin or leave the workspace box at its last
+    /// safe point (the guard clamps it) instead of refusing it (the robot then holds its last
+    /// safe command). Default `false`.
+    #[serde(default)]
+    pub stop_before_collision: bool,
 }
 
 /// An axis-aligned box `{ min, max }` in the robot base frame, metres: `[safety] workspace`,

@@ -375,6 +375,11 @@ impl SimRobot {
                 b.set_angvel(Vector::ZERO, true);
             }
         }
+        // The camera ray-casts the colliders, which rapier moves with their bodies only when it
+        // steps: without this the first frame after a reset shows the robot where the previous
+        // episode left it.
+        p.bodies
+            .propagate_modified_body_positions_to_colliders(&mut p.colliders);
     }
 
     /// Before physics step `k` of `n`: kinematic links to the configuration `k/n` of the way

@@ -1,6 +1,6 @@
 #!/bin/bash
 # The runs of docs/results/learning_quality.md, in order. Release build (`cargo build --release
-# -p skil`); about 3 h on 2 cores. Reports go under $OUT.
+# -p skil`); about 5 h on 2 cores. Reports go under $OUT.
 set -euo pipefail
 SKIL=${SKIL:-target/release/skil}
 OUT=${OUT:-runs/learning_quality}
@@ -56,3 +56,39 @@ $SKIL train $G/grasp_cup_wall_lr.toml --dataset $W/data --out $W/policy_lr --max
 $SKIL eval $G/grasp_cup_wall_lr.toml --checkpoint $W/policy_lr/best.safetensors \
     --reference $W/data/reference.safetensors --split test --episodes 10 --episodes-per-instance 1 \
     --out $W/eval_lr_test
+
+# 7. Positions relative to the hand (matched and ground truth), the guard stopping at its margin,
+# noise-injected demonstrations with relative positions, and grasp_cup_wall.
+for spec in pick_mouse_ground_truth_tcp pick_mouse_tcp; do
+    $SKIL train $G/$spec.toml --dataset $D/data --out $D/$spec --max-steps 3000
+    $SKIL eval $G/$spec.toml --checkpoint $D/$spec/best.safetensors $R --split train \
+        --episodes 10 --max-steps 150 --out $D/$spec/eval_train
+    $SKIL eval $G/$spec.toml --checkpoint $D/$spec/best.safetensors $R --split test \
+        --episodes 10 --episodes-per-instance 1 --max-steps 150 --out $D/$spec/eval_test
+done
+$SKIL replay $G/pick_mouse_ground_truth_tcp.toml --checkpoint $D/pick_mouse_ground_truth_tcp/best.safetensors \
+    --dataset $D/data --episodes 4
+$SKIL replay $G/pick_mouse_ground_truth_tcp.toml --checkpoint $D/pick_mouse_ground_truth_tcp/best.safetensors \
+    --dataset $D/data --frames 1
+# The same checkpoint with [safety] stop_before_collision (an evaluation-time change).
+for split in train test; do
+    $SKIL eval $G/pick_mouse_tcp_stop.toml --checkpoint $D/pick_mouse_tcp/best.safetensors $R \
+        --allow-spec-change --split $split --episodes 10 --episodes-per-instance $([ $split = test ] && echo 1 || echo 5) \
+        --max-steps 150 --out $D/pick_mouse_tcp/stop_$split
+done
+# The failure picture: one failed episode recorded, its matched keypoints drawn.
+$SKIL eval $G/pick_mouse_tcp.toml --checkpoint $D/pick_mouse_tcp/best.safetensors $R --split train \
+    --episodes 1 --seed 10002 --max-steps 60 --record $D/rollout_tcp --out $D/rollout_tcp_eval
+$SKIL keypoints $T --dataset $D/rollout_tcp $R --episode 0 --out $D/rollout_tcp/keypoints.gif
+A=$G/pick_mouse_ground_truth_tcp_dart.toml
+$SKIL collect $A --episodes 20 --out $OUT/pick_mouse_tcp_dart/data
+$SKIL reference $A --dataset $OUT/pick_mouse_tcp_dart/data
+$SKIL train $A --dataset $OUT/pick_mouse_tcp_dart/data --out $OUT/pick_mouse_tcp_dart/policy --max-steps 3000
+$SKIL eval $A --checkpoint $OUT/pick_mouse_tcp_dart/policy/best.safetensors \
+    --reference $OUT/pick_mouse_tcp_dart/data/reference.safetensors --split train --episodes 10 \
+    --max-steps 150 --out $OUT/pick_mouse_tcp_dart/eval_train
+$SKIL reference $G/grasp_cup_wall_tcp.toml --dataset $W/data --out $W/ref_tcp
+$SKIL train $G/grasp_cup_wall_tcp.toml --dataset $W/data --out $W/policy_tcp --max-steps 3000
+$SKIL eval $G/grasp_cup_wall_tcp.toml --checkpoint $W/policy_tcp/best.safetensors \
+    --reference $W/ref_tcp/reference.safetensors --split test --episodes 10 --episodes-per-instance 1 \
+    --out $W/eval_tcp_test

@@ -361,23 +361,13 @@ impl NormEpisode {
     }
 
     fn view(&self) -> EpisodeView<'_> {
-        EpisodeView {
-            frames: self.frames,
-            descriptors: &self.descriptors,
-            states: &self.states,
-            actions: &self.actions,
-        }
+        EpisodeView::new(self.frames, &self.descriptors, &self.states, &self.actions)
     }
 }
 
 impl TrainEpisode {
     fn view(&self) -> EpisodeView<'_> {
-        EpisodeView {
-            frames: self.frames,
-            descriptors: &self.descriptors,
-            states: &self.states,
-            actions: &self.actions,
-        }
+        EpisodeView::new(self.frames, &self.descriptors, &self.states, &self.actions)
     }
 }
 
@@ -396,7 +386,16 @@ struct WindowValues {
     actions: Vec<f32>,
 }
 
-impl EpisodeView<'_> {
+impl<'a> EpisodeView<'a> {
+    fn new(frames: usize, descriptors: &'a [f32], states: &'a [f32], actions: &'a [f32]) -> Self {
+        Self {
+            frames,
+            descriptors,
+            states,
+            actions,
+        }
+    }
+
     /// Frame `start + i` of the window, clamped into the episode (padding repeats the first or
     /// last frame).
     fn frame(&self, start: i64, i: usize) -> usize {

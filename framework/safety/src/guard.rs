@@ -422,12 +422,7 @@ impl SafetyGuard {
             if at < 0.01 {
                 return Err(refused);
             }
-            let prefix: Vec<f64> = from
-                .iter()
-                .zip(to)
-                .zip(fingers)
-                .map(|((a, b), f)| if *f { *b } else { a + at * (b - a) })
-                .collect();
+            let prefix = partial_motion(from, to, fingers, at);
             match self.sweep(from, &prefix) {
                 Ok(()) => return Ok((prefix, at)),
                 Err(e) => refused = e,
@@ -554,14 +549,7 @@ impl SafetyGuard {
             .iter()
             .map(|j| m.gripper().is_some_and(|g| g.joints.contains(j)))
             .collect();
-        let scaled = |alpha: f64| -> Vec<f64> {
-            current
-                .iter()
-                .zip(&target)
-                .zip(&fingers)
-                .map(|((a, b), f)| if *f { *b } else { a + alpha * (b - a) })
-                .collect()
-        };
+        let scaled = |alpha: f64| partial_motion(&current, &target, &fingers, alpha);
         let mut goal = if alpha < 1.0 {
             reasons.push(format!(
                 "joint speed limit: motion scaled to {:.1} %",
@@ -634,6 +622,17 @@ impl SafetyGuard {
         };
         Ok(Some((safe, reasons.join("; "))))
     }
+}
+
+/// The configuration `alpha` of the way from `from` to `to` for the arm and hand joints, with the
+/// fingers (`fingers[i]`) at their targets: how the guard shortens a motion, for a speed limit or
+/// to stop before the margin.
+fn partial_motion(from: &[f64], to: &[f64], fingers: &[bool], alpha: f64) -> Vec<f64> {
+    from.iter()
+        .zip(to)
+        .zip(fingers)
+        .map(|((a, b), f)| if *f { *b } else { a + alpha * (b - a) })
+        .collect()
 }
 
 impl CommandGuard for SafetyGuard {

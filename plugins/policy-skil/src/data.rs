@@ -267,6 +267,21 @@ impl PolicyNormalizer {
         }
     }
 
+    /// Normalises descriptors, states and actions of training data in place, whose dimensions
+    /// were checked against `config` (so normalising cannot fail; NaN stays NaN for the batch
+    /// check).
+    fn normalize_checked(
+        &self,
+        config: &SkilPolicyConfig,
+        descriptors: &mut [f32],
+        states: &mut [f32],
+        actions: &mut [f32],
+    ) {
+        self.normalize_descriptors(config.token_dim(), descriptors);
+        let _ = self.state.normalize_in_place(states);
+        let _ = self.action.normalize_in_place(actions);
+    }
+
     /// Normalises states (last axis S) in place.
     pub fn normalize_states(&self, values: &mut [f32]) -> Result<(), PolicyError> {
         Ok(self.state.normalize_in_place(values)?)
@@ -346,10 +361,7 @@ impl NormEpisode {
         let mut states = e.states.clone();
         let mut actions = e.actions.clone();
         if !config.tcp_relative() {
-            norm.normalize_descriptors(config.token_dim(), &mut descriptors);
-            // Dimensions were checked, so these cannot fail; NaN stays NaN for the batch check.
-            let _ = norm.state.normalize_in_place(&mut states);
-            let _ = norm.action.normalize_in_place(&mut actions);
+            norm.normalize_checked(config, &mut descriptors, &mut states, &mut actions);
         }
         Self {
             label: e.label.clone(),
@@ -442,10 +454,12 @@ impl WindowValues {
     }
 
     fn normalize(&mut self, config: &SkilPolicyConfig, norm: &PolicyNormalizer) {
-        norm.normalize_descriptors(config.token_dim(), &mut self.descriptors);
-        // Dimensions were checked, so these cannot fail; NaN stays NaN for the batch check.
-        let _ = norm.state.normalize_in_place(&mut self.states);
-        let _ = norm.action.normalize_in_place(&mut self.actions);
+        norm.normalize_checked(
+            config,
+            &mut self.descriptors,
+            &mut self.states,
+            &mut self.actions,
+        );
     }
 }
 

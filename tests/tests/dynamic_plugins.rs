@@ -357,6 +357,7 @@ fn frame(state: &[f32], stamp: f64) -> ObsFrame {
         descriptors: None,
         robot_state: state.to_vec(),
         stamp,
+        camera: None,
     }
 }
 

@@ -104,6 +104,9 @@ impl Session {
             descriptors,
             robot_state: request.state.clone(),
             stamp: request.time,
+            // The wire's camera observation feeds perception only; image policies are not
+            // served over the bridge yet.
+            camera: None,
         });
         let t1 = Instant::now();
         let chunk = self

@@ -15,6 +15,7 @@
 //! the last value (the gripper width).
 
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use anyhow::Context;
 use serde::Serialize;
@@ -23,7 +24,7 @@ use skil_dataset::Dataset;
 
 use crate::Pipeline;
 use crate::describe::descriptors;
-use crate::eval::{load_policy, reads_descriptors};
+use crate::eval::{load_policy, reads_camera, reads_descriptors};
 use crate::spec::{dt, extractor, load_reference, load_spec, reference_path};
 
 /// Parts of an episode in [`ReplayReport::by_phase`].
@@ -215,6 +216,7 @@ pub fn replay(pipeline: &Pipeline, args: &ReplayOptions) -> anyhow::Result<Repla
     let checkpoint = crate::checkpoint_compat::check(pipeline, &spec, &args.checkpoint, false)?;
     let mut policy = load_policy(pipeline, &spec, &checkpoint)?;
     let horizon = policy.info().obs_horizon;
+    let camera = reads_camera(pipeline, &plugin);
     let step = dt(&spec);
     let count = args.episodes.unwrap_or(data.len()).min(data.len());
     let mut samples: Vec<Sample> = Vec::new();
@@ -228,10 +230,16 @@ pub fn replay(pipeline: &Pipeline, args: &ReplayOptions) -> anyhow::Result<Repla
         let mut window = ObsWindow::new(horizon);
         let mut of_episode = Vec::with_capacity(frames);
         for t in 0..replayed {
+            let camera = if camera {
+                Some(Arc::new(data.camera_frame(index, &episode, t, step)?))
+            } else {
+                None
+            };
             window.push(ObsFrame {
                 descriptors: cache.as_ref().map(|c| c.episodes()[index].frame(t)),
                 robot_state: episode.state_at(t).to_vec(),
                 stamp: t as f64 * step,
+                camera,
             });
             let chunk = policy
                 .act(&window)

@@ -15,8 +15,8 @@
 //! Replies of an earlier episode are recognised by their episode number and dropped.
 
 use std::collections::VecDeque;
-use std::sync::Mutex;
 use std::sync::mpsc::{self, Receiver, Sender};
+use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Instant;
 
@@ -33,7 +33,7 @@ use crate::state::Perception;
 pub(crate) struct RawObservation {
     pub tick: u64,
     pub stamp: f64,
-    pub frame: Option<CameraFrame>,
+    pub frame: Option<Arc<CameraFrame>>,
     pub state: RobotState,
 }
 
@@ -231,6 +231,7 @@ fn act(
             descriptors,
             robot_state: obs.state.vector(),
             stamp: obs.stamp,
+            camera: obs.frame.clone(),
         });
         window.set_latest_state(obs.state.clone());
     }

@@ -450,7 +450,7 @@ impl Runtime {
     pub fn latest_frame(&self) -> Option<&skil_core::types::CameraFrame> {
         self.world
             .get::<LatestFrame>(self.camera)
-            .and_then(|f| f.0.as_ref())
+            .and_then(|f| f.0.as_deref())
     }
     /// The command that passed the guard in the last tick.
     pub fn last_command(&self) -> Option<&skil_core::types::Command> {

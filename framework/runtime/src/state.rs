@@ -1,7 +1,7 @@
 //! Components a host fills and reads, and the resources of a run.
 
 use std::collections::VecDeque;
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 use bevy_ecs::component::Component;
 use bevy_ecs::resource::Resource;
@@ -26,8 +26,10 @@ pub struct CameraEntity;
 pub struct SensedState(pub RobotState);
 
 /// The latest camera frame. Filled in `Sense` by the environment, or by a host simulator.
+/// Shared ([`Arc`]): the observation window and the inference worker hold it without copying
+/// the images.
 #[derive(Component, Debug, Clone, Default, PartialEq)]
-pub struct LatestFrame(pub Option<CameraFrame>);
+pub struct LatestFrame(pub Option<Arc<CameraFrame>>);
 
 /// The command that passed the guard this tick; a host reads it after `Guard` (e.g. in `Act` or
 /// `Step`).

@@ -1,6 +1,7 @@
 //! The framework's systems, one per stage of the tick. Each does nothing when the plugin it
 //! drives is absent, so a host can provide that part itself.
 
+use std::sync::Arc;
 use std::time::Instant;
 
 use bevy_ecs::prelude::*;
@@ -57,7 +58,7 @@ pub(super) fn sense_camera(
     match env.get().render() {
         Ok(mut f) => {
             f.stamp = clock.time;
-            frame.0 = Some(f);
+            frame.0 = Some(Arc::new(f));
         }
         Err(e) => fault(&mut faults, SkilSet::Sense, format!("camera render: {e}")),
     }
@@ -107,7 +108,7 @@ pub(super) fn decide(
     policy: Option<ResMut<PolicyPlugin>>,
     robot: Option<ResMut<RobotPlugin>>,
     mut robots: Query<DecideRobot<'_>, With<RobotEntity>>,
-    cameras: Query<&LatestDescriptors, With<CameraEntity>>,
+    cameras: Query<(&LatestFrame, &LatestDescriptors), With<CameraEntity>>,
     mut obs: ResMut<Observations>,
     mut queue: ResMut<ActionQueue>,
     episode: Res<Episode>,
@@ -122,10 +123,12 @@ pub(super) fn decide(
     if !running(&episode) {
         return;
     }
+    let camera = cameras.single().ok();
     obs.0.push(ObsFrame {
-        descriptors: cameras.single().ok().and_then(|d| d.0.clone()),
+        descriptors: camera.and_then(|(_, d)| d.0.clone()),
         robot_state: state.0.vector(),
         stamp: clock.time,
+        camera: camera.and_then(|(f, _)| f.0.clone()),
     });
     obs.0.set_latest_state(state.0.clone());
     if queue.0.is_empty()

@@ -47,6 +47,7 @@ fn frames() -> Vec<ObsFrame> {
             ),
             robot_state: vec![0.1; S],
             stamp: t as f64,
+            camera: None,
         })
         .collect()
 }

@@ -142,6 +142,7 @@ fn frame(desc: Vec<f32>, state: [f32; 2], stamp: f64) -> ObsFrame {
         descriptors: Some(DescriptorFrame::from_raw(N, desc).expect("descriptors")),
         robot_state: state.to_vec(),
         stamp,
+        camera: None,
     }
 }
 
@@ -409,6 +410,7 @@ fn bad_inputs_are_errors_that_name_them() {
         descriptors: Some(DescriptorFrame::from_raw(3, vec![0.0; 18]).expect("d")),
         robot_state: vec![0.0; S],
         stamp: 0.0,
+        camera: None,
     });
     let err = p.act(&w).expect_err("keypoints");
     assert!(err.to_string().contains("[5, 8]"), "{err}");
@@ -419,6 +421,7 @@ fn bad_inputs_are_errors_that_name_them() {
         descriptors: None,
         robot_state: vec![0.0; S],
         stamp: 0.0,
+        camera: None,
     });
     assert!(p.act(&w).is_err());
     // Episode arrays of the wrong size.

@@ -114,6 +114,7 @@ fn frame(
         ),
         robot_state: (0..3).map(|k| state[k] + shift[k]).collect(),
         stamp,
+        camera: None,
     }
 }
 

@@ -1,8 +1,9 @@
 //! The observation window a policy acts on.
 
 use std::collections::VecDeque;
+use std::sync::Arc;
 
-use super::{DescriptorFrame, RobotState};
+use super::{CameraFrame, DescriptorFrame, RobotState};
 
 /// What the policy sees of one control tick.
 #[derive(Debug, Clone, PartialEq)]
@@ -13,6 +14,10 @@ pub struct ObsFrame {
     pub robot_state: Vec<f32>,
     /// Time of the tick in seconds since the start of the episode.
     pub stamp: f64,
+    /// The tick's camera capture, for policies that read images or depth (Diffusion Policy,
+    /// DP3); `None` where the host has no camera or does not pass frames (the C ABI does not).
+    /// Shared, so that a window of frames costs no copies of the images.
+    pub camera: Option<Arc<CameraFrame>>,
 }
 
 /// The last `T_o` observation frames, oldest first.
@@ -94,6 +99,7 @@ mod tests {
             descriptors: None,
             robot_state: vec![t as f32],
             stamp: t,
+            camera: None,
         }
     }
 

@@ -480,6 +480,15 @@ pub fn reads_descriptors(pipeline: &Pipeline, plugin: &str) -> bool {
         .is_none_or(|t| t.needs().contains(DatasetNeeds::DESCRIPTORS))
 }
 
+/// Whether the policy plugin reads camera frames (images or point clouds) in its observation
+/// window; a plugin that is not a trainable policy is given none.
+pub fn reads_camera(pipeline: &Pipeline, plugin: &str) -> bool {
+    pipeline.trainables().get(plugin).is_some_and(|t| {
+        let needs = t.needs();
+        needs.contains(DatasetNeeds::IMAGES) || needs.contains(DatasetNeeds::POINT_CLOUDS)
+    })
+}
+
 /// The runtime that evaluates a checkpoint: the spec's robot and guard, the simulator (when
 /// `[task] environment` names none), keypoint perception with `reference` (default: the
 /// task's run folder) when the policy reads descriptors, and the `[policy]` plugin loading

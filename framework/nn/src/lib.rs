@@ -12,13 +12,16 @@
 //! - [`MinMaxNormalizer`]: Diffusion Policy's "limits" normaliser, serialisable with serde.
 //! - [`OptimizerConfig`] and [`CosineWarmup`]: AdamW with a cosine learning-rate schedule with
 //!   linear warm-up (diffusers' `get_cosine_schedule_with_warmup`).
+//! - [`ResNetEncoder`] and [`SpatialSoftmax`]: Diffusion Policy's image encoder — a ResNet-18
+//!   layout with GroupNorm, trained from scratch — and its robomimic pooling.
 //! - [`params`]: the burn-facing half of SKIL's tensor I/O — exporting and loading a module's
 //!   parameters by name in PyTorch layouts, from a name → tensor map or from any source that
 //!   maps module paths to a file's names ([`params::load_params_from`]); the files themselves
 //!   are read and written by skil-tensor-io.
 //!
-//! Every block is checked against an independent NumPy implementation
-//! (`scripts/make_fixtures.py`, fixtures under `tests/fixtures/`).
+//! Every block is checked against an independent implementation: NumPy
+//! (`scripts/make_fixtures.py`, fixtures under `tests/fixtures/`), or, for the image encoder,
+//! direct loops in `tests/image_encoder.rs`.
 
 #![warn(missing_docs)]
 
@@ -27,10 +30,13 @@ mod dropout;
 mod ema;
 mod encoder;
 mod error;
+mod init_lock;
 mod normalizer;
 mod optim;
 pub mod params;
+mod resnet;
 mod schedule;
+mod spatial_softmax;
 mod unet;
 
 pub use conv::conv1d_gemm;
@@ -41,9 +47,12 @@ pub use encoder::{
     keep_mask_from_float, sinusoidal_positions,
 };
 pub use error::NnError;
+pub use init_lock::init_lock;
 pub use normalizer::MinMaxNormalizer;
 pub use optim::{CosineWarmup, OptimizerConfig};
+pub use resnet::{BasicBlock, CHANNELS_PER_GROUP, ResNetEncoder, ResNetEncoderConfig};
 pub use schedule::{BetaSchedule, DdimSampler, DdpmSchedule, DdpmScheduleConfig, PredictionType};
+pub use spatial_softmax::{SpatialSoftmax, SpatialSoftmaxConfig};
 pub use unet::{
     ConditionalResidualBlock1D, ConditionalUnet1D, ConditionalUnet1DConfig, Conv1dBlock,
     DiffusionStepEncoder, DownLevel, UpLevel, mish, timestep_embedding,

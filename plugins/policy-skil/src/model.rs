@@ -1,20 +1,12 @@
 //! The SKIL network: per-frame keypoint encoder → fusion MLP over the observation window and the
 //! robot state → global condition of Diffusion Policy's 1D U-Net over the prediction horizon.
 
-use std::sync::Mutex;
-
 use burn::module::{Module, ModuleMapper, ModuleVisitor, Param, ParamId};
 use burn::nn::{Linear, LinearConfig};
 use burn::tensor::{Bool, Device, Tensor, TensorData};
 use skil_nn::{ConditionalUnet1D, DdimSampler, DdpmSchedule, DropoutStream, KeypointEncoder, mish};
 
 use crate::{PolicyError, SkilPolicyConfig};
-
-/// burn's CPU backend keeps one process-wide RNG, which burn's initialisers draw from. Seeding
-/// it and initialising a network ([`SkilModel::init`]) holds this lock, so concurrent
-/// initialisations in one process stay reproducible. Dropout does not use it: its masks come
-/// from a [`DropoutStream`] the trainer passes to [`SkilModel::loss`].
-pub(crate) static DEVICE_RNG: Mutex<()> = Mutex::new(());
 
 /// The SKIL policy network (paper, "Policy Module"), as module paths in checkpoints:
 /// `encoder.*`, `fusion_1.*`, `fusion_2.*`, `unet.*`.
@@ -74,7 +66,9 @@ impl SkilModel {
         config.validate()?;
         let fusion_in = config.obs_horizon * (config.d_model + config.state_dim);
         let model = {
-            let _guard = DEVICE_RNG.lock().unwrap_or_else(|e| e.into_inner());
+            // burn's initialisers draw from its process-wide generator (see `skil_nn::init_lock`).
+            // Dropout does not: its masks come from the trainer's `DropoutStream`.
+            let _guard = skil_nn::init_lock();
             device.seed(seed);
             let model = Self {
                 encoder: config.encoder_config().init(device)?,

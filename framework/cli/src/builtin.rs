@@ -16,12 +16,14 @@ pub fn registry() -> PluginResult<Registry> {
     skil_sim::register(&registry)?;
     skil_bridge::register(&registry)?;
     skil_policy_skil::register(&registry)?;
+    skil_policy_dp::register(&registry)?;
     Ok(registry)
 }
 
-/// The built-in trainable policies (`skil`).
+/// The built-in trainable policies (`skil`, `dp`).
 pub fn trainables() -> anyhow::Result<TrainableRegistry> {
     let mut trainables = TrainableRegistry::new();
     skil_policy_skil::register_trainable(&mut trainables)?;
+    skil_policy_dp::register_trainable(&mut trainables)?;
     Ok(trainables)
 }

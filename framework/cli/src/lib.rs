@@ -50,8 +50,9 @@ enum Command {
     /// Write the simulator camera's first frame of a task (RGB, depth, segmentation PNGs) and,
     /// with `--episode`, a GIF of an expert episode.
     Render(commands::render::Args),
-    /// Train the SKIL policy on a dataset (descriptors are computed and cached first), with
-    /// checkpoints, the best-validation EMA weights, `--resume` and a loss curve.
+    /// Train the spec's policy (`[policy] plugin`: `skil`, or the `dp` image baseline) on a
+    /// dataset (for SKIL, descriptors are computed and cached first), with checkpoints, the
+    /// best-validation EMA weights, `--resume` and a loss curve.
     Train(commands::train::Args),
     /// Run a trained policy in the simulator and write a report: success per split with a 95 %
     /// interval, steps, guard interventions, per-stage latency.

@@ -165,6 +165,90 @@ fn run_trains_and_evaluates_one_episode_and_bench_times_it() {
     }
 }
 
+/// The image baseline through the same commands: `skil run` collects, skips the reference and
+/// the descriptors (the policy reads images), trains on the dataset's frames and evaluates with
+/// the camera frames the runtime passes; `replay` rebuilds the frames from the dataset, and
+/// `bench` times the policy alone.
+#[test]
+fn the_image_baseline_runs_through_the_same_commands_without_keypoints() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let spec_s = "tasks/baselines/button_press_dp.toml".to_string();
+    let out = dir.path().join("run");
+    let o = skil(&[
+        "run",
+        &spec_s,
+        "--out",
+        &out.display().to_string(),
+        "--demos",
+        "2",
+        "--max-steps",
+        "5",
+        "--eval-episodes",
+        "1",
+        "--eval-max-steps",
+        "12",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let data = out.join("data");
+    assert!(
+        data.join("policy/best.safetensors").is_file(),
+        "{}",
+        text(&o)
+    );
+    assert!(
+        !data.join("reference.safetensors").exists(),
+        "a policy that reads images needs no reference\n{}",
+        text(&o)
+    );
+    let report = json(&out.join("eval/report.json"));
+    let episodes = report["episodes"].as_array().expect("episodes");
+    assert_eq!(episodes.len(), 1, "{report}");
+    let end = episodes[0]["end"].as_str().expect("end");
+    // Five steps do not press the button; the policy must act on every tick without a fault.
+    assert!(
+        ["success", "timeout", "failed"].contains(&end),
+        "episode ended with {end}: {report}"
+    );
+    assert_eq!(episodes[0]["steps"].as_u64(), Some(12), "{report}");
+
+    let checkpoint = data.join("policy/best.safetensors").display().to_string();
+    let replay_md = dir.path().join("replay.md");
+    let o = skil(&[
+        "replay",
+        &spec_s,
+        "--checkpoint",
+        &checkpoint,
+        "--dataset",
+        &data.display().to_string(),
+        "--episodes",
+        "1",
+        "--out",
+        &replay_md.display().to_string(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let r = json(&replay_md.with_extension("json"));
+    assert!(r["all"]["frames"].as_u64().unwrap_or(0) > 0, "{r}");
+
+    let bench_json = dir.path().join("bench.json");
+    let o = skil(&[
+        "bench",
+        &spec_s,
+        "--checkpoint",
+        &checkpoint,
+        "--ticks",
+        "3",
+        "--iters",
+        "2",
+        "--json",
+        &bench_json.display().to_string(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let b = json(&bench_json);
+    let inference = b["inference"].as_array().expect("inference");
+    assert_eq!(inference.len(), 1, "{b}");
+    assert_eq!(inference[0]["samples"], 1, "{b}");
+}
+
 #[test]
 fn bench_without_a_checkpoint_says_how_to_make_one() {
     let dir = tempfile::tempdir().expect("tempdir");

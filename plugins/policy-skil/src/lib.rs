@@ -36,7 +36,8 @@ pub use model::SkilModel;
 pub use plot::{render_loss_curve, write_loss_curve};
 pub use policy::{PLUGIN_NAME, SkilPolicy, median_over_samples, register};
 pub use train::{
-    BEST_CHECKPOINT, LAST_CHECKPOINT, LOSS_CURVE, Progress, TrainOptions, TrainReport, train,
+    BEST_CHECKPOINT, LAST_CHECKPOINT, LOSS_CURVE, Progress, TrainOptions, TrainReport,
+    first_difference, mix, split, train,
 };
 pub use train_state::{LossRecord, TrainSettings, TrainState};
 pub use trainable::{SkilTrainable, register_trainable, spec_config};

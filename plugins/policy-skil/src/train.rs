@@ -116,16 +116,16 @@ const STREAM_DROPOUT: u64 = 5;
 const STREAM_VAL: u64 = 6;
 
 /// A 64-bit seed for `(seed, stream, index)` (SplitMix64's finaliser over a combination).
-pub(crate) fn mix(seed: u64, stream: u64, index: u64) -> u64 {
+pub fn mix(seed: u64, stream: u64, index: u64) -> u64 {
     skil_core::rng::mix64(
         seed ^ stream.wrapping_mul(skil_core::rng::GOLDEN_GAMMA)
             ^ index.wrapping_mul(0xD1B5_4A32_D192_ED03).rotate_left(17),
     )
 }
 
-/// Episode indices of the validation split: a seeded choice of round(fraction · E) episodes,
-/// at least 1 when fraction > 0 and E ≥ 2, at most E − 1.
-fn split(count: usize, fraction: f64, seed: u64) -> (Vec<usize>, Vec<usize>) {
+/// Episode indices `(training, validation)`: the validation split is a seeded choice of
+/// round(fraction · E) episodes, at least 1 when fraction > 0 and E ≥ 2, at most E − 1.
+pub fn split(count: usize, fraction: f64, seed: u64) -> (Vec<usize>, Vec<usize>) {
     let mut idx: Vec<usize> = (0..count).collect();
     let n_val = if count < 2 || fraction <= 0.0 {
         0
@@ -540,7 +540,8 @@ fn best_path_if_exists(p: &Path) -> Option<PathBuf> {
     p.exists().then(|| p.to_path_buf())
 }
 
-fn first_difference(a: &TrainSettings, b: &TrainSettings) -> Option<(String, String, String)> {
+/// The first setting in which two runs differ, as `(name, a's, b's)` (resume checks).
+pub fn first_difference(a: &TrainSettings, b: &TrainSettings) -> Option<(String, String, String)> {
     let a = serde_json::to_value(a).ok()?;
     let b = serde_json::to_value(b).ok()?;
     let (a, b) = (a.as_object()?, b.as_object()?);

@@ -50,7 +50,8 @@ impl TrainSettings {
         }
     }
 
-    pub(crate) fn validate(&self) -> Result<(), PolicyError> {
+    /// Checks the settings; the error names the `[policy.train]` key.
+    pub fn validate(&self) -> Result<(), PolicyError> {
         let fail = |field: &str, message: String| {
             Err(PolicyError::Config {
                 field: format!("policy.train.{field}"),

@@ -11,7 +11,7 @@ use skil_pipeline::{Pipeline, TrainOptions};
 /// Arguments of `skil train`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Task spec (TOML) with `[features]`, `[keypoints]` and `[policy]`.
+    /// Task spec (TOML) with `[policy]` (and `[features]`, `[keypoints]` for a keypoint policy).
     #[arg(value_name = "SPEC")]
     spec: PathBuf,
     /// The dataset (from `skil collect`).

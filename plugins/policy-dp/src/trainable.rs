@@ -1,0 +1,200 @@
+//! The image Diffusion Policy as a trainable policy of the pipeline: its configuration from the
+//! spec's `[policy]` section, training on the dataset's camera images, checkpoint checks
+//! against a spec, and the policy `skil bench` times alone.
+
+use std::path::Path;
+
+use anyhow::Context;
+use skil_core::plugin::{Registry, kind};
+use skil_core::spec::{PolicySection, TaskSpec};
+use skil_core::types::RgbImage;
+use skil_policy_skil::TrainSettings;
+use skil_trainable::{
+    CheckpointFit, DatasetNeeds, InferenceVariant, PolicyTrainer, TrainRun, TrainSummary,
+    TrainablePolicy, TrainableRegistry, TrainerSetup, TrainingData,
+};
+
+use crate::train::{
+    BEST_CHECKPOINT, DpEpisode, DpTrainOptions, LAST_CHECKPOINT, LOSS_CURVE, train,
+};
+use crate::{DpCheckpoint, DpPolicy, DpPolicyConfig, EVAL_OVERRIDES, PLUGIN_NAME};
+
+/// The configuration `[policy]` describes for a robot of state S and action A: the preset
+/// (default `cpu`), the horizons, then `[policy.params]`.
+pub fn spec_config(
+    policy: &PolicySection,
+    state_dim: usize,
+    action_dim: usize,
+) -> anyhow::Result<DpPolicyConfig> {
+    let config = DpPolicyConfig::preset(
+        policy.preset.as_deref().unwrap_or("cpu"),
+        state_dim,
+        action_dim,
+    )?
+    .with_horizons(
+        policy.obs_horizon,
+        policy.prediction_horizon,
+        policy.action_horizon,
+    )
+    .apply_params(&policy.params, "policy.params")?;
+    config.validate()?;
+    Ok(config)
+}
+
+/// Diffusion Policy with images for the pipeline: reads camera images and trajectories, writes
+/// `best.safetensors`, `last.safetensors` and `loss.png`.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct DpTrainable;
+
+/// Adds the image Diffusion Policy (plugin `dp`) to the trainable policies.
+pub fn register_trainable(trainables: &mut TrainableRegistry) -> anyhow::Result<()> {
+    trainables.register(DpTrainable)
+}
+
+impl TrainablePolicy for DpTrainable {
+    fn plugin(&self) -> &str {
+        PLUGIN_NAME
+    }
+
+    fn needs(&self) -> DatasetNeeds {
+        DatasetNeeds::IMAGES | DatasetNeeds::TRAJECTORIES
+    }
+
+    fn best_checkpoint(&self) -> &str {
+        BEST_CHECKPOINT
+    }
+
+    fn last_checkpoint(&self) -> &str {
+        LAST_CHECKPOINT
+    }
+
+    fn output_files(&self) -> Vec<String> {
+        [BEST_CHECKPOINT, LAST_CHECKPOINT, LOSS_CURVE]
+            .map(String::from)
+            .to_vec()
+    }
+
+    fn trainer(&self, setup: &TrainerSetup<'_>) -> anyhow::Result<Box<dyn PolicyTrainer>> {
+        let config = spec_config(setup.policy, setup.state_dim, setup.action_dim)?;
+        let train_spec = setup
+            .policy
+            .train
+            .clone()
+            .context("the spec has no [policy.train] section")?;
+        let mut settings = TrainSettings::from_spec(&train_spec, setup.spec.task.seed);
+        settings.max_steps = setup.max_steps;
+        Ok(Box::new(DpTrainer { config, settings }))
+    }
+
+    fn check_checkpoint(
+        &self,
+        spec: &TaskSpec,
+        registry: &Registry,
+        path: &Path,
+    ) -> anyhow::Result<CheckpointFit> {
+        let policy = spec
+            .policy
+            .as_ref()
+            .context("the spec has no [policy] section")?;
+        let ckpt = DpCheckpoint::read(path)?;
+        let robot_name = spec.plugin_name(&spec.robot.plugin);
+        let robot = registry
+            .create::<kind::RobotKind>(&robot_name, &spec.robot.params)
+            .map_err(|e| spec.error_at("robot.plugin", e.to_string()))?
+            .info();
+        let expected = spec_config(policy, robot.state_dim, robot.action_dim)
+            .with_context(|| format!("the policy configuration of {}", spec.path().display()))?;
+        if let Some((field, ours, theirs)) =
+            expected.first_difference_except(&ckpt.meta.config, &EVAL_OVERRIDES)
+        {
+            anyhow::bail!(
+                "checkpoint {}: `{field}` is {theirs} in the checkpoint but {ours} in {} ([policy] / \
+                 [policy.params], robot `{robot_name}`): it was trained for another task or policy configuration",
+                path.display(),
+                spec.path().display(),
+            );
+        }
+        let mut factory_params = toml::Table::new();
+        for (key, value) in [
+            ("state_dim", expected.state_dim),
+            ("action_dim", expected.action_dim),
+            ("obs_horizon", expected.obs_horizon),
+            ("prediction_horizon", expected.prediction_horizon),
+            ("action_horizon", expected.action_horizon),
+        ] {
+            factory_params.insert(key.into(), toml::Value::Integer(value as i64));
+        }
+        Ok(CheckpointFit {
+            factory_params,
+            spec_hash: ckpt.meta.spec_hash.clone(),
+        })
+    }
+
+    fn recorded_spec_hash(&self, checkpoint: &Path) -> anyhow::Result<Option<String>> {
+        Ok(DpCheckpoint::read(checkpoint)?.meta.spec_hash)
+    }
+
+    fn inference_variants(&self, checkpoint: &Path) -> anyhow::Result<Vec<InferenceVariant>> {
+        let ckpt = DpCheckpoint::read(checkpoint)?;
+        Ok(vec![InferenceVariant {
+            samples: 1,
+            ddim_steps: ckpt.meta.config.inference_steps,
+            policy: Box::new(DpPolicy::from_checkpoint(&ckpt)?),
+        }])
+    }
+}
+
+/// The trainer of one spec and dataset.
+struct DpTrainer {
+    config: DpPolicyConfig,
+    settings: TrainSettings,
+}
+
+impl PolicyTrainer for DpTrainer {
+    fn train(&mut self, data: TrainingData<'_>, run: TrainRun<'_>) -> anyhow::Result<TrainSummary> {
+        let mut episodes = Vec::with_capacity(data.episodes.len());
+        // `data.episodes[i]` is the dataset's episode i.
+        for (i, e) in data.episodes.into_iter().enumerate() {
+            let raw = data.dataset.load_episode(i)?;
+            let (w, h) = (raw.width(), raw.height());
+            let size = w as usize * h as usize * 3;
+            let frames = raw
+                .rgb()
+                .chunks_exact(size)
+                .map(|px| RgbImage::from_raw(w, h, px.to_vec()))
+                .collect::<Result<Vec<_>, _>>()
+                .with_context(|| format!("{}: camera images", e.label))?;
+            episodes.push(DpEpisode::new(
+                e.label,
+                &frames,
+                e.states,
+                e.actions,
+                &self.config,
+            )?);
+        }
+        let report = train(
+            &self.config,
+            &self.settings,
+            episodes,
+            DpTrainOptions {
+                out_dir: run.out.to_path_buf(),
+                resume: run.resume,
+                spec_hash: Some(run.spec_hash),
+                progress: Some(run.progress),
+            },
+        )?;
+        Ok(TrainSummary {
+            steps: report.steps,
+            total_steps: report.total_steps,
+            last_loss: f64::from(report.last_loss),
+            best_val: report.best_val.map(|(l, s)| (f64::from(l), s)),
+            train_episodes: report.train_episodes,
+            val_episodes: report.val_episodes,
+            best_checkpoint: report
+                .best_checkpoint
+                .exists()
+                .then_some(report.best_checkpoint),
+            last_checkpoint: report.last_checkpoint,
+        })
+    }
+}

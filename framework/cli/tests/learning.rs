@@ -165,12 +165,12 @@ fn run_trains_and_evaluates_one_episode_and_bench_times_it() {
     }
 }
 
-/// The image baseline through the same commands: `skil run` collects, skips the reference and
-/// the descriptors (the policy reads images), trains on the dataset's frames and evaluates with
-/// the camera frames the runtime passes; `replay` rebuilds the frames from the dataset, and
-/// `bench` times the policy alone.
+/// The baselines through the same commands: `skil run` collects, skips the reference and the
+/// descriptors (the policies read images or depth), trains on the dataset's frames and
+/// evaluates with the camera frames the runtime passes; `replay` rebuilds the frames from the
+/// dataset, and `bench` times the policy alone.
 #[test]
-fn the_image_baseline_runs_through_the_same_commands_without_keypoints() {
+fn the_baselines_run_through_the_same_commands_without_keypoints() {
     let dir = tempfile::tempdir().expect("tempdir");
     let spec_s = "tasks/baselines/button_press_dp.toml".to_string();
     let out = dir.path().join("run");
@@ -247,6 +247,28 @@ fn the_image_baseline_runs_through_the_same_commands_without_keypoints() {
     let inference = b["inference"].as_array().expect("inference");
     assert_eq!(inference.len(), 1, "{b}");
     assert_eq!(inference[0]["samples"], 1, "{b}");
+
+    // The point-cloud baseline on the same scene: clouds from the dataset's depth at training,
+    // from the runtime's camera frames at evaluation.
+    let out3 = dir.path().join("run3");
+    let o = skil(&[
+        "run",
+        "tasks/baselines/button_press_dp3.toml",
+        "--out",
+        &out3.display().to_string(),
+        "--demos",
+        "2",
+        "--max-steps",
+        "5",
+        "--eval-episodes",
+        "1",
+        "--eval-max-steps",
+        "12",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let report = json(&out3.join("eval/report.json"));
+    let episodes = report["episodes"].as_array().expect("episodes");
+    assert_eq!(episodes[0]["steps"].as_u64(), Some(12), "{report}");
 }
 
 #[test]

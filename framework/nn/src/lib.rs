@@ -13,7 +13,8 @@
 //! - [`OptimizerConfig`] and [`CosineWarmup`]: AdamW with a cosine learning-rate schedule with
 //!   linear warm-up (diffusers' `get_cosine_schedule_with_warmup`).
 //! - [`ResNetEncoder`] and [`SpatialSoftmax`]: Diffusion Policy's image encoder — a ResNet-18
-//!   layout with GroupNorm, trained from scratch — and its robomimic pooling.
+//!   layout with GroupNorm, trained from scratch — and its robomimic pooling;
+//!   [`PointEncoder`]: 3D Diffusion Policy's point-cloud encoder.
 //! - [`params`]: the burn-facing half of SKIL's tensor I/O — exporting and loading a module's
 //!   parameters by name in PyTorch layouts, from a name → tensor map or from any source that
 //!   maps module paths to a file's names ([`params::load_params_from`]); the files themselves
@@ -21,7 +22,7 @@
 //!
 //! Every block is checked against an independent implementation: NumPy
 //! (`scripts/make_fixtures.py`, fixtures under `tests/fixtures/`), or, for the image encoder,
-//! direct loops in `tests/image_encoder.rs`.
+//! direct loops in `tests/observation_encoders.rs`.
 
 #![warn(missing_docs)]
 
@@ -34,6 +35,7 @@ mod init_lock;
 mod normalizer;
 mod optim;
 pub mod params;
+mod point_encoder;
 mod resnet;
 mod schedule;
 mod spatial_softmax;
@@ -50,6 +52,7 @@ pub use error::NnError;
 pub use init_lock::init_lock;
 pub use normalizer::MinMaxNormalizer;
 pub use optim::{CosineWarmup, OptimizerConfig};
+pub use point_encoder::{PointEncoder, PointEncoderConfig, PointLayer};
 pub use resnet::{BasicBlock, CHANNELS_PER_GROUP, ResNetEncoder, ResNetEncoderConfig};
 pub use schedule::{BetaSchedule, DdimSampler, DdpmSchedule, DdpmScheduleConfig, PredictionType};
 pub use spatial_softmax::{SpatialSoftmax, SpatialSoftmaxConfig};

@@ -27,13 +27,17 @@ pub const CHECKPOINT_VERSION: u32 = 1;
 const META_KEY: &str = "skil_dp_policy";
 const OPTIMIZER_TENSOR: &str = "optimizer";
 
-/// The min–max normalisers of the robot state and the action, fitted on the training split.
+/// The min–max normalisers of the robot state, the action and (point-cloud policies) the
+/// points' x, y, z, fitted on the training split.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DpNormalizer {
     /// Robot state, S values.
     pub state: MinMaxNormalizer,
     /// Action, A values.
     pub action: MinMaxNormalizer,
+    /// Point coordinates, 3 values (point-cloud policies only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub points: Option<MinMaxNormalizer>,
 }
 
 /// The JSON stored in a checkpoint's safetensors metadata.

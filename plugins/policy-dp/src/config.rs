@@ -2,9 +2,10 @@
 //! diffusion settings, with Diffusion Policy's sizes (`paper`) and a CPU-sized preset.
 
 use burn::config::Config;
+use serde::{Deserialize, Serialize};
 use skil_nn::{
-    ConditionalUnet1DConfig, DdpmScheduleConfig, PredictionType, ResNetEncoderConfig,
-    SpatialSoftmaxConfig,
+    ConditionalUnet1DConfig, DdpmScheduleConfig, PointEncoderConfig, PredictionType,
+    ResNetEncoderConfig, SpatialSoftmaxConfig,
 };
 use toml::Table;
 
@@ -14,14 +15,31 @@ use crate::DpError;
 /// the checkpoint's by `[policy.params]` at evaluation).
 pub const EVAL_OVERRIDES: [&str; 2] = ["inference_steps", "seed"];
 
-/// Everything that fixes the image Diffusion Policy network and its sampling (saved in every
-/// checkpoint).
+/// What the policy observes of each frame besides the robot state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Observation {
+    /// The camera's RGB image (Diffusion Policy, plugin `dp`).
+    Image,
+    /// A point cloud from the depth image (3D Diffusion Policy, plugin `dp3`).
+    PointCloud,
+}
+
+/// Everything that fixes the network and its sampling (saved in every checkpoint).
 ///
-/// Images: each frame's RGB image is resized (squashed) to `image_size²`, then cropped to
-/// `crop_size²` — at a random place per image while training (Diffusion Policy's random-crop
-/// augmentation), at the centre at inference — and scaled to [0, 1].
+/// Images (`observation = image`): each frame's RGB image is resized (squashed) to
+/// `image_size²`, then cropped to `crop_size²` — at a random place per image while training
+/// (Diffusion Policy's random-crop augmentation), at the centre at inference — and scaled to
+/// [0, 1].
+///
+/// Point clouds (`observation = point_cloud`): each frame's depth pixels are lifted into the
+/// robot base frame with the camera model, cropped to the box `point_crop_min`–`point_crop_max`
+/// and reduced to `points` points by farthest-point sampling (DP3; x, y, z without colour).
 #[derive(Config, Debug, PartialEq)]
 pub struct DpPolicyConfig {
+    /// Images or point clouds.
+    #[config(default = "Observation::Image")]
+    pub observation: Observation,
     /// Robot state dimension S.
     pub state_dim: usize,
     /// Action dimension A.
@@ -62,6 +80,18 @@ pub struct DpPolicyConfig {
     /// Width of the diffusion-step embedding.
     #[config(default = 256)]
     pub diffusion_step_embed_dim: usize,
+    /// Points per cloud after farthest-point sampling (DP3: 512 on MetaWorld, 1024 on DexArt).
+    #[config(default = 512)]
+    pub points: usize,
+    /// Widths of the point encoder's per-point MLP (DP3: 64, 128, 256).
+    #[config(default = "vec![64, 128, 256]")]
+    pub point_widths: Vec<usize>,
+    /// Lower corner of the point cloud's crop box, base frame, metres.
+    #[config(default = "[-10.0, -10.0, -10.0]")]
+    pub point_crop_min: [f64; 3],
+    /// Upper corner of the crop box.
+    #[config(default = "[10.0, 10.0, 10.0]")]
+    pub point_crop_max: [f64; 3],
     /// DDPM training steps.
     #[config(default = 100)]
     pub train_timesteps: usize,
@@ -93,11 +123,19 @@ impl DpPolicyConfig {
             .with_diffusion_step_embed_dim(64)
     }
 
-    /// A preset by name (`cpu` or `paper`).
-    pub fn preset(name: &str, state_dim: usize, action_dim: usize) -> Result<Self, DpError> {
+    /// A preset by name (`cpu` or `paper`) for `observation`. The point-cloud presets differ
+    /// from DP3's only in the U-Net: `paper` uses DP3's 512 points and encoder with the
+    /// 256/512/1024 U-Net, `cpu` the same encoder with the U-Net 64/128.
+    pub fn preset(
+        name: &str,
+        observation: Observation,
+        state_dim: usize,
+        action_dim: usize,
+    ) -> Result<Self, DpError> {
+        let with = |c: Self| c.with_observation(observation);
         match name {
-            "cpu" => Ok(Self::cpu(state_dim, action_dim)),
-            "paper" => Ok(Self::paper(state_dim, action_dim)),
+            "cpu" => Ok(with(Self::cpu(state_dim, action_dim))),
+            "paper" => Ok(with(Self::paper(state_dim, action_dim))),
             other => Err(DpError::config(
                 "policy.preset",
                 format!("unknown preset `{other}` (known: cpu, paper)"),
@@ -153,6 +191,7 @@ impl DpPolicyConfig {
             )*};
         }
         set_int!(
+            points,
             image_size,
             crop_size,
             spatial_keypoints,
@@ -171,6 +210,32 @@ impl DpPolicyConfig {
         }
         if let Some(v) = list("down_dims")? {
             self.down_dims = v;
+        }
+        if let Some(v) = list("point_widths")? {
+            self.point_widths = v;
+        }
+        let corner = |k: &str| -> Result<Option<[f64; 3]>, DpError> {
+            let Some(v) = params.get(k) else {
+                return Ok(None);
+            };
+            let bad = || DpError::config(key(k), format!("expected [x, y, z] in metres, got {v}"));
+            let values: Vec<f64> = v
+                .as_array()
+                .ok_or_else(bad)?
+                .iter()
+                .map(|x| {
+                    x.as_float()
+                        .or_else(|| x.as_integer().map(|i| i as f64))
+                        .ok_or_else(bad)
+                })
+                .collect::<Result<_, _>>()?;
+            <[f64; 3]>::try_from(values).map(Some).map_err(|_| bad())
+        };
+        if let Some(v) = corner("point_crop_min")? {
+            self.point_crop_min = v;
+        }
+        if let Some(v) = corner("point_crop_max")? {
+            self.point_crop_max = v;
         }
         Ok(self)
     }
@@ -220,6 +285,21 @@ impl DpPolicyConfig {
         if self.feature_dim == 0 {
             return fail("feature_dim", "must be ≥ 1".into());
         }
+        if self.points == 0 {
+            return fail("points", "must be ≥ 1".into());
+        }
+        if (0..3).any(|i| {
+            self.point_crop_min[i].partial_cmp(&self.point_crop_max[i])
+                != Some(std::cmp::Ordering::Less)
+        }) {
+            return fail(
+                "point_crop_min / point_crop_max",
+                format!(
+                    "{:?} must lie below {:?} on every axis",
+                    self.point_crop_min, self.point_crop_max
+                ),
+            );
+        }
         if self.inference_steps == 0 || self.inference_steps > self.train_timesteps {
             return fail(
                 "inference_steps",
@@ -229,7 +309,18 @@ impl DpPolicyConfig {
                 ),
             );
         }
-        self.encoder_config().validate()?;
+        match self.observation {
+            Observation::Image => self.encoder_config().validate()?,
+            Observation::PointCloud
+                if self.point_widths.is_empty() || self.point_widths.contains(&0) =>
+            {
+                return fail(
+                    "point_widths",
+                    format!("{:?} must be non-empty and positive", self.point_widths),
+                );
+            }
+            Observation::PointCloud => {}
+        }
         self.unet_config().validate()?;
         Ok(())
     }
@@ -237,6 +328,13 @@ impl DpPolicyConfig {
     /// The image backbone's configuration.
     pub fn encoder_config(&self) -> ResNetEncoderConfig {
         ResNetEncoderConfig::new().with_widths(self.widths.clone())
+    }
+
+    /// The point encoder's configuration (its output is the feature width).
+    pub fn point_encoder_config(&self) -> PointEncoderConfig {
+        PointEncoderConfig::new()
+            .with_widths(self.point_widths.clone())
+            .with_out_channels(self.feature_dim)
     }
 
     /// The spatial softmax's configuration (`None`: global average pooling).
@@ -315,7 +413,11 @@ impl DpPolicyConfig {
 }
 
 /// The `[policy.params]` keys [`DpPolicyConfig::apply_params`] reads.
-pub const PARAM_KEYS: [&str; 12] = [
+pub const PARAM_KEYS: [&str; 16] = [
+    "points",
+    "point_widths",
+    "point_crop_min",
+    "point_crop_max",
     "image_size",
     "crop_size",
     "widths",

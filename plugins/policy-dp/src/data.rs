@@ -1,19 +1,29 @@
-//! Training data: each episode's frames resized once to the policy's image size (bytes, so
-//! that 20 demonstrations of 300 frames at 84² take 127 MB), its normalised states and
-//! actions, the padded windows Diffusion Policy samples, and batches with random crops.
+//! Training data: each episode's frames prepared once — images resized to the policy's image
+//! size (bytes, so that 20 demonstrations of 300 frames at 84² take 127 MB) or point clouds
+//! sampled to K points —, its normalised states and actions, the padded windows Diffusion
+//! Policy samples, and batches (random crops of the images).
 
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::image::ResizedImage;
-use crate::model::DpBatch;
-use crate::{DpError, DpNormalizer, DpPolicyConfig};
+use crate::model::{DpBatch, ObsTensor};
+use crate::{DpError, DpNormalizer, DpPolicyConfig, Observation};
+
+/// What one frame shows the policy besides the state.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FrameObs {
+    /// The camera image, resized.
+    Image(ResizedImage),
+    /// The point cloud, `[K, 3]` flat (normalised once training has fitted the normaliser).
+    Points(Vec<f32>),
+}
 
 /// One episode, ready to sample from.
 pub(crate) struct ImageEpisode {
     pub label: String,
-    pub images: Vec<ResizedImage>,
+    pub images: Vec<FrameObs>,
     /// Normalised `[T, S]`.
     pub states: Vec<f32>,
     /// Normalised `[T, A]`.
@@ -56,8 +66,10 @@ pub(crate) fn windows(
     out
 }
 
-/// A batch on the host: images, states, actions, noise and diffusion steps.
+/// A batch on the host: images or points, states, actions, noise and diffusion steps.
 pub(crate) struct HostBatch {
+    pub observation: Observation,
+    /// Images `[B·T_o, 3, c, c]` or points `[B·T_o, K, 3]`, flat.
     pub images: Vec<f32>,
     pub states: Vec<f32>,
     pub actions: Vec<f32>,
@@ -85,8 +97,13 @@ pub(crate) fn assemble(
     let (t_o, t_p) = (config.obs_horizon, config.prediction_horizon);
     let (s, a, c) = (config.state_dim, config.action_dim, config.crop_size);
     let b = windows.len();
+    let per_frame = match config.observation {
+        Observation::Image => 3 * c * c,
+        Observation::PointCloud => 3 * config.points,
+    };
     let mut batch = HostBatch {
-        images: Vec::with_capacity(b * t_o * 3 * c * c),
+        observation: config.observation,
+        images: Vec::with_capacity(b * t_o * per_frame),
         states: Vec::with_capacity(b * t_o * s),
         actions: Vec::with_capacity(b * t_p * a),
         noise: Vec::with_capacity(b * t_p * a),
@@ -99,14 +116,18 @@ pub(crate) fn assemble(
         let frame = |k: usize| (w.start + k as i64).clamp(0, last) as usize;
         for k in 0..t_o {
             let f = frame(k);
-            let image = &e.images[f];
-            let (top, left) = if augment {
-                let room = image.side - c;
-                (rng.random_range(0..=room), rng.random_range(0..=room))
-            } else {
-                image.centre(c)
-            };
-            image.crop_into(c, top, left, &mut batch.images)?;
+            match &e.images[f] {
+                FrameObs::Image(image) => {
+                    let (top, left) = if augment {
+                        let room = image.side - c;
+                        (rng.random_range(0..=room), rng.random_range(0..=room))
+                    } else {
+                        image.centre(c)
+                    };
+                    image.crop_into(c, top, left, &mut batch.images)?;
+                }
+                FrameObs::Points(points) => batch.images.extend_from_slice(points),
+            }
             batch
                 .states
                 .extend_from_slice(&e.states[f * s..(f + 1) * s]);
@@ -137,11 +158,17 @@ impl HostBatch {
         let t3 = |v: Vec<f32>, shape: [usize; 3]| {
             Tensor::<3>::from_data(TensorData::new(v, shape), device)
         };
-        let obs = DpBatch {
-            images: Tensor::<4>::from_data(
+        let obs = match self.observation {
+            Observation::Image => ObsTensor::Images(Tensor::<4>::from_data(
                 TensorData::new(self.images, [b * t_o, 3, c, c]),
                 device,
-            ),
+            )),
+            Observation::PointCloud => {
+                ObsTensor::Points(t3(self.images, [b * t_o, config.points, 3]))
+            }
+        };
+        let obs = DpBatch {
+            obs,
             states: t3(self.states, [b, t_o, s]),
         };
         (
@@ -152,15 +179,30 @@ impl HostBatch {
     }
 }
 
-/// Fits the normalisers on the training episodes' raw states and actions.
+/// Fits the normalisers on the training episodes' raw states, actions and (point-cloud
+/// policies) points, per axis, as DP3 fits its point-cloud normaliser.
 pub(crate) fn fit_normalizer(
     states: &[&[f32]],
     actions: &[&[f32]],
+    frames: &[&FrameObs],
     config: &DpPolicyConfig,
 ) -> Result<DpNormalizer, DpError> {
+    let points: Vec<f32> = frames
+        .iter()
+        .filter_map(|f| match f {
+            FrameObs::Points(p) => Some(p.as_slice()),
+            FrameObs::Image(_) => None,
+        })
+        .flatten()
+        .copied()
+        .collect();
     Ok(DpNormalizer {
         state: skil_nn::MinMaxNormalizer::fit_flat(&states.concat(), config.state_dim)?,
         action: skil_nn::MinMaxNormalizer::fit_flat(&actions.concat(), config.action_dim)?,
+        points: match config.observation {
+            Observation::PointCloud => Some(skil_nn::MinMaxNormalizer::fit_flat(&points, 3)?),
+            Observation::Image => None,
+        },
     })
 }
 
@@ -175,9 +217,11 @@ mod tests {
             .with_image_size(4)
             .with_crop_size(2)
             .with_horizons(2, 4, 2);
-        let image = |v: u8| ResizedImage {
-            side: 4,
-            pixels: vec![v; 48],
+        let image = |v: u8| {
+            FrameObs::Image(ResizedImage {
+                side: 4,
+                pixels: vec![v; 48],
+            })
         };
         let episode = ImageEpisode {
             label: "e".into(),

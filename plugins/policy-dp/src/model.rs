@@ -1,31 +1,50 @@
-//! The image Diffusion Policy network: per image ResNet (GroupNorm) → spatial softmax (or a
-//! global average) → linear projection; the T_o image features and robot states concatenated
-//! into the global condition of the same 1D U-Net head as SKIL's.
+//! The baselines' network: an observation encoder — per image ResNet (GroupNorm) → spatial
+//! softmax (or a global average) → linear projection (Diffusion Policy), or per point cloud
+//! DP3's point MLP → max → projection (3D Diffusion Policy) — whose T_o features and robot
+//! states are concatenated into the global condition of the same 1D U-Net head as SKIL's.
 
 use burn::module::{Module, ModuleMapper, ModuleVisitor, Param, ParamId};
 use burn::nn::{Linear, LinearConfig};
 use burn::tensor::{Device, Tensor, TensorData};
-use skil_nn::{ConditionalUnet1D, DdimSampler, DdpmSchedule, ResNetEncoder, SpatialSoftmax};
+use skil_nn::{
+    ConditionalUnet1D, DdimSampler, DdpmSchedule, PointEncoder, ResNetEncoder, SpatialSoftmax,
+};
 
-use crate::{DpError, DpPolicyConfig};
+use crate::{DpError, DpPolicyConfig, Observation};
 
-/// The network, as module paths in checkpoints: `encoder.*`, `pool.*`, `project.*`, `unet.*`.
+/// Diffusion Policy's image encoder: `encoder.*`, `pool.*`, `project.*` in checkpoints.
 #[derive(Module, Debug)]
-pub struct DpModel {
+pub struct ImageEncoder {
     /// The image backbone.
     pub encoder: ResNetEncoder,
     /// Spatial softmax (absent: global average pooling).
     pub pool: Option<SpatialSoftmax>,
     /// Pooled map → per-image feature.
     pub project: Linear,
+    /// Crop side the encoder is fed.
+    pub crop_size: usize,
+}
+
+/// The observation encoder of either baseline.
+#[derive(Module, Debug)]
+pub enum ObsEncoder {
+    /// Images `[B·T_o, 3, c, c]`.
+    Image(ImageEncoder),
+    /// Point clouds `[B·T_o, K, 3]`.
+    Points(PointEncoder),
+}
+
+/// The network, as module paths in checkpoints: `obs.*` (the observation encoder), `unet.*`.
+#[derive(Module, Debug)]
+pub struct DpModel {
+    /// The observation encoder.
+    pub obs: ObsEncoder,
     /// The diffusion head.
     pub unet: ConditionalUnet1D,
     /// T_o.
     pub obs_horizon: usize,
     /// S.
     pub state_dim: usize,
-    /// Crop side the encoder is fed.
-    pub crop_size: usize,
 }
 
 struct Materialize;
@@ -50,10 +69,27 @@ impl ModuleMapper for SequentialIds {
     }
 }
 
+/// What a batch observes besides the state, frame-major within a sample.
+pub enum ObsTensor {
+    /// Cropped images `[B·T_o, 3, c, c]` in [0, 1].
+    Images(Tensor<4>),
+    /// Normalised point clouds `[B·T_o, K, 3]`.
+    Points(Tensor<3>),
+}
+
+impl ObsTensor {
+    fn frames(&self) -> usize {
+        match self {
+            Self::Images(t) => t.dims()[0],
+            Self::Points(t) => t.dims()[0],
+        }
+    }
+}
+
 /// A training or inference batch on the device.
 pub struct DpBatch {
-    /// Cropped images `[B·T_o, 3, c, c]` in [0, 1], frame-major within a sample.
-    pub images: Tensor<4>,
+    /// Images or point clouds.
+    pub obs: ObsTensor,
     /// Normalised states `[B, T_o, S]`.
     pub states: Tensor<3>,
 }
@@ -66,15 +102,23 @@ impl DpModel {
         let model = {
             let _guard = skil_nn::init_lock();
             device.seed(seed);
-            let pool = config.pool_config().map(|c| c.init(device)).transpose()?;
+            let obs = match config.observation {
+                Observation::Image => ObsEncoder::Image(ImageEncoder {
+                    encoder: config.encoder_config().init(device)?,
+                    pool: config.pool_config().map(|c| c.init(device)).transpose()?,
+                    project: LinearConfig::new(config.pooled_dim(), config.feature_dim)
+                        .init(device),
+                    crop_size: config.crop_size,
+                }),
+                Observation::PointCloud => {
+                    ObsEncoder::Points(config.point_encoder_config().init(device)?)
+                }
+            };
             let model = Self {
-                encoder: config.encoder_config().init(device)?,
-                pool,
-                project: LinearConfig::new(config.pooled_dim(), config.feature_dim).init(device),
+                obs,
                 unet: config.unet_config().init(device)?,
                 obs_horizon: config.obs_horizon,
                 state_dim: config.state_dim,
-                crop_size: config.crop_size,
             };
             model.visit(&mut Materialize);
             model
@@ -87,17 +131,41 @@ impl DpModel {
         self.map(&mut SequentialIds { next: 0 })
     }
 
-    /// Per-image features `[B·T_o, feature_dim]` of images `[B·T_o, 3, c, c]`.
-    pub fn image_features(&self, images: Tensor<4>) -> Result<Tensor<2>, DpError> {
-        let maps = self.encoder.forward(images)?;
-        let pooled = match &self.pool {
-            Some(pool) => pool.forward(maps)?,
-            None => {
-                let [b, c, h, w] = maps.dims();
-                maps.reshape([b, c, h * w]).mean_dim(2).reshape([b, c])
+    /// Per-frame features `[B·T_o, feature_dim]`.
+    pub fn features(&self, obs: ObsTensor) -> Result<Tensor<2>, DpError> {
+        match (&self.obs, obs) {
+            (ObsEncoder::Image(e), ObsTensor::Images(images)) => {
+                let c = e.crop_size;
+                let [n, ch, h, w] = images.dims();
+                if (ch, h, w) != (3, c, c) {
+                    return Err(DpError::shape(
+                        "images",
+                        format!("[{n}, 3, {c}, {c}]"),
+                        format!("{:?}", images.dims()),
+                    ));
+                }
+                let maps = e.encoder.forward(images)?;
+                let pooled = match &e.pool {
+                    Some(pool) => pool.forward(maps)?,
+                    None => {
+                        let [b, c, h, w] = maps.dims();
+                        maps.reshape([b, c, h * w]).mean_dim(2).reshape([b, c])
+                    }
+                };
+                Ok(e.project.forward(pooled))
             }
-        };
-        Ok(self.project.forward(pooled))
+            (ObsEncoder::Points(e), ObsTensor::Points(points)) => Ok(e.forward(points)?),
+            (ObsEncoder::Image(_), ObsTensor::Points(_)) => Err(DpError::shape(
+                "observation",
+                "images (an image policy)",
+                "point clouds",
+            )),
+            (ObsEncoder::Points(_), ObsTensor::Images(_)) => Err(DpError::shape(
+                "observation",
+                "point clouds (a point-cloud policy)",
+                "images",
+            )),
+        }
     }
 
     /// The global condition `[B, T_o · (F + S)]`: each sample's T_o features, then its T_o
@@ -105,7 +173,6 @@ impl DpModel {
     /// observations).
     pub fn condition(&self, batch: DpBatch) -> Result<Tensor<2>, DpError> {
         let [b, t_o, s] = batch.states.dims();
-        let c = self.crop_size;
         if t_o != self.obs_horizon || s != self.state_dim || b == 0 {
             return Err(DpError::shape(
                 "robot state",
@@ -113,14 +180,14 @@ impl DpModel {
                 format!("{:?}", batch.states.dims()),
             ));
         }
-        if batch.images.dims() != [b * t_o, 3, c, c] {
+        if batch.obs.frames() != b * t_o {
             return Err(DpError::shape(
-                "images",
-                format!("[{}, 3, {c}, {c}]", b * t_o),
-                format!("{:?}", batch.images.dims()),
+                "observation frames",
+                b * t_o,
+                batch.obs.frames(),
             ));
         }
-        let features = self.image_features(batch.images)?;
+        let features = self.features(batch.obs)?;
         let f = features.dims()[1];
         Ok(Tensor::cat(
             vec![
@@ -186,28 +253,54 @@ mod tests {
         let b = DpModel::init(&cfg, &device, 3).expect("init");
         let (pa, pb) = (export_params(&a).expect("a"), export_params(&b).expect("b"));
         assert_eq!(pa, pb);
-        assert!(pa.contains_key("pool.conv.weight") && pa.contains_key("unet.final_conv.weight"));
+        assert!(
+            pa.keys().any(|k| k.ends_with("pool.conv.weight")),
+            "{:?}",
+            pa.keys()
+        );
+        assert!(pa.contains_key("unet.final_conv.weight"));
         let batch = DpBatch {
-            images: Tensor::<4>::zeros([6, 3, 16, 16], &device),
+            obs: ObsTensor::Images(Tensor::<4>::zeros([6, 3, 16, 16], &device)),
             states: Tensor::<3>::zeros([3, 2, 3], &device),
         };
         let cond = a.condition(batch).expect("cond");
         assert_eq!(cond.dims(), [3, cfg.cond_dim()]);
         let bad = DpBatch {
-            images: Tensor::<4>::zeros([6, 3, 20, 20], &device),
+            obs: ObsTensor::Images(Tensor::<4>::zeros([6, 3, 20, 20], &device)),
             states: Tensor::<3>::zeros([3, 2, 3], &device),
         };
         let err = a.condition(bad).expect_err("uncropped");
         assert!(err.to_string().contains("[6, 3, 16, 16]"), "{err}");
         let avg = DpModel::init(&cfg.clone().with_spatial_keypoints(0), &device, 3).expect("avg");
-        assert!(avg.pool.is_none());
+        assert!(matches!(&avg.obs, ObsEncoder::Image(e) if e.pool.is_none()));
         let batch = DpBatch {
-            images: Tensor::<4>::ones([2, 3, 16, 16], &device),
+            obs: ObsTensor::Images(Tensor::<4>::ones([2, 3, 16, 16], &device)),
             states: Tensor::<3>::zeros([1, 2, 3], &device),
         };
         assert_eq!(
             avg.condition(batch).expect("cond").dims(),
             [1, cfg.cond_dim()]
         );
+        let points_cfg = cfg
+            .clone()
+            .with_observation(Observation::PointCloud)
+            .with_point_widths(vec![8, 16]);
+        let dp3 = DpModel::init(&points_cfg, &device, 3).expect("dp3");
+        let batch = DpBatch {
+            obs: ObsTensor::Points(Tensor::<3>::ones([4, 10, 3], &device)),
+            states: Tensor::<3>::zeros([2, 2, 3], &device),
+        };
+        assert_eq!(
+            dp3.condition(batch).expect("cond").dims(),
+            [2, points_cfg.cond_dim()]
+        );
+        let wrong = DpBatch {
+            obs: ObsTensor::Images(Tensor::<4>::ones([4, 3, 16, 16], &device)),
+            states: Tensor::<3>::zeros([2, 2, 3], &device),
+        };
+        let err = dp3
+            .condition(wrong)
+            .expect_err("images for a point-cloud policy");
+        assert!(err.to_string().contains("point clouds"), "{err}");
     }
 }

@@ -1,5 +1,5 @@
-//! Inference: the image Diffusion Policy as a `skil_core::plugin::Policy`, and the `dp` plugin
-//! factory.
+//! Inference: the baselines as a `skil_core::plugin::Policy`, and the `dp` (images) and `dp3`
+//! (point clouds) plugin factories.
 
 use std::path::Path;
 
@@ -15,16 +15,27 @@ use skil_nn::DdimSampler;
 use crate::checkpoint::DpCheckpoint;
 use crate::data::gaussian;
 use crate::image::resize;
-use crate::model::DpBatch;
-use crate::{DpError, DpModel, DpNormalizer, DpPolicyConfig, PARAM_KEYS};
+use crate::model::{DpBatch, ObsTensor};
+use crate::points::frame_points;
+use crate::{DpError, DpModel, DpNormalizer, DpPolicyConfig, Observation, PARAM_KEYS};
 
-/// The plugin name.
+/// The image policy's plugin name.
 pub const PLUGIN_NAME: &str = "dp";
+/// The point-cloud policy's plugin name.
+pub const DP3_PLUGIN_NAME: &str = "dp3";
+
+/// The plugin name of a policy observing `observation`.
+pub fn plugin_name(observation: Observation) -> &'static str {
+    match observation {
+        Observation::Image => PLUGIN_NAME,
+        Observation::PointCloud => DP3_PLUGIN_NAME,
+    }
+}
 
 /// The trained policy: EMA weights of a checkpoint on the CPU backend.
 ///
-/// [`act`](Policy::act) reads the window's T_o camera images (resized and centre-cropped as in
-/// training) and states, runs DDIM from noise drawn from a generator seeded with `seed` (at
+/// [`act`](Policy::act) reads the window's T_o camera frames — images resized and
+/// centre-cropped, or point clouds cropped and sampled, as in training — and states, runs DDIM from noise drawn from a generator seeded with `seed` (at
 /// construction and at every [`reset`](Policy::reset)), maps the chunk back to the action space
 /// and returns its slice `[T_o−1 : T_o−1+T_a]`, as Diffusion Policy executes it.
 pub struct DpPolicy {
@@ -90,19 +101,31 @@ impl DpPolicy {
             ));
         }
         let (t_o, s, crop) = (c.obs_horizon, c.state_dim, c.crop_size);
-        let mut images = Vec::with_capacity(t_o * 3 * crop * crop);
+        let mut values = Vec::new();
         let mut states = Vec::with_capacity(t_o * s);
         for (k, frame) in frames.iter().enumerate() {
             let camera = frame.camera.as_ref().ok_or_else(|| {
                 DpError::shape(
                     format!("observation frame {k}"),
-                    "a camera image (the dp policy reads images; hosts pass them in ObsFrame::camera)",
+                    "a camera frame (this policy reads images or depth; hosts pass them in ObsFrame::camera)",
                     "none",
                 )
             })?;
-            let resized = resize(&camera.rgb, c.image_size)?;
-            let (top, left) = resized.centre(crop);
-            resized.crop_into(crop, top, left, &mut images)?;
+            match c.observation {
+                Observation::Image => {
+                    let resized = resize(&camera.rgb, c.image_size)?;
+                    let (top, left) = resized.centre(crop);
+                    resized.crop_into(crop, top, left, &mut values)?;
+                }
+                Observation::PointCloud => {
+                    let mut points =
+                        frame_points(camera, c.points, c.point_crop_min, c.point_crop_max)?;
+                    if let Some(n) = &self.normalizer.points {
+                        n.normalize_in_place(&mut points)?;
+                    }
+                    values.extend(points);
+                }
+            }
             if frame.robot_state.len() != s {
                 return Err(DpError::shape(
                     format!("robot state of frame {k}"),
@@ -112,11 +135,18 @@ impl DpPolicy {
             }
             states.extend(self.normalizer.state.normalize(&frame.robot_state)?);
         }
-        let batch = DpBatch {
-            images: Tensor::<4>::from_data(
-                TensorData::new(images, [t_o, 3, crop, crop]),
+        let obs = match c.observation {
+            Observation::Image => ObsTensor::Images(Tensor::<4>::from_data(
+                TensorData::new(values, [t_o, 3, crop, crop]),
                 &self.device,
-            ),
+            )),
+            Observation::PointCloud => ObsTensor::Points(Tensor::<3>::from_data(
+                TensorData::new(values, [t_o, c.points, 3]),
+                &self.device,
+            )),
+        };
+        let batch = DpBatch {
+            obs,
             states: Tensor::<3>::from_data(TensorData::new(states, [1, t_o, s]), &self.device),
         };
         let cond = self.model.condition(batch)?;
@@ -154,21 +184,29 @@ impl Policy for DpPolicy {
     }
 
     fn act(&mut self, obs: &ObsWindow) -> PluginResult<ActionChunk> {
-        let fail = |e: DpError| PluginError::failed(PLUGIN_NAME, e);
-        let actions = self.predict(obs).map_err(fail)?;
+        let name = plugin_name(self.config.observation);
+        let actions = self
+            .predict(obs)
+            .map_err(|e| PluginError::failed(name, e))?;
         ActionChunk::from_raw(self.config.action_dim, actions)
-            .map_err(|e| PluginError::failed(PLUGIN_NAME, e))
+            .map_err(|e| PluginError::failed(name, e))
     }
 }
 
-/// Adds the `dp` policy plugin to `registry`.
+/// Adds the `dp` (images) and `dp3` (point clouds) policy plugins to `registry`.
 pub fn register(registry: &Registry) -> PluginResult<()> {
-    let docs = vec![
+    register_one(registry, Observation::Image)?;
+    register_one(registry, Observation::PointCloud)
+}
+
+fn register_one(registry: &Registry, observation: Observation) -> PluginResult<()> {
+    let name = plugin_name(observation);
+    let mut docs = vec![
         ParamDoc::new(
             "checkpoint",
             "path",
             "(required unless the caller gives one)",
-            "trained dp policy (.safetensors)",
+            "trained policy (.safetensors)",
         ),
         ParamDoc::new("seed", "integer ≥ 0", "0", "seed of the sampling noise"),
         ParamDoc::new(
@@ -183,64 +221,110 @@ pub fn register(registry: &Registry) -> PluginResult<()> {
             "checkpoint's",
             "DDIM steps",
         ),
-        ParamDoc::new(
-            "image_size / crop_size",
-            "integer",
-            "preset's (cpu: 64 / 56, paper: 84 / 76)",
-            "training: the side images are resized to, and the crop the encoder sees",
-        ),
-        ParamDoc::new(
-            "widths",
-            "array of integers",
-            "preset's (cpu: [16, 32, 64, 128], paper: [64, 128, 256, 512])",
-            "training: ResNet stage widths (GroupNorm of 16 channels per group)",
-        ),
-        ParamDoc::new(
-            "spatial_keypoints / feature_dim",
-            "integer",
-            "32 / 64",
-            "training: spatial-softmax keypoints (0: global average pooling) and the image feature width",
-        ),
-        ParamDoc::new(
-            "down_dims / kernel_size / n_groups / diffusion_step_embed_dim / train_timesteps",
-            "as SKIL's",
-            "preset's",
-            "training: the U-Net head and DDPM steps, as in the `skil` policy",
-        ),
     ];
-    registry.register::<kind::PolicyKind>(
-        PLUGIN_NAME,
-        "Diffusion Policy with images: ResNet-18 (GroupNorm) + spatial softmax + 1D U-Net diffusion head (burn, CPU)",
-        docs,
-        |ctx| {
-            let mut p = ParamReader::new(ctx, "policy.params");
-            let named = p.str_opt("checkpoint")?.map(Path::new);
-            let path = ctx
-                .checkpoint()
-                .or(named)
-                .ok_or_else(|| p.invalid("checkpoint", "required: path of a trained checkpoint"))?;
-            let seed = p.usize("seed", 0)? as u64;
-            let spec_hash = p.str_opt("spec_hash")?;
-            let steps = p.usize_opt("inference_steps")?;
-            for key in PARAM_KEYS.iter().chain(&["state_dim", "action_dim", "obs_horizon", "prediction_horizon", "action_horizon"]) {
-                let _ = p.value(key);
-            }
-            p.finish()?;
-            let fail = |e: DpError| PluginError::failed(PLUGIN_NAME, e);
-            let ckpt = DpCheckpoint::read(path).map_err(fail)?;
-            if let Some(h) = spec_hash
-                && ckpt.meta.spec_hash.as_deref() != Some(h)
-            {
-                return Err(fail(DpError::checkpoint(
-                    &ckpt.path,
-                    format!("it records spec hash {:?}, the spec's is {h}", ckpt.meta.spec_hash),
-                )));
-            }
-            let mut policy = DpPolicy::from_checkpoint(&ckpt).map_err(fail)?.with_seed(seed);
-            if let Some(k) = steps {
-                policy = policy.with_inference_steps(k).map_err(fail)?;
-            }
-            Ok(Box::new(policy))
-        },
-    )
+    let (description, own) = match observation {
+        Observation::Image => (
+            "Diffusion Policy with images: ResNet-18 (GroupNorm) + spatial softmax + 1D U-Net diffusion head (burn, CPU)",
+            vec![
+                ParamDoc::new(
+                    "image_size / crop_size",
+                    "integer",
+                    "preset's (cpu: 64 / 56, paper: 84 / 76)",
+                    "training: the side images are resized to, and the crop the encoder sees",
+                ),
+                ParamDoc::new(
+                    "widths",
+                    "array of integers",
+                    "preset's (cpu: [16, 32, 64, 128], paper: [64, 128, 256, 512])",
+                    "training: ResNet stage widths (GroupNorm of 16 channels per group)",
+                ),
+                ParamDoc::new(
+                    "spatial_keypoints / feature_dim",
+                    "integer",
+                    "32 / 64",
+                    "training: spatial-softmax keypoints (0: global average pooling) and the image feature width",
+                ),
+            ],
+        ),
+        Observation::PointCloud => (
+            "3D Diffusion Policy: point cloud from depth, farthest-point sampling, DP3's point MLP + 1D U-Net diffusion head (burn, CPU)",
+            vec![
+                ParamDoc::new(
+                    "points",
+                    "integer ≥ 1",
+                    "512",
+                    "training: points per cloud after farthest-point sampling",
+                ),
+                ParamDoc::new(
+                    "point_crop_min / point_crop_max",
+                    "[x, y, z] metres",
+                    "[safety] workspace",
+                    "training: the base-frame box the cloud is cropped to",
+                ),
+                ParamDoc::new(
+                    "point_widths / feature_dim",
+                    "array / integer",
+                    "[64, 128, 256] / 64",
+                    "training: the point MLP's widths and the feature width",
+                ),
+            ],
+        ),
+    };
+    docs.extend(own);
+    docs.push(ParamDoc::new(
+        "down_dims / kernel_size / n_groups / diffusion_step_embed_dim / train_timesteps",
+        "as SKIL's",
+        "preset's",
+        "training: the U-Net head and DDPM steps, as in the `skil` policy",
+    ));
+    registry.register::<kind::PolicyKind>(name, description, docs, move |ctx| {
+        let mut p = ParamReader::new(ctx, "policy.params");
+        let named = p.str_opt("checkpoint")?.map(Path::new);
+        let path = ctx
+            .checkpoint()
+            .or(named)
+            .ok_or_else(|| p.invalid("checkpoint", "required: path of a trained checkpoint"))?;
+        let seed = p.usize("seed", 0)? as u64;
+        let spec_hash = p.str_opt("spec_hash")?;
+        let steps = p.usize_opt("inference_steps")?;
+        for key in PARAM_KEYS.iter().chain(&[
+            "state_dim",
+            "action_dim",
+            "obs_horizon",
+            "prediction_horizon",
+            "action_horizon",
+        ]) {
+            let _ = p.value(key);
+        }
+        p.finish()?;
+        let fail = |e: DpError| PluginError::failed(name, e);
+        let ckpt = DpCheckpoint::read(path).map_err(fail)?;
+        if ckpt.meta.config.observation != observation {
+            return Err(fail(DpError::checkpoint(
+                &ckpt.path,
+                format!(
+                    "it is a `{}` checkpoint, not a `{name}` one",
+                    plugin_name(ckpt.meta.config.observation)
+                ),
+            )));
+        }
+        if let Some(h) = spec_hash
+            && ckpt.meta.spec_hash.as_deref() != Some(h)
+        {
+            return Err(fail(DpError::checkpoint(
+                &ckpt.path,
+                format!(
+                    "it records spec hash {:?}, the spec's is {h}",
+                    ckpt.meta.spec_hash
+                ),
+            )));
+        }
+        let mut policy = DpPolicy::from_checkpoint(&ckpt)
+            .map_err(fail)?
+            .with_seed(seed);
+        if let Some(k) = steps {
+            policy = policy.with_inference_steps(k).map_err(fail)?;
+        }
+        Ok(Box::new(policy))
+    })
 }

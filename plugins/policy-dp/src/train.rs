@@ -17,8 +17,8 @@ use skil_nn::{CosineWarmup, DdpmSchedule, Ema, OptimizerConfig};
 use skil_policy_skil::{LossRecord, TrainSettings, TrainState, first_difference, mix, split};
 
 use crate::checkpoint::{CHECKPOINT_FORMAT, CHECKPOINT_VERSION, DpCheckpoint, DpCheckpointMeta};
-use crate::data::{ImageEpisode, Window, assemble, fit_normalizer, windows};
-use crate::image::{ResizedImage, resize};
+use crate::data::{FrameObs, ImageEpisode, Window, assemble, fit_normalizer, windows};
+use crate::image::resize;
 use crate::{DpError, DpModel, DpNormalizer, DpPolicyConfig};
 
 /// File name of the resume checkpoint.
@@ -33,13 +33,13 @@ const STREAM_EPOCH: u64 = 3;
 const STREAM_STEP: u64 = 4;
 const STREAM_VAL: u64 = 6;
 
-/// One episode as the trainer receives it: RGB frames (any size; resized here), states `[T, S]`
-/// and actions `[T, A]` row-major.
+/// One episode as the trainer receives it: per frame the observation (an RGB image, resized
+/// here, or a point cloud), states `[T, S]` and actions `[T, A]` row-major.
 pub struct DpEpisode {
     /// A stable label (`episode_00000`).
     pub label: String,
-    /// Frames resized to the configuration's `image_size`.
-    pub(crate) images: Vec<ResizedImage>,
+    /// Per frame: the image resized to the configuration's `image_size`, or the raw cloud.
+    pub(crate) images: Vec<FrameObs>,
     /// Raw states.
     pub states: Vec<f32>,
     /// Raw actions.
@@ -56,8 +56,50 @@ impl DpEpisode {
         actions: Vec<f32>,
         config: &DpPolicyConfig,
     ) -> Result<Self, DpError> {
+        let images = frames
+            .iter()
+            .map(|f| resize(f, config.image_size).map(FrameObs::Image))
+            .collect::<Result<_, _>>()?;
+        Self::checked(label.into(), images, states, actions, config)
+    }
+
+    /// An episode of point clouds (each `[K, 3]` flat in the base frame, as
+    /// [`frame_points`](crate::frame_points) makes them) with its states and actions.
+    pub fn from_point_clouds(
+        label: impl Into<String>,
+        clouds: Vec<Vec<f32>>,
+        states: Vec<f32>,
+        actions: Vec<f32>,
+        config: &DpPolicyConfig,
+    ) -> Result<Self, DpError> {
         let label = label.into();
-        let t = frames.len();
+        if let Some((t, c)) = clouds
+            .iter()
+            .enumerate()
+            .find(|(_, c)| c.len() != 3 * config.points)
+        {
+            return Err(DpError::Data {
+                episode: label,
+                message: format!(
+                    "frame {t}: {} point values, expected {} ({} points)",
+                    c.len(),
+                    3 * config.points,
+                    config.points
+                ),
+            });
+        }
+        let frames = clouds.into_iter().map(FrameObs::Points).collect();
+        Self::checked(label, frames, states, actions, config)
+    }
+
+    fn checked(
+        label: String,
+        images: Vec<FrameObs>,
+        states: Vec<f32>,
+        actions: Vec<f32>,
+        config: &DpPolicyConfig,
+    ) -> Result<Self, DpError> {
+        let t = images.len();
         let (s, a) = (config.state_dim, config.action_dim);
         if t == 0 || states.len() != t * s || actions.len() != t * a {
             return Err(DpError::Data {
@@ -70,10 +112,6 @@ impl DpEpisode {
                 ),
             });
         }
-        let images = frames
-            .iter()
-            .map(|f| resize(f, config.image_size))
-            .collect::<Result<_, _>>()?;
         Ok(Self {
             label,
             images,
@@ -243,7 +281,11 @@ pub fn train(
             .iter()
             .map(|i| episodes[*i].actions.as_slice())
             .collect();
-        normalizer = fit_normalizer(&states, &actions, config)?;
+        let frames: Vec<&FrameObs> = train_idx
+            .iter()
+            .flat_map(|i| &episodes[*i].images)
+            .collect();
+        normalizer = fit_normalizer(&states, &actions, &frames, config)?;
         model = DpModel::init(config, &device, mix(settings.seed, STREAM_INIT, 0))?;
         ema = Ema::new(model.clone());
         step = 0;
@@ -262,9 +304,17 @@ pub fn train(
     for e in episodes {
         let states = normalizer.state.normalize(&e.states)?;
         let actions = normalizer.action.normalize(&e.actions)?;
+        let mut images = e.images;
+        if let Some(points) = &normalizer.points {
+            for frame in &mut images {
+                if let FrameObs::Points(p) = frame {
+                    points.normalize_in_place(p)?;
+                }
+            }
+        }
         prepared.push(ImageEpisode {
             label: e.label,
-            images: e.images,
+            images,
             states,
             actions,
         });

@@ -1,6 +1,7 @@
-//! The image Diffusion Policy as a trainable policy of the pipeline: its configuration from the
-//! spec's `[policy]` section, training on the dataset's camera images, checkpoint checks
-//! against a spec, and the policy `skil bench` times alone.
+//! The baselines as trainable policies of the pipeline: their configuration from the spec's
+//! `[policy]` section, training on the dataset's camera images (`dp`) or the point clouds of
+//! its depth images (`dp3`), checkpoint checks against a spec, and the policy `skil bench`
+//! times alone.
 
 use std::path::Path;
 
@@ -14,50 +15,67 @@ use skil_trainable::{
     TrainablePolicy, TrainableRegistry, TrainerSetup, TrainingData,
 };
 
+use crate::points::frame_points;
 use crate::train::{
     BEST_CHECKPOINT, DpEpisode, DpTrainOptions, LAST_CHECKPOINT, LOSS_CURVE, train,
 };
-use crate::{DpCheckpoint, DpPolicy, DpPolicyConfig, EVAL_OVERRIDES, PLUGIN_NAME};
+use crate::{DpCheckpoint, DpPolicy, DpPolicyConfig, EVAL_OVERRIDES, Observation, plugin_name};
 
-/// The configuration `[policy]` describes for a robot of state S and action A: the preset
-/// (default `cpu`), the horizons, then `[policy.params]`.
+/// The configuration `[policy]` describes for a policy observing `observation` on a robot of
+/// state S and action A: the preset (default `cpu`), the horizons, the point cloud's crop box
+/// from `[safety] workspace`, then `[policy.params]`.
 pub fn spec_config(
+    spec: &TaskSpec,
     policy: &PolicySection,
+    observation: Observation,
     state_dim: usize,
     action_dim: usize,
 ) -> anyhow::Result<DpPolicyConfig> {
-    let config = DpPolicyConfig::preset(
-        policy.preset.as_deref().unwrap_or("cpu"),
-        state_dim,
-        action_dim,
-    )?
-    .with_horizons(
-        policy.obs_horizon,
-        policy.prediction_horizon,
-        policy.action_horizon,
-    )
-    .apply_params(&policy.params, "policy.params")?;
+    let preset = policy.preset.as_deref().unwrap_or("cpu");
+    let mut config = DpPolicyConfig::preset(preset, observation, state_dim, action_dim)?
+        .with_horizons(
+            policy.obs_horizon,
+            policy.prediction_horizon,
+            policy.action_horizon,
+        );
+    if let Some(w) = spec.safety.as_ref().and_then(|s| s.workspace.as_ref()) {
+        config.point_crop_min = w.min;
+        config.point_crop_max = w.max;
+    }
+    let config = config.apply_params(&policy.params, "policy.params")?;
     config.validate()?;
     Ok(config)
 }
 
-/// Diffusion Policy with images for the pipeline: reads camera images and trajectories, writes
-/// `best.safetensors`, `last.safetensors` and `loss.png`.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct DpTrainable;
+/// A baseline for the pipeline: `dp` reads camera images, `dp3` point clouds, both read the
+/// trajectories; they write `best.safetensors`, `last.safetensors` and `loss.png`.
+#[derive(Debug, Clone, Copy)]
+pub struct DpTrainable {
+    /// What the policy observes.
+    pub observation: Observation,
+}
 
-/// Adds the image Diffusion Policy (plugin `dp`) to the trainable policies.
+/// Adds Diffusion Policy with images (`dp`) and 3D Diffusion Policy (`dp3`) to the trainable
+/// policies.
 pub fn register_trainable(trainables: &mut TrainableRegistry) -> anyhow::Result<()> {
-    trainables.register(DpTrainable)
+    trainables.register(DpTrainable {
+        observation: Observation::Image,
+    })?;
+    trainables.register(DpTrainable {
+        observation: Observation::PointCloud,
+    })
 }
 
 impl TrainablePolicy for DpTrainable {
     fn plugin(&self) -> &str {
-        PLUGIN_NAME
+        plugin_name(self.observation)
     }
 
     fn needs(&self) -> DatasetNeeds {
-        DatasetNeeds::IMAGES | DatasetNeeds::TRAJECTORIES
+        match self.observation {
+            Observation::Image => DatasetNeeds::IMAGES | DatasetNeeds::TRAJECTORIES,
+            Observation::PointCloud => DatasetNeeds::POINT_CLOUDS | DatasetNeeds::TRAJECTORIES,
+        }
     }
 
     fn best_checkpoint(&self) -> &str {
@@ -75,7 +93,13 @@ impl TrainablePolicy for DpTrainable {
     }
 
     fn trainer(&self, setup: &TrainerSetup<'_>) -> anyhow::Result<Box<dyn PolicyTrainer>> {
-        let config = spec_config(setup.policy, setup.state_dim, setup.action_dim)?;
+        let config = spec_config(
+            setup.spec,
+            setup.policy,
+            self.observation,
+            setup.state_dim,
+            setup.action_dim,
+        )?;
         let train_spec = setup
             .policy
             .train
@@ -83,7 +107,11 @@ impl TrainablePolicy for DpTrainable {
             .context("the spec has no [policy.train] section")?;
         let mut settings = TrainSettings::from_spec(&train_spec, setup.spec.task.seed);
         settings.max_steps = setup.max_steps;
-        Ok(Box::new(DpTrainer { config, settings }))
+        Ok(Box::new(DpTrainer {
+            config,
+            settings,
+            dt: 1.0 / setup.spec.task.control_hz,
+        }))
     }
 
     fn check_checkpoint(
@@ -102,8 +130,14 @@ impl TrainablePolicy for DpTrainable {
             .create::<kind::RobotKind>(&robot_name, &spec.robot.params)
             .map_err(|e| spec.error_at("robot.plugin", e.to_string()))?
             .info();
-        let expected = spec_config(policy, robot.state_dim, robot.action_dim)
-            .with_context(|| format!("the policy configuration of {}", spec.path().display()))?;
+        let expected = spec_config(
+            spec,
+            policy,
+            self.observation,
+            robot.state_dim,
+            robot.action_dim,
+        )
+        .with_context(|| format!("the policy configuration of {}", spec.path().display()))?;
         if let Some((field, ours, theirs)) =
             expected.first_difference_except(&ckpt.meta.config, &EVAL_OVERRIDES)
         {
@@ -148,6 +182,8 @@ impl TrainablePolicy for DpTrainable {
 struct DpTrainer {
     config: DpPolicyConfig,
     settings: TrainSettings,
+    /// Seconds per frame (the frames' time stamps).
+    dt: f64,
 }
 
 impl PolicyTrainer for DpTrainer {
@@ -156,21 +192,31 @@ impl PolicyTrainer for DpTrainer {
         // `data.episodes[i]` is the dataset's episode i.
         for (i, e) in data.episodes.into_iter().enumerate() {
             let raw = data.dataset.load_episode(i)?;
-            let (w, h) = (raw.width(), raw.height());
-            let size = w as usize * h as usize * 3;
-            let frames = raw
-                .rgb()
-                .chunks_exact(size)
-                .map(|px| RgbImage::from_raw(w, h, px.to_vec()))
-                .collect::<Result<Vec<_>, _>>()
-                .with_context(|| format!("{}: camera images", e.label))?;
-            episodes.push(DpEpisode::new(
-                e.label,
-                &frames,
-                e.states,
-                e.actions,
-                &self.config,
-            )?);
+            let episode = match self.config.observation {
+                Observation::Image => {
+                    let (w, h) = (raw.width(), raw.height());
+                    let size = w as usize * h as usize * 3;
+                    let frames = raw
+                        .rgb()
+                        .chunks_exact(size)
+                        .map(|px| RgbImage::from_raw(w, h, px.to_vec()))
+                        .collect::<Result<Vec<_>, _>>()
+                        .with_context(|| format!("{}: camera images", e.label))?;
+                    DpEpisode::new(e.label, &frames, e.states, e.actions, &self.config)?
+                }
+                Observation::PointCloud => {
+                    let c = &self.config;
+                    let clouds = (0..raw.frames())
+                        .map(|t| -> anyhow::Result<Vec<f32>> {
+                            let frame = data.dataset.camera_frame(i, &raw, t, self.dt)?;
+                            frame_points(&frame, c.points, c.point_crop_min, c.point_crop_max)
+                                .with_context(|| format!("{} frame {t}", e.label))
+                        })
+                        .collect::<anyhow::Result<Vec<_>>>()?;
+                    DpEpisode::from_point_clouds(e.label, clouds, e.states, e.actions, c)?
+                }
+            };
+            episodes.push(episode);
         }
         let report = train(
             &self.config,

@@ -139,5 +139,5 @@ fn a_briefly_trained_policy_acts_by_what_it_sees() {
         camera: None,
     });
     let err = policy.act(&window).expect_err("no camera");
-    assert!(err.to_string().contains("camera image"), "{err}");
+    assert!(err.to_string().contains("camera frame"), "{err}");
 }

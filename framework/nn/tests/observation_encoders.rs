@@ -1,6 +1,7 @@
-//! Diffusion Policy's image encoder blocks against direct loop implementations of the same
-//! definitions (PyTorch's `conv2d`, `group_norm`, `max_pool2d` with −∞ padding, robomimic's
-//! spatial softmax), computed in f64 from the modules' own (randomised) parameters.
+//! The baselines' observation encoders against direct loop implementations of the same
+//! definitions (PyTorch's `conv2d`, `group_norm`, `max_pool2d` with −∞ padding, `layer_norm`,
+//! robomimic's spatial softmax, DP3's point MLP with max pooling), computed in f64 from the
+//! modules' own (randomised) parameters.
 
 use std::collections::BTreeMap;
 
@@ -9,7 +10,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use skil_nn::params::{ParamSlot, load_params_from};
-use skil_nn::{BasicBlock, NnError, ResNetEncoderConfig, SpatialSoftmaxConfig};
+use skil_nn::{BasicBlock, NnError, PointEncoderConfig, ResNetEncoderConfig, SpatialSoftmaxConfig};
 
 /// An NCHW array.
 #[derive(Clone, Debug)]
@@ -307,5 +308,111 @@ fn spatial_softmax_returns_each_maps_expected_position() {
                 );
             }
         }
+    }
+}
+
+/// `x W^T + b` then LayerNorm (ε = 1e-5) over each row of `x` `[n, c_in]`.
+fn linear_norm(x: &[Vec<f64>], w: &[f32], b: &[f32], gamma: &[f32], beta: &[f32]) -> Vec<Vec<f64>> {
+    let c_out = b.len();
+    x.iter()
+        .map(|row| {
+            let y: Vec<f64> = (0..c_out)
+                .map(|o| {
+                    f64::from(b[o])
+                        + row
+                            .iter()
+                            .enumerate()
+                            .map(|(i, v)| v * f64::from(w[o * row.len() + i]))
+                            .sum::<f64>()
+                })
+                .collect();
+            let mean = y.iter().sum::<f64>() / c_out as f64;
+            let var = y.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / c_out as f64;
+            y.iter()
+                .enumerate()
+                .map(|(o, v)| {
+                    (v - mean) / (var + 1e-5).sqrt() * f64::from(gamma[o]) + f64::from(beta[o])
+                })
+                .collect()
+        })
+        .collect()
+}
+
+#[test]
+fn point_encoder_matches_the_definition_and_ignores_the_points_order() {
+    let device = Device::flex();
+    let config = PointEncoderConfig::new()
+        .with_widths(vec![8, 12])
+        .with_out_channels(5);
+    let (encoder, p) = randomise(config.init(&device).expect("init"), 9);
+    let mut rng = ChaCha8Rng::seed_from_u64(10);
+    let (b, n) = (2, 7);
+    let pts: Vec<f32> = (0..b * n * 3)
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
+    let got = encoder
+        .forward(Tensor::<3>::from_data(
+            TensorData::new(pts.clone(), [b, n, 3]),
+            &device,
+        ))
+        .expect("forward");
+    assert_eq!(got.dims(), [b, 5]);
+    let got = got.into_data().try_to_vec::<f32>().expect("values");
+    for s in 0..b {
+        let mut x: Vec<Vec<f64>> = (0..n)
+            .map(|i| {
+                (0..3)
+                    .map(|c| f64::from(pts[(s * n + i) * 3 + c]))
+                    .collect()
+            })
+            .collect();
+        for l in 0..2 {
+            let get = |k: &str| p[&format!("layers.{l}.{k}")].as_slice();
+            x = linear_norm(
+                &x,
+                get("linear.weight"),
+                get("linear.bias"),
+                get("norm.gamma"),
+                get("norm.beta"),
+            )
+            .into_iter()
+            .map(|r| r.into_iter().map(|v| v.max(0.0)).collect())
+            .collect();
+        }
+        let pooled: Vec<f64> = (0..12)
+            .map(|c| x.iter().map(|r| r[c]).fold(f64::NEG_INFINITY, f64::max))
+            .collect();
+        let want = linear_norm(
+            &[pooled],
+            &p["project.weight"],
+            &p["project.bias"],
+            &p["project_norm.gamma"],
+            &p["project_norm.beta"],
+        );
+        for (o, w) in want[0].iter().enumerate() {
+            let g = f64::from(got[s * 5 + o]);
+            assert!((g - w).abs() < 1e-4, "sample {s} feature {o}: {g} vs {w}");
+        }
+    }
+    // Reversed point order, same features.
+    let reversed: Vec<f32> = (0..b)
+        .flat_map(|s| {
+            (0..n)
+                .rev()
+                .flat_map(move |i| (0..3).map(move |c| (s, i, c)))
+        })
+        .map(|(s, i, c)| pts[(s * n + i) * 3 + c])
+        .collect();
+    let again = encoder
+        .forward(Tensor::<3>::from_data(
+            TensorData::new(reversed, [b, n, 3]),
+            &device,
+        ))
+        .expect("forward")
+        .into_data()
+        .try_to_vec::<f32>()
+        .expect("values");
+    for (a, g) in again.iter().zip(&got) {
+        assert!((a - g).abs() < 1e-5);
     }
 }

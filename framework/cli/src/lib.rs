@@ -78,6 +78,10 @@ enum Command {
     /// Run a grid over spec keys (`--set keypoints.count=10,20,30`): collect, reference, train
     /// and evaluate each point, sharing datasets and caches; one table and one plot.
     Sweep(commands::sweep::Args),
+    /// Compare policies (`--policies skil,dp,dp3`) on one task: train what is missing on one
+    /// shared dataset, evaluate each on the same seeds per split and situation; one table and
+    /// one chart.
+    Compare(commands::compare::Args),
     /// Replay a dataset's demonstrations through a trained policy, open loop: the predicted
     /// against the demonstrated action at every frame.
     Replay(commands::replay::Args),
@@ -116,6 +120,7 @@ pub fn main_with(
             Command::Keypoints(args) => commands::keypoints::run(&args, &pipeline),
             Command::Describe(args) => commands::describe::run(&args, &pipeline),
             Command::Sweep(args) => commands::sweep::run(&args, &pipeline),
+            Command::Compare(args) => commands::compare::run(&args, &pipeline),
             Command::Replay(args) => commands::replay::run(&args, &pipeline),
             Command::Serve(args) => commands::serve::run(&args, pipeline),
         }

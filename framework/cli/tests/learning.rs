@@ -271,6 +271,64 @@ fn the_baselines_run_through_the_same_commands_without_keypoints() {
     assert_eq!(episodes[0]["steps"].as_u64(), Some(12), "{report}");
 }
 
+/// `skil compare`: both baselines trained on one shared dataset and evaluated in two
+/// situations on the same seeds, one row per policy in the table and the JSON.
+#[test]
+fn compare_trains_each_policy_on_one_dataset_and_evaluates_every_cell() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("cmp");
+    let o = skil(&[
+        "compare",
+        "tasks/metaworld/button_press.toml",
+        "--policies",
+        "dp,dp3",
+        "--demos",
+        "2",
+        "--max-steps",
+        "3",
+        "--episodes",
+        "1",
+        "--eval-max-steps",
+        "8",
+        "--situations",
+        "0,3",
+        "--out",
+        &out.display().to_string(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let r = json(&out.join("compare.json"));
+    let rows = r["rows"].as_array().expect("rows");
+    let policies: Vec<&str> = rows.iter().filter_map(|r| r["policy"].as_str()).collect();
+    assert_eq!(policies, ["dp", "dp3"], "{r}");
+    for row in rows {
+        let cells = row["cells"].as_array().expect("cells");
+        let situations: Vec<u64> = cells
+            .iter()
+            .filter_map(|c| c["situation"].as_u64())
+            .collect();
+        assert_eq!(situations, [0, 3], "{row}");
+        assert!(
+            cells
+                .iter()
+                .all(|c| c["episodes"] == 1 && c["split"] == "test"),
+            "{row}"
+        );
+        assert!(row["policy_ms"].as_f64().unwrap_or(0.0) > 0.0, "{row}");
+    }
+    let datasets: Vec<_> = std::fs::read_dir(&out)
+        .expect("out")
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().starts_with("data-"))
+        .collect();
+    assert_eq!(datasets.len(), 1, "one dataset shared by both policies");
+    let md = std::fs::read_to_string(out.join("compare.md")).expect("md");
+    assert!(
+        md.contains("| dp | 2 |") && md.contains("test · situation 3"),
+        "{md}"
+    );
+    assert!(out.join("compare.svg").is_file());
+}
+
 #[test]
 fn bench_without_a_checkpoint_says_how_to_make_one() {
     let dir = tempfile::tempdir().expect("tempdir");

@@ -250,9 +250,31 @@ fn point_spec(base: &Path, settings: &[(String, Value)]) -> anyhow::Result<Strin
     ))
 }
 
-/// Runs the grid.
-pub fn sweep(pipeline: &Pipeline, args: &SweepOptions) -> anyhow::Result<SweepReport> {
-    let t0 = Instant::now();
+/// A grid point after training: what its evaluations need.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct TrainedPoint {
+    pub name: String,
+    pub settings: Vec<(String, String)>,
+    pub spec: PathBuf,
+    pub dir: PathBuf,
+    pub dataset: PathBuf,
+    pub demos: usize,
+    pub checkpoint: PathBuf,
+    /// The point's reference, when its policy reads keypoints.
+    pub reference: Option<PathBuf>,
+    pub best_val: Option<(f64, usize)>,
+    pub reused_policy: bool,
+    /// Seconds training took (`None` when it was skipped).
+    pub train_seconds: Option<f64>,
+}
+
+/// Writes every grid point's spec, collects the shared datasets, and builds each point's
+/// reference and policy (skipping a policy whose checkpoint was trained with the point's current
+/// spec). Returns the base spec's task name and the points in grid order.
+pub(crate) fn train_points(
+    pipeline: &Pipeline,
+    args: &SweepOptions,
+) -> anyhow::Result<(String, Vec<TrainedPoint>)> {
     if args.axes.is_empty() {
         bail!("nothing to sweep: give at least one --set KEY=V1,V2");
     }
@@ -337,7 +359,7 @@ pub fn sweep(pipeline: &Pipeline, args: &SweepOptions) -> anyhow::Result<SweepRe
     }
 
     let mut points = Vec::new();
-    for p in &planned {
+    for p in planned {
         let spec = load_spec(&p.spec, registry)?;
         let trainable = pipeline.trainables().for_spec(&spec)?;
         let data = &datasets[&p.data_key].0;
@@ -359,6 +381,7 @@ pub fn sweep(pipeline: &Pipeline, args: &SweepOptions) -> anyhow::Result<SweepRe
                 .recorded_spec_hash(&best)
                 .is_ok_and(|h| h.as_deref() == Some(hash.as_str()));
         let mut best_val = None;
+        let mut train_seconds = None;
         if !reused_policy {
             let mut options = TrainOptions::new(&p.spec, data)
                 .out(&policy_dir)
@@ -368,41 +391,64 @@ pub fn sweep(pipeline: &Pipeline, args: &SweepOptions) -> anyhow::Result<SweepRe
             if keypoints {
                 options.reference = Some(reference_file.clone());
             }
-            best_val = train(pipeline, &options)?.summary.best_val;
+            let report = train(pipeline, &options)?;
+            best_val = report.summary.best_val;
+            train_seconds = Some(report.seconds);
         }
-        let mut options = EvalOptions::new(&p.spec, &best)
+        points.push(TrainedPoint {
+            dataset: data.clone(),
+            checkpoint: best,
+            reference: keypoints.then_some(reference_file),
+            best_val,
+            reused_policy,
+            train_seconds,
+            name: p.name,
+            settings: p.settings,
+            spec: p.spec,
+            dir,
+            demos: p.demos,
+        });
+    }
+    Ok((base.task.name.clone(), points))
+}
+
+/// Runs the grid.
+pub fn sweep(pipeline: &Pipeline, args: &SweepOptions) -> anyhow::Result<SweepReport> {
+    let t0 = Instant::now();
+    let (task, trained) = train_points(pipeline, args)?;
+    let mut points = Vec::new();
+    for p in trained {
+        let mut options = EvalOptions::new(&p.spec, &p.checkpoint)
             .episodes(args.eval_episodes)
             .split(Split::Test)
-            .out(dir.join("eval"))
+            .out(p.dir.join("eval"))
             .overwrite(true);
         options.episodes_per_instance = args.episodes_per_instance;
         options.max_steps = args.eval_max_steps;
-        if keypoints {
-            options.reference = Some(reference_file);
-        }
+        options.reference = p.reference.clone();
         let report = eval(pipeline, &options)?;
         let (episodes, successes) = report
             .cells
             .iter()
             .fold((0, 0), |(n, k), c| (n + c.episodes, k + c.successes));
         points.push(SweepPoint {
-            name: p.name.clone(),
-            settings: p.settings.clone(),
-            spec: p.spec.clone(),
-            dataset: data.clone(),
+            name: p.name,
+            settings: p.settings,
+            spec: p.spec,
+            dataset: p.dataset,
             demos: p.demos,
             episodes,
             successes,
             rate: successes as f64 / episodes.max(1) as f64,
             ci95: wilson95(successes, episodes),
-            best_val,
-            reused_policy,
+            best_val: p.best_val,
+            reused_policy: p.reused_policy,
         });
     }
 
     let mut report = SweepReport {
         spec: args.spec.clone(),
-        task: base.task.name.clone(),
+        task,
         keys: args.axes.iter().map(|a| a.key.clone()).collect(),
         points,
         seconds: t0.elapsed().as_secs_f64(),

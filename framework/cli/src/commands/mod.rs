@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod collect;
+pub mod compare;
 pub mod describe;
 pub mod eval;
 pub mod keypoints;

@@ -26,6 +26,9 @@ pub struct ImageEncoder {
 }
 
 /// The observation encoder of either baseline.
+// One per network, never in a collection, and burn's `Module` is not implemented for `Box`:
+// the size difference of the variants costs nothing here.
+#[allow(clippy::large_enum_variant)]
 #[derive(Module, Debug)]
 pub enum ObsEncoder {
     /// Images `[B·T_o, 3, c, c]`.

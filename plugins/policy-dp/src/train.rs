@@ -131,6 +131,8 @@ pub struct DpTrainOptions<'a> {
     pub spec_hash: Option<String>,
     /// Called after every step with (step, total, loss, lr, samples/s, validation loss).
     pub progress: Option<&'a mut dyn FnMut(&skil_trainable::TrainProgress)>,
+    /// Stop (after writing the resume checkpoint) once this many steps are done, as if killed.
+    pub stop_after: Option<usize>,
 }
 
 /// What a training run did.
@@ -140,6 +142,9 @@ pub struct DpTrainReport {
     pub steps: usize,
     /// Steps of the whole run.
     pub total_steps: usize,
+    /// Whether it stopped at `stop_after` before the end (no best checkpoint or loss curve
+    /// written then).
+    pub stopped_early: bool,
     /// Training loss of the last step.
     pub last_loss: f32,
     /// Lowest validation loss and its step.
@@ -360,6 +365,7 @@ pub fn train(
     let first_step = step;
     let mut order: Option<(usize, Vec<usize>)> = None;
     let mut last_loss = f32::NAN;
+    let mut stopped_early = false;
     while step < total {
         let epoch = step / steps_per_epoch;
         if order.as_ref().is_none_or(|(e, _)| *e != epoch) {
@@ -441,7 +447,8 @@ pub fn train(
             });
             state.pending_losses.clear();
         }
-        if step.is_multiple_of(settings.checkpoint_every) || step == total {
+        let stop = options.stop_after.is_some_and(|k| step >= k) && step < total;
+        if step.is_multiple_of(settings.checkpoint_every) || step == total || stop {
             let bytes = optim
                 .into_bytes()
                 .map(|b| b.to_vec())
@@ -464,14 +471,21 @@ pub fn train(
                 val_loss: val_loss.map(f64::from),
             });
         }
+        if stop {
+            stopped_early = true;
+            break;
+        }
     }
-    if val_windows.is_empty() {
+    if !stopped_early && val_windows.is_empty() {
         DpCheckpoint::write(&best_path, &meta(step, ema.step(), None), ema.model(), None)?;
     }
-    skil_policy_skil::write_loss_curve(&out.join(LOSS_CURVE), &state.history)?;
+    if !stopped_early {
+        skil_policy_skil::write_loss_curve(&out.join(LOSS_CURVE), &state.history)?;
+    }
     Ok(DpTrainReport {
         steps: step,
         total_steps: total,
+        stopped_early,
         last_loss,
         best_val: state.best_val_loss.zip(state.best_step),
         history: state.history,

@@ -22,8 +22,8 @@ use crate::train::{
 use crate::{DpCheckpoint, DpPolicy, DpPolicyConfig, EVAL_OVERRIDES, Observation, plugin_name};
 
 /// The configuration `[policy]` describes for a policy observing `observation` on a robot of
-/// state S and action A: the preset (default `cpu`), the horizons, the point cloud's crop box
-/// from `[safety] workspace`, then `[policy.params]`.
+/// state S and action A: the preset (default `cpu`), the horizons, for point clouds the crop
+/// box from `[safety] workspace`, then `[policy.params]`.
 pub fn spec_config(
     spec: &TaskSpec,
     policy: &PolicySection,
@@ -38,7 +38,11 @@ pub fn spec_config(
             policy.prediction_horizon,
             policy.action_horizon,
         );
-    if let Some(w) = spec.safety.as_ref().and_then(|s| s.workspace.as_ref()) {
+    // Only a point-cloud policy crops; an image policy keeps the (unused) defaults, so its
+    // checkpoints do not depend on the workspace box.
+    if observation == Observation::PointCloud
+        && let Some(w) = spec.safety.as_ref().and_then(|s| s.workspace.as_ref())
+    {
         config.point_crop_min = w.min;
         config.point_crop_max = w.max;
     }
@@ -227,6 +231,7 @@ impl PolicyTrainer for DpTrainer {
                 resume: run.resume,
                 spec_hash: Some(run.spec_hash),
                 progress: Some(run.progress),
+                stop_after: None,
             },
         )?;
         Ok(TrainSummary {

@@ -103,6 +103,7 @@ fn a_briefly_trained_policy_acts_by_what_it_sees() {
             resume: false,
             spec_hash: Some("hash".into()),
             progress: None,
+            stop_after: None,
         },
     )
     .expect("train");

@@ -116,6 +116,7 @@ fn a_briefly_trained_point_cloud_policy_acts_by_where_the_object_is() {
             resume: false,
             spec_hash: None,
             progress: None,
+            stop_after: None,
         },
     )
     .expect("train");

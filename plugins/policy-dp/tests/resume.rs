@@ -109,7 +109,6 @@ fn a_stopped_and_resumed_run_matches_an_uninterrupted_one() {
         episodes(&config),
         options(split.path(), true, None),
     )
-    .err()
-    .expect("other settings");
+    .expect_err("other settings");
     assert!(err.to_string().contains("policy.train.lr"), "{err}");
 }

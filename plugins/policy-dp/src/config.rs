@@ -111,21 +111,23 @@ impl DpPolicyConfig {
         Self::new(state_dim, action_dim)
     }
 
-    /// The CPU-sized preset: 64² images cropped to 56², ResNet widths 16/32/64/128 (a quarter),
-    /// U-Net 64/128 with a 64-wide step embedding; the pooling and feature width are the
-    /// paper's.
+    /// The CPU-sized preset: 64² images cropped to 56², ResNet widths 16/32/64/128 (a quarter);
+    /// 256 points and point widths 32/64/128 (an eighth of DP3's per-frame work: the per-point
+    /// MLP over 512 points at batch 64 took ~1.5 s a step on 2 cores); U-Net 64/128 with a
+    /// 64-wide step embedding. The pooling and feature width are the paper's.
     pub fn cpu(state_dim: usize, action_dim: usize) -> Self {
         Self::new(state_dim, action_dim)
             .with_image_size(64)
             .with_crop_size(56)
             .with_widths(vec![16, 32, 64, 128])
+            .with_points(256)
+            .with_point_widths(vec![32, 64, 128])
             .with_down_dims(vec![64, 128])
             .with_diffusion_step_embed_dim(64)
     }
 
-    /// A preset by name (`cpu` or `paper`) for `observation`. The point-cloud presets differ
-    /// from DP3's only in the U-Net: `paper` uses DP3's 512 points and encoder with the
-    /// 256/512/1024 U-Net, `cpu` the same encoder with the U-Net 64/128.
+    /// A preset by name (`cpu` or `paper`) for `observation`. `paper` is DP3's point-cloud
+    /// configuration (512 points, widths 64/128/256) with the 256/512/1024 U-Net.
     pub fn preset(
         name: &str,
         observation: Observation,

@@ -9,7 +9,7 @@
 
 use std::collections::BTreeSet;
 
-use burn::module::{Module, ModuleMapper, ModuleVisitor, Param};
+use burn::module::{Module, ModuleMapper, ModuleVisitor, Param, ParamId};
 use burn::tensor::{Tensor, TensorData};
 use skil_tensor_io::TensorFile;
 
@@ -295,6 +295,40 @@ pub fn read_safetensors(bytes: &[u8], prefix: &str) -> Result<NamedTensors, NnEr
     TensorFile::parse(bytes)
         .and_then(|file| file.f32_with_prefix(prefix))
         .map_err(|e| NnError::Format(e.to_string()))
+}
+
+struct Materialize;
+
+impl ModuleVisitor for Materialize {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        let _ = param.val();
+    }
+}
+
+/// Gives every lazily initialised parameter of `module` its value now, so that the values come
+/// from the generator's state at this call (under [`init_lock`](crate::init_lock), after seeding)
+/// rather than at first use.
+pub fn materialize<M: Module>(module: &M) {
+    module.visit(&mut Materialize);
+}
+
+struct SequentialIds {
+    next: u64,
+}
+
+impl ModuleMapper for SequentialIds {
+    fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+        let (_, value, mapper) = param.consume();
+        self.next += 1;
+        Param::from_mapped_value(ParamId::from(self.next), value, mapper)
+    }
+}
+
+/// The same module with parameter ids 1, 2, … in visiting order, so that an optimiser state
+/// saved with one instance of a network applies to another (burn keys optimiser state by
+/// parameter id).
+pub fn with_sequential_ids<M: Module>(module: M) -> M {
+    module.map(&mut SequentialIds { next: 0 })
 }
 
 #[cfg(test)]

@@ -17,7 +17,7 @@ use toml::Value;
 
 use crate::Pipeline;
 use crate::eval::{EvalOptions, eval, wilson95};
-use crate::sweep::{SweepAxis, SweepOptions, train_points};
+use crate::sweep::{SweepAxis, SweepOptions, train_points, write_table};
 
 /// What to compare (`skil compare`).
 #[derive(Debug, Clone, PartialEq)]
@@ -215,13 +215,8 @@ pub fn compare(pipeline: &Pipeline, args: &CompareOptions) -> anyhow::Result<Com
         seconds: t0.elapsed().as_secs_f64(),
         files: Vec::new(),
     };
-    let md = args.out.join("compare.md");
-    let json = args.out.join("compare.json");
+    let [md, json] = write_table(&args.out, "compare", &report.markdown(), &report)?;
     let svg = args.out.join("compare.svg");
-    std::fs::write(&md, report.markdown())
-        .with_context(|| format!("cannot write {}", md.display()))?;
-    std::fs::write(&json, serde_json::to_string_pretty(&report)?)
-        .with_context(|| format!("cannot write {}", json.display()))?;
     crate::compare_plot::write(&report, &svg)?;
     report.files = vec![md, json, svg];
     Ok(report)

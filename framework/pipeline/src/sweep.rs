@@ -454,16 +454,28 @@ pub fn sweep(pipeline: &Pipeline, args: &SweepOptions) -> anyhow::Result<SweepRe
         seconds: t0.elapsed().as_secs_f64(),
         files: Vec::new(),
     };
-    let md = args.out.join("sweep.md");
-    let json = args.out.join("sweep.json");
+    let [md, json] = write_table(&args.out, "sweep", &report.markdown(), &report)?;
     let svg = args.out.join("sweep.svg");
-    std::fs::write(&md, report.markdown())
-        .with_context(|| format!("cannot write {}", md.display()))?;
-    std::fs::write(&json, serde_json::to_string_pretty(&report)?)
-        .with_context(|| format!("cannot write {}", json.display()))?;
     crate::sweep_plot::write(&report, &svg)?;
     report.files = vec![md, json, svg];
     Ok(report)
+}
+
+/// Writes `OUT/STEM.md` (`markdown`) and `OUT/STEM.json` (`report`), returning both paths.
+pub(crate) fn write_table(
+    out: &Path,
+    stem: &str,
+    markdown: &str,
+    report: &impl Serialize,
+) -> anyhow::Result<[PathBuf; 2]> {
+    let (md, json) = (
+        out.join(format!("{stem}.md")),
+        out.join(format!("{stem}.json")),
+    );
+    std::fs::write(&md, markdown).with_context(|| format!("cannot write {}", md.display()))?;
+    std::fs::write(&json, serde_json::to_string_pretty(report)?)
+        .with_context(|| format!("cannot write {}", json.display()))?;
+    Ok([md, json])
 }
 
 impl SweepReport {

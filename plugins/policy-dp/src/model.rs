@@ -3,7 +3,7 @@
 //! DP3's point MLP → max → projection (3D Diffusion Policy) — whose T_o features and robot
 //! states are concatenated into the global condition of the same 1D U-Net head as SKIL's.
 
-use burn::module::{Module, ModuleMapper, ModuleVisitor, Param, ParamId};
+use burn::module::Module;
 use burn::nn::{Linear, LinearConfig};
 use burn::tensor::{Device, Tensor, TensorData};
 use skil_nn::{
@@ -48,28 +48,6 @@ pub struct DpModel {
     pub obs_horizon: usize,
     /// S.
     pub state_dim: usize,
-}
-
-struct Materialize;
-
-impl ModuleVisitor for Materialize {
-    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
-        let _ = param.val();
-    }
-}
-
-/// Parameter ids 1, 2, … in visiting order, so a saved optimiser state applies to another
-/// instance of the network (burn keys optimiser state by parameter id).
-struct SequentialIds {
-    next: u64,
-}
-
-impl ModuleMapper for SequentialIds {
-    fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
-        let (_, value, mapper) = param.consume();
-        self.next += 1;
-        Param::from_mapped_value(ParamId::from(self.next), value, mapper)
-    }
 }
 
 /// What a batch observes besides the state, frame-major within a sample.
@@ -123,7 +101,7 @@ impl DpModel {
                 obs_horizon: config.obs_horizon,
                 state_dim: config.state_dim,
             };
-            model.visit(&mut Materialize);
+            skil_nn::params::materialize(&model);
             model
         };
         Ok(model.with_sequential_ids())
@@ -131,7 +109,7 @@ impl DpModel {
 
     /// The same network with parameter ids 1, 2, … in visiting order.
     pub fn with_sequential_ids(self) -> Self {
-        self.map(&mut SequentialIds { next: 0 })
+        skil_nn::params::with_sequential_ids(self)
     }
 
     /// Per-frame features `[B·T_o, feature_dim]`.

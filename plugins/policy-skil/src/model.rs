@@ -1,7 +1,7 @@
 //! The SKIL network: per-frame keypoint encoder → fusion MLP over the observation window and the
 //! robot state → global condition of Diffusion Policy's 1D U-Net over the prediction horizon.
 
-use burn::module::{Module, ModuleMapper, ModuleVisitor, Param, ParamId};
+use burn::module::Module;
 use burn::nn::{Linear, LinearConfig};
 use burn::tensor::{Bool, Device, Tensor, TensorData};
 use skil_nn::{ConditionalUnet1D, DdimSampler, DdpmSchedule, DropoutStream, KeypointEncoder, mish};
@@ -33,28 +33,6 @@ pub struct SkilModel {
     pub state_dim: usize,
 }
 
-struct Materialize;
-
-impl ModuleVisitor for Materialize {
-    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
-        let _ = param.val();
-    }
-}
-
-/// Gives the parameters the ids 1, 2, … in visiting order, so an optimiser state saved with one
-/// instance of the network applies to another (burn keys optimiser state by parameter id).
-struct SequentialIds {
-    next: u64,
-}
-
-impl ModuleMapper for SequentialIds {
-    fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
-        let (_, value, mapper) = param.consume();
-        self.next += 1;
-        Param::from_mapped_value(ParamId::from(self.next), value, mapper)
-    }
-}
-
 impl SkilModel {
     /// A network with burn's default initialisation drawn from `seed` (reproducible), with
     /// every parameter materialised and numbered in visiting order.
@@ -78,7 +56,7 @@ impl SkilModel {
                 obs_horizon: config.obs_horizon,
                 state_dim: config.state_dim,
             };
-            model.visit(&mut Materialize);
+            skil_nn::params::materialize(&model);
             model
         };
         Ok(model.with_sequential_ids())
@@ -86,7 +64,7 @@ impl SkilModel {
 
     /// The same network with parameter ids 1, 2, … in visiting order.
     pub fn with_sequential_ids(self) -> Self {
-        self.map(&mut SequentialIds { next: 0 })
+        skil_nn::params::with_sequential_ids(self)
     }
 
     /// The global condition `[B, cond_dim]` of descriptors `[B, T_o, N, N+3]` and states

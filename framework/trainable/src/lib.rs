@@ -21,7 +21,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::bail;
-use skil_core::plugin::{Policy, Registry};
+use skil_core::plugin::{Policy, Registry, RobotInfo, kind};
 use skil_core::spec::{PolicySection, TaskSpec};
 use skil_dataset::Dataset;
 
@@ -215,6 +215,23 @@ pub trait TrainablePolicy: Send + Sync {
     /// The policies of `checkpoint` that `skil bench` times alone (e.g. one sample and the
     /// ensemble), in report order.
     fn inference_variants(&self, checkpoint: &Path) -> anyhow::Result<Vec<InferenceVariant>>;
+}
+
+/// The spec's robot plugin name and its dimensions (for [`TrainablePolicy::check_checkpoint`]);
+/// fails at the spec's `robot.plugin` key when the robot cannot be created.
+pub fn spec_robot(spec: &TaskSpec, registry: &Registry) -> anyhow::Result<(String, RobotInfo)> {
+    let name = spec.plugin_name(&spec.robot.plugin);
+    let robot = registry
+        .create::<kind::RobotKind>(&name, &spec.robot.params)
+        .map_err(|e| spec.error_at("robot.plugin", e.to_string()))?;
+    Ok((name, robot.info()))
+}
+
+/// `[policy.params]` entries of integer dimensions, for [`CheckpointFit::factory_params`].
+pub fn dimension_params(dims: &[(&str, usize)]) -> toml::Table {
+    dims.iter()
+        .map(|(k, v)| (k.to_string(), toml::Value::Integer(*v as i64)))
+        .collect()
 }
 
 /// The trainable policies, by plugin name.

@@ -6,13 +6,13 @@
 use std::path::Path;
 
 use anyhow::Context;
-use skil_core::plugin::{Registry, kind};
+use skil_core::plugin::Registry;
 use skil_core::spec::{PolicySection, TaskSpec};
 use skil_core::types::RgbImage;
 use skil_policy_skil::TrainSettings;
 use skil_trainable::{
     CheckpointFit, DatasetNeeds, InferenceVariant, PolicyTrainer, TrainRun, TrainSummary,
-    TrainablePolicy, TrainableRegistry, TrainerSetup, TrainingData,
+    TrainablePolicy, TrainableRegistry, TrainerSetup, TrainingData, dimension_params, spec_robot,
 };
 
 use crate::points::frame_points;
@@ -129,11 +129,7 @@ impl TrainablePolicy for DpTrainable {
             .as_ref()
             .context("the spec has no [policy] section")?;
         let ckpt = DpCheckpoint::read(path)?;
-        let robot_name = spec.plugin_name(&spec.robot.plugin);
-        let robot = registry
-            .create::<kind::RobotKind>(&robot_name, &spec.robot.params)
-            .map_err(|e| spec.error_at("robot.plugin", e.to_string()))?
-            .info();
+        let (robot_name, robot) = spec_robot(spec, registry)?;
         let expected = spec_config(
             spec,
             policy,
@@ -152,16 +148,13 @@ impl TrainablePolicy for DpTrainable {
                 spec.path().display(),
             );
         }
-        let mut factory_params = toml::Table::new();
-        for (key, value) in [
+        let factory_params = dimension_params(&[
             ("state_dim", expected.state_dim),
             ("action_dim", expected.action_dim),
             ("obs_horizon", expected.obs_horizon),
             ("prediction_horizon", expected.prediction_horizon),
             ("action_horizon", expected.action_horizon),
-        ] {
-            factory_params.insert(key.into(), toml::Value::Integer(value as i64));
-        }
+        ]);
         Ok(CheckpointFit {
             factory_params,
             spec_hash: ckpt.meta.spec_hash.clone(),

@@ -5,11 +5,12 @@
 use std::path::Path;
 
 use anyhow::Context;
-use skil_core::plugin::{Registry, kind};
+use skil_core::plugin::Registry;
 use skil_core::spec::{PolicySection, TaskSpec};
 use skil_trainable::{
     CheckpointFit, DatasetNeeds, InferenceVariant, PolicyTrainer, TrainProgress, TrainRun,
-    TrainSummary, TrainablePolicy, TrainableRegistry, TrainerSetup, TrainingData,
+    TrainSummary, TrainablePolicy, TrainableRegistry, TrainerSetup, TrainingData, dimension_params,
+    spec_robot,
 };
 
 use crate::{
@@ -121,11 +122,7 @@ impl TrainablePolicy for SkilTrainable {
             .keypoints
             .as_ref()
             .context("the spec has no [keypoints] section (its count fixes the policy's input)")?;
-        let robot_name = spec.plugin_name(&spec.robot.plugin);
-        let robot = registry
-            .create::<kind::RobotKind>(&robot_name, &spec.robot.params)
-            .map_err(|e| spec.error_at("robot.plugin", e.to_string()))?
-            .info();
+        let (robot_name, robot) = spec_robot(spec, registry)?;
         let expected = spec_config(policy, keypoints.count, robot.state_dim, robot.action_dim)
             .with_context(|| format!("the policy configuration of {}", spec.path().display()))?;
         if let Some((field, ours, theirs)) = expected.first_incompatibility(&ckpt.meta.config) {
@@ -143,17 +140,14 @@ impl TrainablePolicy for SkilTrainable {
                 spec.path().display(),
             );
         }
-        let mut factory_params = toml::Table::new();
-        for (key, value) in [
+        let factory_params = dimension_params(&[
             ("num_keypoints", expected.num_keypoints),
             ("state_dim", expected.state_dim),
             ("action_dim", expected.action_dim),
             ("obs_horizon", expected.obs_horizon),
             ("prediction_horizon", expected.prediction_horizon),
             ("action_horizon", expected.action_horizon),
-        ] {
-            factory_params.insert(key.into(), toml::Value::Integer(value as i64));
-        }
+        ]);
         Ok(CheckpointFit {
             factory_params,
             spec_hash: ckpt.meta.spec_hash.clone(),

@@ -216,9 +216,10 @@ pub fn compare(pipeline: &Pipeline, args: &CompareOptions) -> anyhow::Result<Com
         files: Vec::new(),
     };
     let [md, json] = write_table(&args.out, "compare", &report.markdown(), &report)?;
-    let svg = args.out.join("compare.svg");
+    let (svg, png) = (args.out.join("compare.svg"), args.out.join("compare.png"));
     crate::compare_plot::write(&report, &svg)?;
-    report.files = vec![md, json, svg];
+    crate::compare_plot::write(&report, &png)?;
+    report.files = vec![md, json, svg, png];
     Ok(report)
 }
 
@@ -328,5 +329,9 @@ mod tests {
             text.starts_with("<svg") && text.contains("skil") && text.contains("dp"),
             "{text}"
         );
+        let png = dir.path().join("compare.png");
+        crate::compare_plot::write(&report, &png).expect("plot");
+        let (w, h) = image::image_dimensions(&png).expect("a PNG");
+        assert_eq!((w, h), (520, 380));
     }
 }

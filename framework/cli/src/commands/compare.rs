@@ -1,7 +1,7 @@
 //! `skil compare SPEC --policies skil,dp,dp3 [--demos 10,20] [--situations 0,1,2,3]
 //! [--splits train,test] --out DIR`: trains what is missing (sharing the dataset and caches),
 //! evaluates every policy on the same seeds in every cell, and writes one table
-//! (`DIR/compare.md`, `.json`) and one chart (`DIR/compare.svg`). See
+//! (`DIR/compare.md`, `.json`) and one chart (`DIR/compare.svg` and `.png`). See
 //! `skil_pipeline::compare`.
 
 use std::path::PathBuf;

@@ -14,7 +14,9 @@ use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use skil_nn::{CosineWarmup, DdpmSchedule, Ema, OptimizerConfig};
-use skil_policy_skil::{LossRecord, TrainSettings, TrainState, first_difference, mix, split};
+use skil_policy_skil::{
+    LossRecord, METRICS, MetricsLog, TrainSettings, TrainState, first_difference, mix, split,
+};
 
 use crate::checkpoint::{CHECKPOINT_FORMAT, CHECKPOINT_VERSION, DpCheckpoint, DpCheckpointMeta};
 use crate::data::{FrameObs, ImageEpisode, Window, assemble, fit_normalizer, windows};
@@ -361,6 +363,7 @@ pub fn train(
         train,
     };
 
+    let mut metrics = MetricsLog::start(&out.join(METRICS), &state.history)?;
     let started = Instant::now();
     let first_step = step;
     let mut order: Option<(usize, Vec<usize>)> = None;
@@ -432,20 +435,7 @@ pub fn train(
                     )?;
                 }
             }
-            let n = state.pending_losses.len().max(1) as f64;
-            let mean = state
-                .pending_losses
-                .iter()
-                .map(|l| f64::from(*l))
-                .sum::<f64>()
-                / n;
-            state.history.push(LossRecord {
-                step,
-                train_loss: mean as f32,
-                val_loss,
-                lr,
-            });
-            state.pending_losses.clear();
+            metrics.append(&state.record(step, val_loss, lr))?;
         }
         let stop = options.stop_after.is_some_and(|k| step >= k) && step < total;
         if step.is_multiple_of(settings.checkpoint_every) || step == total || stop {
@@ -459,6 +449,8 @@ pub fn train(
                 ema.model(),
                 Some((&model, &bytes)),
             )?;
+            // The picture follows the checkpoints, so a running training can be looked at.
+            skil_policy_skil::write_loss_curve(&out.join(LOSS_CURVE), &state.history)?;
         }
         if let Some(cb) = options.progress.as_mut() {
             let secs = started.elapsed().as_secs_f64().max(1e-9);
@@ -478,9 +470,6 @@ pub fn train(
     }
     if !stopped_early && val_windows.is_empty() {
         DpCheckpoint::write(&best_path, &meta(step, ema.step(), None), ema.model(), None)?;
-    }
-    if !stopped_early {
-        skil_policy_skil::write_loss_curve(&out.join(LOSS_CURVE), &state.history)?;
     }
     Ok(DpTrainReport {
         steps: step,

@@ -20,6 +20,7 @@ use crate::train::{
     BEST_CHECKPOINT, DpEpisode, DpTrainOptions, LAST_CHECKPOINT, LOSS_CURVE, train,
 };
 use crate::{DpCheckpoint, DpPolicy, DpPolicyConfig, EVAL_OVERRIDES, Observation, plugin_name};
+use skil_policy_skil::METRICS;
 
 /// The configuration `[policy]` describes for a policy observing `observation` on a robot of
 /// state S and action A: the preset (default `cpu`), the horizons, for point clouds the crop
@@ -91,7 +92,7 @@ impl TrainablePolicy for DpTrainable {
     }
 
     fn output_files(&self) -> Vec<String> {
-        [BEST_CHECKPOINT, LAST_CHECKPOINT, LOSS_CURVE]
+        [BEST_CHECKPOINT, LAST_CHECKPOINT, LOSS_CURVE, METRICS]
             .map(String::from)
             .to_vec()
     }

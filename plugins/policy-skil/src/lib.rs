@@ -21,6 +21,7 @@ mod config;
 mod data;
 mod error;
 mod frame;
+mod metrics;
 mod model;
 mod plot;
 mod policy;
@@ -32,6 +33,7 @@ pub use checkpoint::{CHECKPOINT_FORMAT, CHECKPOINT_VERSION, Checkpoint, Checkpoi
 pub use config::{DIMENSIONS, EVAL_OVERRIDES, SkilPolicyConfig};
 pub use data::{PolicyNormalizer, TrainEpisode};
 pub use error::PolicyError;
+pub use metrics::{METRICS, MetricsLog, read_metrics};
 pub use model::SkilModel;
 pub use plot::{render_loss_curve, write_loss_curve};
 pub use policy::{PLUGIN_NAME, SkilPolicy, median_over_samples, register};

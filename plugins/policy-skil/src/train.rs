@@ -22,6 +22,7 @@ use skil_nn::{CosineWarmup, DdpmSchedule, DropoutStream, Ema, OptimizerConfig};
 
 use crate::checkpoint::{CHECKPOINT_FORMAT, CHECKPOINT_VERSION, Checkpoint, CheckpointMeta};
 use crate::data::{NormEpisode, Window, assemble, windows};
+use crate::metrics::{METRICS, MetricsLog};
 use crate::train_state::{LossRecord, TrainSettings, TrainState};
 use crate::{PolicyError, PolicyNormalizer, SkilModel, SkilPolicyConfig, TrainEpisode};
 
@@ -64,7 +65,7 @@ pub struct TrainOptions<'a> {
     pub spec_hash: Option<String>,
     /// Called after every step.
     pub progress: Option<&'a mut dyn FnMut(&Progress)>,
-    /// Write the loss-curve PNG at the end.
+    /// Write the loss-curve PNG (at every resume checkpoint and at the end).
     pub loss_curve: bool,
 }
 
@@ -410,6 +411,7 @@ pub fn train(
             })
     };
 
+    let mut metrics = MetricsLog::start(&out.join(METRICS), &state.history)?;
     let started = Instant::now();
     let first_step = step;
     let mut order: Option<(usize, Vec<usize>)> = None;
@@ -479,24 +481,15 @@ pub fn train(
                     write_best(&run, &ema, step)?;
                 }
             }
-            let n = state.pending_losses.len().max(1) as f64;
-            let mean = state
-                .pending_losses
-                .iter()
-                .map(|l| f64::from(*l))
-                .sum::<f64>()
-                / n;
-            state.history.push(LossRecord {
-                step,
-                train_loss: mean as f32,
-                val_loss,
-                lr,
-            });
-            state.pending_losses.clear();
+            metrics.append(&state.record(step, val_loss, lr))?;
         }
         let stop = options.stop_after.is_some_and(|k| step >= k) && step < total;
         if step.is_multiple_of(settings.checkpoint_every) || step == total || stop {
             write_last(&run, &model, &ema, &optim_bytes(&optim)?, &state, step)?;
+            // The picture follows the checkpoints, so a running training can be looked at.
+            if options.loss_curve {
+                crate::plot::write_loss_curve(&out.join(LOSS_CURVE), &state.history)?;
+            }
         }
         if let Some(cb) = options.progress.as_mut() {
             let secs = started.elapsed().as_secs_f64().max(1e-9);
@@ -518,9 +511,6 @@ pub fn train(
     }
     if !stopped_early && val_windows.is_empty() {
         write_best(&run, &ema, step)?;
-    }
-    if options.loss_curve && !stopped_early {
-        crate::plot::write_loss_curve(&out.join(LOSS_CURVE), &state.history)?;
     }
     Ok(TrainReport {
         steps: step,

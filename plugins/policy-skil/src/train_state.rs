@@ -116,3 +116,26 @@ pub struct TrainState {
     /// Labels of the validation episodes.
     pub val_episodes: Vec<String>,
 }
+
+impl TrainState {
+    /// Closes the record of `step`: the mean of the training losses since the previous record,
+    /// with `val_loss` and `lr`. Pushes it onto the history and returns it.
+    pub fn record(&mut self, step: usize, val_loss: Option<f32>, lr: f64) -> LossRecord {
+        let n = self.pending_losses.len().max(1) as f64;
+        let mean = self
+            .pending_losses
+            .iter()
+            .map(|l| f64::from(*l))
+            .sum::<f64>()
+            / n;
+        let record = LossRecord {
+            step,
+            train_loss: mean as f32,
+            val_loss,
+            lr,
+        };
+        self.history.push(record.clone());
+        self.pending_losses.clear();
+        record
+    }
+}

@@ -14,8 +14,8 @@ use skil_trainable::{
 };
 
 use crate::{
-    BEST_CHECKPOINT, Checkpoint, LAST_CHECKPOINT, LOSS_CURVE, PLUGIN_NAME, Progress, SkilPolicy,
-    SkilPolicyConfig, TrainEpisode, TrainOptions, TrainSettings, train,
+    BEST_CHECKPOINT, Checkpoint, LAST_CHECKPOINT, LOSS_CURVE, METRICS, PLUGIN_NAME, Progress,
+    SkilPolicy, SkilPolicyConfig, TrainEpisode, TrainOptions, TrainSettings, train,
 };
 
 /// The policy configuration `[policy]` describes for a dataset of N keypoints, state S and
@@ -87,7 +87,7 @@ impl TrainablePolicy for SkilTrainable {
     }
 
     fn output_files(&self) -> Vec<String> {
-        [BEST_CHECKPOINT, LAST_CHECKPOINT, LOSS_CURVE]
+        [BEST_CHECKPOINT, LAST_CHECKPOINT, LOSS_CURVE, METRICS]
             .map(String::from)
             .to_vec()
     }

@@ -2,8 +2,8 @@
 //! the next run removes (those of live writers excepted) and never reads.
 
 use skil_policy_skil::{
-    BEST_CHECKPOINT, Checkpoint, LAST_CHECKPOINT, SkilPolicyConfig, TrainEpisode, TrainOptions,
-    TrainSettings, train,
+    BEST_CHECKPOINT, Checkpoint, LAST_CHECKPOINT, METRICS, SkilPolicyConfig, TrainEpisode,
+    TrainOptions, TrainSettings, train,
 };
 
 const N: usize = 3;
@@ -95,7 +95,12 @@ fn training_removes_the_partial_checkpoints_of_a_killed_run() {
     assert_eq!(report.steps, 4);
     assert_eq!(
         names(d),
-        [".notes.txt.tmp-1", BEST_CHECKPOINT, LAST_CHECKPOINT]
+        [
+            ".notes.txt.tmp-1",
+            BEST_CHECKPOINT,
+            LAST_CHECKPOINT,
+            METRICS
+        ]
     );
     assert_eq!(
         Checkpoint::read(d.join(LAST_CHECKPOINT))

@@ -8,6 +8,18 @@
 
 #![warn(missing_docs)]
 
+/// `writeln!` into a `String` (which cannot fail), for commands that print their output in one
+/// piece with [`printer::write_stdout`].
+macro_rules! outln {
+    ($out:expr) => {
+        $out.push('\n')
+    };
+    ($out:expr, $($arg:tt)*) => {{
+        use std::fmt::Write as _;
+        let _ = writeln!($out, $($arg)*);
+    }};
+}
+
 mod builtin;
 mod commands;
 mod printer;
@@ -15,7 +27,7 @@ mod progress;
 
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 use skil_core::plugin::Registry;
 use skil_pipeline::{Pipeline, TrainableRegistry};
 
@@ -23,17 +35,48 @@ pub use builtin::{registry, trainables};
 pub use printer::Terminal;
 
 /// Semantic Keypoint Imitation Learning: collect demonstrations in the simulator, build the
-/// reference keypoints, train and evaluate the policy, benchmark a control tick, and inspect
-/// specs, plugins, robots, weights and keypoints.
+/// reference keypoints, train and evaluate a policy, benchmark a control tick, and inspect
+/// specs, plugins, robots, datasets, weights and keypoints.
 #[derive(Parser, Debug)]
-#[command(name = "skil", version, about, long_about = None, propagate_version = true)]
+#[command(
+    name = "skil",
+    version,
+    about,
+    long_about = LONG_ABOUT,
+    after_help = "Run `skil help COMMAND` (or `skil COMMAND --help`) for a command's options.",
+    propagate_version = true
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
 }
 
+/// `skil --help`'s introduction: what the commands are for, in the order a task goes through
+/// them.
+const LONG_ABOUT: &str = "\
+Semantic Keypoint Imitation Learning (SKIL): a vision foundation model finds semantic keypoints
+on a task's objects, and a diffusion policy learns the task from their descriptors and 10-30
+demonstrations. The same commands train and evaluate the `dp` and `dp3` baselines.
+
+A task is a TOML spec (`skil tasks` lists the ones in `tasks/`). The main job runs it end to end:
+
+    skil run tasks/metaworld/button_press.toml
+
+or stage by stage:
+
+    skil collect SPEC --episodes 10 --out data/  # scripted demonstrations
+    skil reference SPEC --dataset data/         # the one-time reference keypoints
+    skil train SPEC --dataset data/             # descriptors, then the policy
+    skil eval SPEC --checkpoint data/policy/best.safetensors
+
+Progress goes to stderr: bars on a terminal, a log line every 30 s otherwise
+(SKIL_PROGRESS_INTERVAL=SECONDS changes the period). SKIL_LOG=info|debug turns on tracing.";
+
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// List the task specs under a folder (default `tasks/`): name, robot, policy, object
+    /// splits and description.
+    Tasks(commands::tasks::Args),
     /// Check task specs: syntax, types, unknown keys, semantic rules and plugin names.
     ///
     /// Prints every error with its file, line, column and key path. Exit status 0 when every spec
@@ -50,7 +93,7 @@ enum Command {
     /// Write the simulator camera's first frame of a task (RGB, depth, segmentation PNGs) and,
     /// with `--episode`, a GIF of an expert episode.
     Render(commands::render::Args),
-    /// Train the spec's policy (`[policy] plugin`: `skil`, or the `dp` image baseline) on a
+    /// Train the spec's policy (`[policy] plugin`: `skil`, or the `dp` / `dp3` baselines) on a
     /// dataset (for SKIL, descriptors are computed and cached first), with checkpoints, the
     /// best-validation EMA weights, `--resume` and a loss curve.
     Train(commands::train::Args),
@@ -85,6 +128,12 @@ enum Command {
     /// Replay a dataset's demonstrations through a trained policy, open loop: the predicted
     /// against the demonstrated action at every frame.
     Replay(commands::replay::Args),
+    /// Inspect a dataset: `info DIR` shows its task, camera, features, episodes, splits and
+    /// disk use (`--stats` the ranges of the state and action).
+    Dataset(commands::dataset::Args),
+    /// Print a shell completion script (bash, zsh, fish, elvish, powershell) to stdout, e.g.
+    /// `skil completions bash > ~/.local/share/bash-completion/completions/skil`.
+    Completions(commands::completions::Args),
     /// Serve a trained policy over gRPC (`PolicyService` of `proto/skil/v1`) to a robot stack in
     /// another language, e.g. Python's `skil_bridge.PolicyClient`.
     Serve(commands::serve::Args),
@@ -123,6 +172,9 @@ pub fn main_with(
             Command::Compare(args) => commands::compare::run(&args, &pipeline),
             Command::Replay(args) => commands::replay::run(&args, &pipeline),
             Command::Serve(args) => commands::serve::run(&args, pipeline),
+            Command::Tasks(args) => commands::tasks::run(&args),
+            Command::Dataset(args) => commands::dataset::run(&args),
+            Command::Completions(args) => commands::completions::run(&args, Cli::command()),
         }
     });
     match result {

@@ -1,7 +1,9 @@
-//! [`Terminal`]: the pipeline's reporter of the `skil` command — progress bars on stderr, each
-//! finished stage's summary on stdout, warnings on stderr.
+//! [`Terminal`]: the pipeline's reporter of the `skil` command — progress on stderr (bars on a
+//! terminal, log lines otherwise), each finished stage's summary on stdout, warnings on stderr.
 
 use std::cell::RefCell;
+use std::io::IsTerminal;
+use std::time::Instant;
 
 use indicatif::ProgressBar;
 use skil_pipeline::{
@@ -9,11 +11,24 @@ use skil_pipeline::{
     TrainReport,
 };
 
+use crate::progress::LineLog;
+
 /// Prints what the stages report, as the `skil` commands always have.
-#[derive(Default)]
 pub struct Terminal {
     /// The bar of the loop that is running.
     bar: RefCell<Option<(Stage, ProgressBar)>>,
+    /// Log lines instead of bars, when stderr is not a terminal.
+    lines: Option<RefCell<LineLog>>,
+}
+
+impl Default for Terminal {
+    /// Bars when stderr is a terminal, log lines otherwise.
+    fn default() -> Self {
+        Self {
+            bar: RefCell::new(None),
+            lines: (!std::io::stderr().is_terminal()).then(|| RefCell::new(LineLog::from_env())),
+        }
+    }
 }
 
 /// The indicatif template of each loop's bar.
@@ -30,6 +45,12 @@ fn template(stage: Stage) -> &'static str {
 
 impl Reporter for Terminal {
     fn progress(&self, event: &ProgressEvent<'_>) {
+        if let Some(lines) = &self.lines {
+            if let Some(line) = lines.borrow_mut().line_at(event, Instant::now()) {
+                eprintln!("{line}");
+            }
+            return;
+        }
         let mut slot = self.bar.borrow_mut();
         if slot.as_ref().is_none_or(|(s, _)| *s != event.stage) {
             if let Some((_, old)) = slot.take() {
@@ -48,6 +69,9 @@ impl Reporter for Terminal {
     }
 
     fn progress_done(&self, stage: Stage) {
+        if let Some(lines) = &self.lines {
+            lines.borrow_mut().end(stage);
+        }
         let mut slot = self.bar.borrow_mut();
         if slot.as_ref().is_some_and(|(s, _)| *s == stage)
             && let Some((_, bar)) = slot.take()
@@ -152,5 +176,16 @@ fn evaluated(r: &EvalReport) {
     print!("{}", skil_pipeline::eval::markdown(r));
     for f in &r.files {
         println!("wrote {}", f.display());
+    }
+}
+
+/// Writes `text` to stdout. A reader that went away (`skil tasks | head`) ends the output
+/// quietly, as `cat` does, instead of the panic of `println!`.
+pub fn write_stdout(text: &str) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.into()),
+        _ => Ok(()),
     }
 }

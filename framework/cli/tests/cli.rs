@@ -111,6 +111,90 @@ fn plugins_load_of_a_missing_library_is_an_error() {
 }
 
 #[test]
+fn tasks_lists_every_spec_with_its_robot_and_splits() {
+    let specs = specs_in(&root().join("tasks"));
+    let out = skil(&["tasks"]);
+    assert!(out.status.success(), "{}", stdout(&out));
+    let text = stdout(&out);
+    for spec in &specs {
+        assert!(text.contains(spec.as_str()), "{spec} missing from:\n{text}");
+    }
+    assert!(text.contains(&format!("{} spec(s)", specs.len())), "{text}");
+    assert!(
+        text.contains("grasp_cup_handle · robot franka · env sim · policy skil")
+            && text.contains("cup: 2 train / 10 unseen"),
+        "{text}"
+    );
+    assert!(
+        text.contains("Press the button on the front of the box."),
+        "{text}"
+    );
+    // A base spec has no policy; a folder without specs is an error.
+    assert!(text.contains("no policy (a base spec to extend)"), "{text}");
+    let empty = tempfile::tempdir().expect("dir");
+    let out = skil(&["tasks", empty.path().to_str().expect("utf-8")]);
+    assert_eq!(out.status.code(), Some(1));
+}
+
+#[test]
+fn completions_cover_every_command() {
+    let out = skil(&["completions", "bash"]);
+    assert!(out.status.success());
+    let script = stdout(&out);
+    for cmd in [
+        "run", "train", "eval", "compare", "tasks", "dataset", "serve",
+    ] {
+        assert!(
+            script.contains(cmd),
+            "{cmd} missing from the bash completions"
+        );
+    }
+    assert!(script.contains("--min-success"));
+    for shell in ["zsh", "fish", "elvish", "powershell"] {
+        assert!(skil(&["completions", shell]).status.success(), "{shell}");
+    }
+}
+
+#[test]
+fn top_level_help_describes_every_command() {
+    let out = skil(&["--help"]);
+    assert!(out.status.success());
+    let help = stdout(&out);
+    for cmd in [
+        "tasks",
+        "validate",
+        "plugins",
+        "robot",
+        "collect",
+        "render",
+        "train",
+        "eval",
+        "run",
+        "bench",
+        "weights",
+        "reference",
+        "keypoints",
+        "describe",
+        "sweep",
+        "compare",
+        "replay",
+        "dataset",
+        "completions",
+        "serve",
+    ] {
+        assert!(
+            help.lines()
+                .any(|l| l.trim_start().starts_with(&format!("{cmd} "))),
+            "{cmd} missing from:\n{help}"
+        );
+    }
+    assert!(
+        help.contains("skil run tasks/metaworld/button_press.toml"),
+        "{help}"
+    );
+}
+
+#[test]
 fn version_and_help() {
     let out = skil(&["--version"]);
     assert_eq!(

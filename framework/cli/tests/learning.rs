@@ -47,9 +47,29 @@ fn run_trains_and_evaluates_one_episode_and_bench_times_it() {
         "reference.safetensors",
         "policy/best.safetensors",
         "policy/last.safetensors",
+        "policy/loss.png",
     ] {
         assert!(data.join(f).is_file(), "missing {f}\n{}", text(&o));
     }
+    // Captured stderr is not a terminal: progress comes as log lines, the last one of each
+    // loop at its end.
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    for line in ["collect 2/2 episodes (100 %)", "train 20/20 steps (100 %)"] {
+        assert!(stderr.contains(line), "{line:?} missing from:\n{stderr}");
+    }
+    // metrics.jsonl: one record per validation point, the last at the final step.
+    let metrics = std::fs::read_to_string(data.join("policy/metrics.jsonl")).expect("metrics");
+    let records: Vec<Value> = metrics
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("a JSON line"))
+        .collect();
+    assert!(!records.is_empty(), "{metrics}");
+    let last = records.last().expect("a record");
+    assert_eq!(last["step"], 20, "{metrics}");
+    assert!(
+        last["train_loss"].as_f64().is_some_and(f64::is_finite),
+        "{metrics}"
+    );
 
     // One evaluation episode on the test split, run through the whole tick.
     let report = json(&out.join("eval/report.json"));
@@ -327,6 +347,7 @@ fn compare_trains_each_policy_on_one_dataset_and_evaluates_every_cell() {
         "{md}"
     );
     assert!(out.join("compare.svg").is_file());
+    assert!(out.join("compare.png").is_file());
 }
 
 #[test]

@@ -32,6 +32,29 @@ fn collect_writes_a_dataset_and_refuses_to_overwrite() {
     assert_eq!(data.len(), 2);
     assert!(data.meta().episodes.iter().all(|e| e.success == Some(true)));
 
+    // `skil dataset info` reads it back: the counts, the features' shapes and, with --stats,
+    // a row per state and action dimension.
+    let o = skil(&["dataset", "info", out_s, "--episodes", "--stats"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let info = text(&o);
+    let frames = data.meta().total_frames();
+    for want in [
+        "task      button_press · robot sawyer-sim".to_string(),
+        format!("episodes  2 · {frames} frames"),
+        "state [T, 8] f32".to_string(),
+        "action [T, 4] f32 in 2 episode(s)".to_string(),
+        "split train situation 0: 2".to_string(),
+        "success yes: 2".to_string(),
+        "seeds 3–".to_string(),
+        "| action dim | min | mean | max |".to_string(),
+        "| 3 |".to_string(),
+    ] {
+        assert!(info.contains(&want), "{want:?} missing from:\n{info}");
+    }
+    let o = skil(&["dataset", "info", dir.path().to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("meta.json"), "{}", text(&o));
+
     let o = skil(&args);
     assert!(!o.status.success());
     assert!(text(&o).contains("not empty"), "{}", text(&o));
@@ -151,4 +174,43 @@ fn collected_and_evaluated_expert_episodes_are_identical_tick_by_tick() {
         (ma.seed, ma.success, &ma.labels),
         (mb.seed, mb.success, &mb.labels)
     );
+}
+
+/// `skil eval --min-success` fails the command (after writing the report) when a split's
+/// success rate is below the bar, and names the cell.
+#[test]
+fn eval_min_success_fails_below_the_bar_and_keeps_the_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("report");
+    let report_s = report.to_str().unwrap();
+    let eval = |extra: &[&str]| {
+        let mut args = vec![
+            "eval",
+            "tasks/metaworld/button_press.toml",
+            "--expert",
+            "--split",
+            "train",
+            "--episodes",
+            "1",
+            "--out",
+            report_s,
+            "--overwrite",
+        ];
+        args.extend_from_slice(extra);
+        skil(&args)
+    };
+    let o = eval(&["--min-success", "100%"]);
+    assert!(o.status.success(), "{}", text(&o));
+    // Three ticks are too few for the expert to press the button.
+    let o = eval(&["--max-steps", "3", "--min-success", "0.5"]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(
+        text(&o).contains("success below --min-success 50 %: train situation 0: 0 % (0/1)"),
+        "{}",
+        text(&o)
+    );
+    assert!(report.join("report.json").is_file());
+    let o = eval(&["--min-success", "1.5"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("outside 0–1"), "{}", text(&o));
 }

@@ -7,7 +7,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use skil_pipeline::{EvalOptions, Pipeline};
+use skil_pipeline::{EvalOptions, EvalReport, Pipeline};
 
 use super::sim_args::SplitArg;
 
@@ -72,11 +72,50 @@ pub struct Args {
     /// refusing. A checkpoint of other dimensions is always refused.
     #[arg(long)]
     allow_spec_change: bool,
+    /// Exit with status 1 when any evaluated split and situation succeeds less often than this
+    /// (a fraction, `0.9`, or a percentage, `90%`), after writing the report; for CI.
+    #[arg(long, value_name = "RATE", value_parser = parse_rate)]
+    min_success: Option<f64>,
+}
+
+/// A success rate given as a fraction in [0, 1] (`0.9`) or a percentage (`90%`).
+fn parse_rate(text: &str) -> Result<f64, String> {
+    let (number, scale) = match text.trim().strip_suffix('%') {
+        Some(p) => (p.trim(), 100.0),
+        None => (text.trim(), 1.0),
+    };
+    let rate = number.parse::<f64>().map_err(|_| {
+        format!("`{text}` is not a rate: write a fraction (0.9) or a percentage (90%)")
+    })? / scale;
+    if (0.0..=1.0).contains(&rate) {
+        Ok(rate)
+    } else {
+        Err(format!("`{text}` is outside 0–1 (0–100 %)"))
+    }
+}
+
+/// The cells of `report` below `min` (a rate in [0, 1]), described for the error message.
+fn below(report: &EvalReport, min: f64) -> Vec<String> {
+    report
+        .cells
+        .iter()
+        .filter(|c| c.rate < min)
+        .map(|c| {
+            format!(
+                "{} situation {}: {:.0} % ({}/{})",
+                c.split,
+                c.situation,
+                100.0 * c.rate,
+                c.successes,
+                c.episodes
+            )
+        })
+        .collect()
 }
 
 /// Runs `skil eval` (the pipeline's reporter prints the report).
 pub fn run(args: &Args, pipeline: &Pipeline) -> anyhow::Result<ExitCode> {
-    skil_pipeline::eval(
+    let report = skil_pipeline::eval(
         pipeline,
         &EvalOptions {
             spec: args.spec.clone(),
@@ -97,5 +136,29 @@ pub fn run(args: &Args, pipeline: &Pipeline) -> anyhow::Result<ExitCode> {
             allow_spec_change: args.allow_spec_change,
         },
     )?;
+    if let Some(min) = args.min_success {
+        let failing = below(&report, min);
+        if !failing.is_empty() {
+            anyhow::bail!(
+                "success below --min-success {:.0} %: {}",
+                100.0 * min,
+                failing.join("; ")
+            );
+        }
+    }
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_rate;
+
+    #[test]
+    fn rates_are_fractions_or_percentages() {
+        assert_eq!(parse_rate("0.9"), Ok(0.9));
+        assert_eq!(parse_rate("90%"), Ok(0.9));
+        assert_eq!(parse_rate(" 100 % "), Ok(1.0));
+        assert!(parse_rate("90").unwrap_err().contains("outside 0–1"));
+        assert!(parse_rate("ninety").unwrap_err().contains("not a rate"));
+    }
 }

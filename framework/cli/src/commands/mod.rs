@@ -3,6 +3,8 @@
 pub mod bench;
 pub mod collect;
 pub mod compare;
+pub mod completions;
+pub mod dataset;
 pub mod describe;
 pub mod eval;
 pub mod keypoints;
@@ -15,6 +17,7 @@ pub mod run;
 pub mod serve;
 mod sim_args;
 pub mod sweep;
+pub mod tasks;
 pub mod train;
 pub mod validate;
 pub mod weights;

@@ -1,0 +1,273 @@
+//! `skil dataset info DIR`: what a dataset holds, from its `meta.json` — task, robot, camera,
+//! features with their shapes, episodes by embodiment, split and situation, frame counts, seeds,
+//! success, disk use and the caches beside it; `--stats` also reads every episode (checking its
+//! hash) for the per-dimension range of the state and the action.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use skil_dataset::{Dataset, DatasetMeta};
+
+/// Arguments of `skil dataset`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(clap::Subcommand, Debug)]
+enum Command {
+    /// Summarise a dataset folder (from `skil collect` or `skil eval --record`).
+    Info {
+        /// The dataset folder.
+        #[arg(value_name = "DIR")]
+        dir: PathBuf,
+        /// Also list every episode.
+        #[arg(long)]
+        episodes: bool,
+        /// Also read every episode for the minimum, mean and maximum of each state and action
+        /// dimension.
+        #[arg(long)]
+        stats: bool,
+    },
+}
+
+/// Runs `skil dataset`.
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
+    match &args.command {
+        Command::Info {
+            dir,
+            episodes,
+            stats,
+        } => info(dir, *episodes, *stats),
+    }
+}
+
+/// Counts of `key` over the episodes, as `a: 3, b: 2`.
+fn tally(meta: &DatasetMeta, key: impl Fn(&skil_dataset::EpisodeMeta) -> String) -> String {
+    let mut counts: BTreeMap<String, usize> = BTreeMap::new();
+    for e in &meta.episodes {
+        *counts.entry(key(e)).or_default() += 1;
+    }
+    counts
+        .iter()
+        .map(|(k, n)| format!("{k}: {n}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Bytes of the regular files directly in `dir` whose names satisfy `keep`.
+fn bytes_in(dir: &Path, keep: impl Fn(&str) -> bool) -> u64 {
+    std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter(|e| e.file_name().to_str().is_some_and(&keep))
+        .filter_map(|e| e.metadata().ok())
+        .filter(|m| m.is_file())
+        .map(|m| m.len())
+        .sum()
+}
+
+fn info(dir: &Path, list: bool, stats: bool) -> anyhow::Result<ExitCode> {
+    let dataset = Dataset::open(dir)?;
+    let mut out = String::new();
+    summary(&dataset, list, &mut out)?;
+    if stats {
+        print_stats(&dataset, &mut out)?;
+    }
+    crate::printer::write_stdout(&out)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The summary of `dataset` (and with `list` its episode table) into `out`.
+fn summary(dataset: &Dataset, list: bool, out: &mut String) -> anyhow::Result<()> {
+    let dir = dataset.dir();
+    let meta = dataset.meta();
+    let (w, h) = (meta.camera.width, meta.camera.height);
+    outln!(
+        out,
+        "dataset   {} ({} v{})",
+        dir.display(),
+        meta.format,
+        meta.version
+    );
+    outln!(
+        out,
+        "task      {} · robot {} · spec sha256 {}",
+        meta.task,
+        meta.robot,
+        &meta.spec_hash[..meta.spec_hash.len().min(16)]
+    );
+    let [x, y, z, ..] = meta.camera.camera_to_base;
+    outln!(
+        out,
+        "camera    {w}×{h}, fx {:.1} fy {:.1} cx {:.1} cy {:.1}, at ({x:.3}, {y:.3}, {z:.3}) m in the base frame",
+        meta.camera.fx,
+        meta.camera.fy,
+        meta.camera.cx,
+        meta.camera.cy
+    );
+    let (s, a) = (meta.dims.state, meta.dims.action);
+    let seg = meta.episodes.iter().filter(|e| e.has_segmentation).count();
+    let acted = meta.episodes.iter().filter(|e| e.has_actions).count();
+    outln!(
+        out,
+        "features  rgb [T, {h}, {w}, 3] u8 · depth [T, {h}, {w}] f32 (m) · state [T, {s}] f32"
+    );
+    outln!(
+        out,
+        "          action [T, {a}] f32 in {acted} episode(s) · seg [T, {h}, {w}] u16 in {seg} episode(s)"
+    );
+    let frames: Vec<usize> = meta.episodes.iter().map(|e| e.frames).collect();
+    let n = frames.len();
+    if n == 0 {
+        outln!(out, "episodes  none");
+        return Ok(());
+    }
+    outln!(
+        out,
+        "episodes  {n} · {} frames (per episode min {}, mean {:.1}, max {})",
+        meta.total_frames(),
+        frames.iter().min().copied().unwrap_or(0),
+        meta.total_frames() as f64 / n as f64,
+        frames.iter().max().copied().unwrap_or(0)
+    );
+    outln!(
+        out,
+        "          embodiment {}",
+        tally(meta, |e| e.embodiment.clone())
+    );
+    outln!(
+        out,
+        "          split {}",
+        tally(meta, |e| format!(
+            "{} situation {}",
+            e.split.as_deref().unwrap_or("?"),
+            e.situation.map_or("?".into(), |s| s.to_string())
+        ))
+    );
+    outln!(
+        out,
+        "          success {}",
+        tally(meta, |e| match e.success {
+            Some(true) => "yes".into(),
+            Some(false) => "no".into(),
+            None => "unknown".into(),
+        })
+    );
+    let seeds: Vec<u64> = meta.episodes.iter().filter_map(|e| e.seed).collect();
+    if let (Some(lo), Some(hi)) = (seeds.iter().min(), seeds.iter().max()) {
+        outln!(
+            out,
+            "          seeds {lo}–{hi} ({} episodes seeded)",
+            seeds.len()
+        );
+    }
+    let episode_bytes = bytes_in(dir, |name| name.starts_with("episode_"));
+    outln!(
+        out,
+        "disk      {:.1} MB of episode files",
+        episode_bytes as f64 / 1e6
+    );
+    let mut beside: Vec<String> = std::fs::read_dir(dir)?
+        .flatten()
+        .filter_map(|e| e.file_name().into_string().ok())
+        .filter(|name| !name.starts_with("episode_") && name != "meta.json")
+        .collect();
+    beside.sort();
+    if !beside.is_empty() {
+        outln!(out, "beside    {}", beside.join(", "));
+    }
+    if list {
+        outln!(
+            out,
+            "\n| episode | frames | embodiment | split | situation | seed | success | actions |"
+        );
+        outln!(out, "|---:|---:|---|---|---:|---:|---|---|");
+        for e in &meta.episodes {
+            let opt = |v: Option<String>| v.unwrap_or_else(|| "–".into());
+            outln!(
+                out,
+                "| {} | {} | {} | {} | {} | {} | {} | {} |",
+                e.index,
+                e.frames,
+                e.embodiment,
+                opt(e.split.clone()),
+                opt(e.situation.map(|s| s.to_string())),
+                opt(e.seed.map(|s| s.to_string())),
+                opt(e
+                    .success
+                    .map(|s| if s { "yes".into() } else { "no".into() })),
+                if e.has_actions { "yes" } else { "no" }
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Minimum, mean and maximum of each dimension of `rows` (flattened `[T, D]`).
+#[derive(Default)]
+struct Running {
+    min: Vec<f64>,
+    max: Vec<f64>,
+    sum: Vec<f64>,
+    count: usize,
+}
+
+impl Running {
+    fn add(&mut self, rows: &[f32], dim: usize) {
+        if dim == 0 {
+            return;
+        }
+        if self.min.is_empty() {
+            self.min = vec![f64::INFINITY; dim];
+            self.max = vec![f64::NEG_INFINITY; dim];
+            self.sum = vec![0.0; dim];
+        }
+        for row in rows.chunks_exact(dim) {
+            for (d, v) in row.iter().enumerate() {
+                let v = f64::from(*v);
+                self.min[d] = self.min[d].min(v);
+                self.max[d] = self.max[d].max(v);
+                self.sum[d] += v;
+            }
+            self.count += 1;
+        }
+    }
+
+    fn print(&self, name: &str, out: &mut String) {
+        if self.count == 0 {
+            outln!(out, "{name}: no frames");
+            return;
+        }
+        outln!(
+            out,
+            "\n| {name} dim | min | mean | max |\n|---:|---:|---:|---:|"
+        );
+        for d in 0..self.min.len() {
+            outln!(
+                out,
+                "| {d} | {:.4} | {:.4} | {:.4} |",
+                self.min[d],
+                self.sum[d] / self.count as f64,
+                self.max[d]
+            );
+        }
+    }
+}
+
+fn print_stats(dataset: &Dataset, out: &mut String) -> anyhow::Result<()> {
+    let (mut state, mut action) = (Running::default(), Running::default());
+    for i in 0..dataset.len() {
+        let e = dataset.load_episode(i)?;
+        state.add(e.state(), e.state_dim());
+        if let Some(a) = e.action_dim() {
+            action.add(e.action(), a);
+        }
+    }
+    state.print("state", out);
+    action.print("action", out);
+    Ok(())
+}

@@ -29,6 +29,7 @@ use std::process::ExitCode;
 
 use clap::{CommandFactory, Parser, Subcommand};
 use skil_core::plugin::Registry;
+use skil_core::spec::SpecOverride;
 use skil_pipeline::{Pipeline, TrainableRegistry};
 
 pub use builtin::{registry, trainables};
@@ -139,6 +140,36 @@ enum Command {
     Serve(commands::serve::Args),
 }
 
+impl Command {
+    /// The `--set` overrides of a command that reads a task spec (`skil sweep` sets keys its
+    /// own way: each `--set` of it is an axis of the grid).
+    fn overrides(&self) -> Vec<SpecOverride> {
+        let set = match self {
+            Command::Validate(a) => &a.overrides,
+            Command::Collect(a) => &a.overrides,
+            Command::Render(a) => &a.overrides,
+            Command::Train(a) => &a.overrides,
+            Command::Eval(a) => &a.overrides,
+            Command::Run(a) => &a.overrides,
+            Command::Bench(a) => &a.overrides,
+            Command::Reference(a) => &a.overrides,
+            Command::Keypoints(a) => &a.overrides,
+            Command::Describe(a) => &a.overrides,
+            Command::Compare(a) => &a.overrides,
+            Command::Replay(a) => &a.overrides,
+            Command::Serve(a) => &a.overrides,
+            Command::Tasks(_)
+            | Command::Plugins(_)
+            | Command::Robot(_)
+            | Command::Weights(_)
+            | Command::Sweep(_)
+            | Command::Dataset(_)
+            | Command::Completions(_) => return Vec::new(),
+        };
+        set.set.clone()
+    }
+}
+
 /// Runs `skil` with the built-in plugins and those `extend` adds (to the plugin registry and
 /// the trainable policies), on the process's command line; the exit status is the command's.
 pub fn main_with(
@@ -152,14 +183,16 @@ pub fn main_with(
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();
+    let overrides = cli.command.overrides();
     let result = pipeline(extend).and_then(|pipeline| {
+        let pipeline = pipeline.with_overrides(overrides);
         let registry = pipeline.registry();
         match cli.command {
             Command::Validate(args) => commands::validate::run(&args, registry),
             Command::Plugins(args) => commands::plugins::run(&args, registry),
             Command::Robot(args) => commands::robot::run(&args, registry),
             Command::Collect(args) => commands::collect::run(&args, &pipeline),
-            Command::Render(args) => commands::render::run(&args, registry),
+            Command::Render(args) => commands::render::run(&args, &pipeline),
             Command::Train(args) => commands::train::run(&args, &pipeline),
             Command::Eval(args) => commands::eval::run(&args, &pipeline),
             Command::Run(args) => commands::run::run(&args, &pipeline),

@@ -195,6 +195,41 @@ fn top_level_help_describes_every_command() {
 }
 
 #[test]
+fn set_overrides_are_validated_like_the_file_and_named_in_errors() {
+    let spec = "tasks/metaworld/button_press.toml";
+    let out = skil(&["validate", spec, "--set", "policy.train.epochs=40"]);
+    assert!(out.status.success(), "{}", stdout(&out));
+    let out = skil(&["validate", spec, "--set", "policy.train.epochs=many"]);
+    assert_eq!(out.status.code(), Some(1));
+    let text = stdout(&out);
+    assert!(
+        text.contains("--set policy.train.epochs=many: `policy.train.epochs`: invalid type"),
+        "{text}"
+    );
+    let out = skil(&["validate", spec, "--set", "policy.train.epochz=4"]);
+    assert!(
+        stdout(&out).contains("unknown field `epochz`"),
+        "{}",
+        stdout(&out)
+    );
+    // A malformed override is a usage error (status 2) before anything runs.
+    let out = skil(&[
+        "train",
+        spec,
+        "--dataset",
+        "x",
+        "--set",
+        "policy.train.epochs",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("expected KEY=VALUE"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
 fn version_and_help() {
     let out = skil(&["--version"]);
     assert_eq!(

@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{ensure_weights, skil, text};
+use common::{ensure_weights, root, skil, text};
 
 use std::path::Path;
 
@@ -422,4 +422,66 @@ fn sweep_shares_the_dataset_and_writes_one_row_per_point() {
         "{md}"
     );
     assert!(out.join("sweep.svg").is_file());
+}
+
+/// `--set` reaches every stage, and `skil run` redoes only what a change affects (its datasets
+/// and checkpoints record hashes of the parsed spec): a comment and an evaluation setting rerun
+/// the evaluation alone; a training setting retrains on the same data.
+#[test]
+fn run_redoes_only_what_a_spec_change_affects() {
+    ensure_weights();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let spec = dir.path().join("task.toml");
+    let base = root().join("tasks/metaworld/button_press.toml");
+    let body = format!("extends = {:?}\n", base.display().to_string());
+    std::fs::write(&spec, &body).expect("spec");
+    let (spec_s, out_s) = (
+        spec.display().to_string(),
+        dir.path().join("run").display().to_string(),
+    );
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            &spec_s,
+            "--out",
+            &out_s,
+            "--demos",
+            "2",
+            "--eval-episodes",
+            "1",
+            "--eval-max-steps",
+            "10",
+            "--set",
+            "policy.train.epochs=2",
+        ];
+        args.extend_from_slice(extra);
+        let o = skil(&args);
+        assert!(o.status.success(), "{}", text(&o));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let first = run(&[]);
+    assert!(first.contains("collect    2 demonstrations"), "{first}");
+    assert!(!first.contains("skipped"), "{first}");
+
+    std::fs::write(&spec, format!("# the same task, with a comment\n{body}")).expect("spec");
+    let again = run(&["--set", "policy.eval.episodes_per_instance=1"]);
+    for stage in ["collect ", "reference", "train "] {
+        assert!(
+            again
+                .lines()
+                .any(|l| l.trim_start().starts_with(stage) && l.contains("skipped")),
+            "{stage} was redone:\n{again}"
+        );
+    }
+    assert!(again.contains("eval       "), "{again}");
+
+    let retrained = run(&["--set", "policy.train.epochs=3"]);
+    assert!(retrained.contains("collect    skipped"), "{retrained}");
+    assert!(retrained.contains("reference  skipped"), "{retrained}");
+    assert!(
+        retrained
+            .lines()
+            .any(|l| l.trim_start().starts_with("train ") && !l.contains("skipped")),
+        "{retrained}"
+    );
 }

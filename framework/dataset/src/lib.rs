@@ -40,6 +40,7 @@ mod episode;
 mod error;
 mod meta;
 mod reader;
+mod spec_hash;
 mod writer;
 
 #[cfg(test)]
@@ -53,7 +54,8 @@ pub use meta::{
     episode_file_name,
 };
 pub use reader::Dataset;
-pub use writer::{DatasetWriter, spec_hash};
+pub use spec_hash::{NOT_IN_CHECKPOINT, NOT_IN_DATASET, content_hash, dataset_hash, spec_hash};
+pub use writer::DatasetWriter;
 
 /// Name of the metadata file in a dataset folder.
 pub const META_FILE: &str = "meta.json";

@@ -150,7 +150,7 @@ pub struct EpisodeMeta {
 /// What every episode of a dataset shares.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DatasetHeader {
-    /// Hex sha256 of the task spec the data was collected with (see [`super::spec_hash`]).
+    /// Hex sha256 of the task spec the data was collected with (see [`super::dataset_hash`]).
     pub spec_hash: String,
     /// Task name.
     pub task: String,

@@ -7,20 +7,6 @@ use sha2::{Digest, Sha256};
 use super::episode::EpisodeData;
 use super::meta::{DatasetHeader, DatasetMeta, EpisodeInfo, EpisodeMeta, episode_file_name};
 use super::{DatasetError, META_FILE, remove_stale_temporaries, write_atomic};
-use skil_core::spec::TaskSpec;
-
-/// Hex sha256 of the text of a spec and every file it `extends`, most derived first (each file's
-/// length, then its bytes, so two chains cannot collide by moving text between files). Paths are
-/// not hashed: the same spec in another folder has the same hash.
-pub fn spec_hash(spec: &TaskSpec) -> Result<String, DatasetError> {
-    let mut h = Sha256::new();
-    for path in spec.files() {
-        let text = std::fs::read(path).map_err(|e| DatasetError::io(path, e))?;
-        h.update((text.len() as u64).to_le_bytes());
-        h.update(&text);
-    }
-    Ok(hex(&h.finalize()))
-}
 
 pub(super) fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()

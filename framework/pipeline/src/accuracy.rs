@@ -157,7 +157,7 @@ pub fn keypoint_accuracy(
     args: &AccuracyOptions,
 ) -> anyhow::Result<AccuracyReport> {
     let registry = pipeline.registry();
-    let spec = load_spec(&args.spec, registry)?;
+    let spec = load_spec(pipeline, &args.spec)?;
     let data = Dataset::open(&args.dataset)?;
     let mut extractor = extractor(&spec, registry)?;
     let ref_path = reference_path(&spec, args.reference.as_deref(), Some(&args.dataset));

@@ -118,7 +118,7 @@ pub struct AsyncControl {
 
 /// Times the checkpoint; writes the JSON file when `json` is given.
 pub fn bench(pipeline: &Pipeline, args: &BenchOptions) -> anyhow::Result<BenchReport> {
-    let spec = load_spec(&args.spec, pipeline.registry())?;
+    let spec = load_spec(pipeline, &args.spec)?;
     let data = run_dir(&spec).join("data");
     let checkpoint = match &args.checkpoint {
         Some(c) => c.clone(),

@@ -8,10 +8,12 @@
 //!    ([`TrainablePolicy::check_checkpoint`](crate::TrainablePolicy::check_checkpoint)). A
 //!    mismatch is always an error naming the key and both values: such a checkpoint cannot run
 //!    on this task (a robot with another action space faults on the first tick).
-//! 2. **The spec's text**: the checkpoint records the hash of the spec files it was trained
-//!    with. A spec that hashes otherwise (any edit, e.g. `[policy.eval]`, `[task] max_steps`, a
-//!    camera or scene setting) is refused unless `allow_spec_change`; then a warning names both
-//!    hashes. A checkpoint that records no hash counts as a changed spec.
+//! 2. **The spec's content**: the checkpoint records the spec hash it was trained with
+//!    (`skil_dataset::spec_hash`: the parsed spec with its `--set` overrides, without
+//!    `[policy.eval]`). A spec that hashes otherwise (any other changed value, e.g. `[task]
+//!    max_steps`, a camera or scene setting) is refused unless `allow_spec_change`; then a
+//!    warning names both hashes. Comments and formatting are not changes. A checkpoint that
+//!    records no hash counts as a changed spec.
 //!
 //! A policy plugin that is not trainable reads its own files: its checkpoint is passed on
 //! unchecked.
@@ -69,8 +71,8 @@ pub fn check(
         );
         if !allow_spec_change {
             anyhow::bail!(
-                "checkpoint {} {was}, but {} (with the files it includes) now hashes to {}…: the \
-                 spec changed since training (its dimensions and network settings still match). \
+                "checkpoint {} {was}, but {} (with the files it includes and its --set \
+                 overrides) now hashes to {}…: the spec changed since training (its dimensions and network settings still match). \
                  Retrain, or pass --allow-spec-change to use the checkpoint with this spec anyway",
                 path.display(),
                 spec.path().display(),

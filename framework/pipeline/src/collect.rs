@@ -88,7 +88,7 @@ pub struct CollectReport {
 /// Runs the expert and writes the dataset.
 pub fn collect(pipeline: &Pipeline, args: &CollectOptions) -> anyhow::Result<CollectReport> {
     let registry = pipeline.registry();
-    let spec: TaskSpec = load_spec(&args.spec, registry)?;
+    let spec: TaskSpec = load_spec(pipeline, &args.spec)?;
     if crate::remote::is_remote(&spec) {
         return crate::remote::collect(pipeline, &spec, args);
     }
@@ -143,9 +143,10 @@ pub fn collect(pipeline: &Pipeline, args: &CollectOptions) -> anyhow::Result<Col
     Ok(report)
 }
 
-/// Whether the dataset in `dir` was collected with the spec of hash `spec_hash` and holds at
-/// least `episodes` episodes (so `skil run` and `skil sweep` need not collect it again).
-pub fn dataset_is_current(dir: &std::path::Path, spec_hash: &str, episodes: usize) -> bool {
+/// Whether the dataset in `dir` was collected with a spec of dataset hash `hash`
+/// ([`skil_dataset::dataset_hash`]) and holds at least `episodes` episodes (so `skil run` and
+/// `skil sweep` need not collect it again).
+pub fn dataset_is_current(dir: &std::path::Path, hash: &str, episodes: usize) -> bool {
     skil_dataset::Dataset::open(dir)
-        .is_ok_and(|d| d.meta().spec_hash == spec_hash && d.len() >= episodes)
+        .is_ok_and(|d| d.meta().spec_hash == hash && d.len() >= episodes)
 }

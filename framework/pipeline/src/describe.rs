@@ -99,7 +99,7 @@ pub fn descriptors(
 /// Describes the dataset (when its cache is not current).
 pub fn describe(pipeline: &Pipeline, args: &DescribeOptions) -> anyhow::Result<DescribeReport> {
     let registry = pipeline.registry();
-    let spec = load_spec(&args.spec, registry)?;
+    let spec = load_spec(pipeline, &args.spec)?;
     let data = Dataset::open(&args.dataset)?;
     let mut extractor = extractor(&spec, registry)?;
     let ref_path = reference_path(&spec, args.reference.as_deref(), Some(&args.dataset));

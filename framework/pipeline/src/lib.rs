@@ -51,6 +51,7 @@ pub mod train;
 pub use skil_trainable as trainable;
 
 use skil_core::plugin::Registry;
+use skil_core::spec::SpecOverride;
 
 pub use accuracy::{AccuracyOptions, AccuracyReport, keypoint_accuracy};
 pub use bench::{BenchOptions, BenchReport, InferenceLatency, bench};
@@ -77,6 +78,7 @@ pub struct Pipeline {
     registry: Registry,
     trainables: TrainableRegistry,
     reporter: Box<dyn Reporter>,
+    overrides: Vec<SpecOverride>,
 }
 
 impl Pipeline {
@@ -86,7 +88,20 @@ impl Pipeline {
             registry,
             trainables,
             reporter: Box::new(NoReport),
+            overrides: Vec::new(),
         }
+    }
+
+    /// The same pipeline applying `overrides` (`--set KEY=VALUE`) to every spec a stage loads
+    /// ([`load_spec`]), over the spec's files.
+    pub fn with_overrides(mut self, overrides: Vec<SpecOverride>) -> Self {
+        self.overrides = overrides;
+        self
+    }
+
+    /// The spec overrides every stage applies.
+    pub fn overrides(&self) -> &[SpecOverride] {
+        &self.overrides
     }
 
     /// The same pipeline reporting progress, messages and finished stages to `reporter`.

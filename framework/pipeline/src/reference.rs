@@ -252,7 +252,7 @@ fn mask_source(
 /// Builds the reference: `reference.safetensors` and `reference.png` in the output folder.
 pub fn reference(pipeline: &Pipeline, args: &ReferenceOptions) -> anyhow::Result<ReferenceReport> {
     let registry = pipeline.registry();
-    let spec = load_spec(&args.spec, registry)?;
+    let spec = load_spec(pipeline, &args.spec)?;
     let k = keypoints_section(&spec)?.clone();
     let spec_ref = k.reference.clone().unwrap_or_default();
     let out = match (&args.out, &args.dataset) {

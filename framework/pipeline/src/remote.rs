@@ -13,7 +13,7 @@ use anyhow::Context;
 use skil_bridge::{RemoteEnvironment, RemoteExpert, RemoteSettings};
 use skil_core::plugin::{EpisodeSetup, Registry};
 use skil_core::spec::TaskSpec;
-use skil_dataset::{CameraMeta, DatasetHeader, DatasetWriter, spec_hash};
+use skil_dataset::{CameraMeta, DatasetHeader, DatasetWriter, dataset_hash};
 use skil_runtime::{EpisodeEnd, RecordLayout, RobotPlugin, Runtime, Supplied};
 
 use crate::Pipeline;
@@ -83,7 +83,7 @@ pub fn recording_header(
         }
     };
     let header = DatasetHeader::new(
-        &spec_hash(spec)?,
+        &dataset_hash(spec)?,
         &spec.task.name,
         &robot,
         CameraMeta::new(&k, &e),

@@ -189,7 +189,7 @@ pub struct ReplayReport {
 /// Replays the dataset's demonstrations through the policy, open loop.
 pub fn replay(pipeline: &Pipeline, args: &ReplayOptions) -> anyhow::Result<ReplayReport> {
     let registry = pipeline.registry();
-    let spec = load_spec(&args.spec, registry)?;
+    let spec = load_spec(pipeline, &args.spec)?;
     let section = spec
         .policy
         .as_ref()

@@ -1,5 +1,8 @@
 //! The main job: collect → reference → describe → train → eval, with each stage skipped when
-//! its output exists and is current (same spec hash, same backbone). The reference and the
+//! its output exists and is current: the dataset records the spec's dataset hash, the
+//! checkpoint its spec hash (`skil_dataset::{dataset_hash, spec_hash}`, over the parsed content
+//! of the spec and its `--set` overrides, so a comment changes neither and a `[policy.eval]`
+//! edit re-runs only the evaluation), and the reference its backbone. The reference and the
 //! descriptors are built only for a policy that reads keypoint descriptors.
 
 use std::path::PathBuf;
@@ -7,7 +10,7 @@ use std::time::Instant;
 
 use skil_core::plugin::Split;
 use skil_core::spec::TaskSpec;
-use skil_dataset::spec_hash;
+use skil_dataset::{dataset_hash, spec_hash};
 
 use crate::Pipeline;
 use crate::collect::{CollectOptions, collect, dataset_is_current};
@@ -90,13 +93,15 @@ fn ensure_backbone_weights(pipeline: &Pipeline, spec: &TaskSpec) -> anyhow::Resu
 pub fn run(pipeline: &Pipeline, args: &RunOptions) -> anyhow::Result<RunReport> {
     let t0 = Instant::now();
     let registry = pipeline.registry();
-    let spec = load_spec(&args.spec, registry)?;
+    let spec = load_spec(pipeline, &args.spec)?;
     let trainable = pipeline.trainables().for_spec(&spec)?;
     let keypoints = trainable.needs().contains(DatasetNeeds::DESCRIPTORS);
     if keypoints {
         ensure_backbone_weights(pipeline, &spec)?;
     }
-    let hash = spec_hash(&spec)?;
+    // Each stage is current when what it depends on is: the dataset on the spec without
+    // [features], [keypoints] and [policy], the checkpoint on the spec without [policy.eval].
+    let (data_hash, hash) = (dataset_hash(&spec)?, spec_hash(&spec)?);
     let out = args.out.clone().unwrap_or_else(|| run_dir(&spec));
     let data = out.join("data");
     let demos = args
@@ -111,7 +116,7 @@ pub fn run(pipeline: &Pipeline, args: &RunOptions) -> anyhow::Result<RunReport> 
     let mut log = Vec::new();
 
     // 1. Demonstrations.
-    let current = dataset_is_current(&data, &hash, demos);
+    let current = dataset_is_current(&data, &data_hash, demos);
     if current {
         log.push(format!("collect    skipped: {} is current", data.display()));
     } else {

@@ -22,7 +22,7 @@ pub fn served_policy(
     reference: Option<&Path>,
 ) -> anyhow::Result<ServedPolicy> {
     let registry = pipeline.registry();
-    let spec = load_spec(spec, registry)?;
+    let spec = load_spec(pipeline, spec)?;
     let section = spec
         .policy
         .as_ref()

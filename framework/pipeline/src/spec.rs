@@ -8,14 +8,17 @@ use skil_core::plugin::{FeatureExtractor, Registry, kind};
 use skil_core::spec::{KeypointsSection, TaskSpec};
 use skil_keypoints::{REFERENCE_FILE, Reference};
 
+use crate::Pipeline;
+
 /// `runs/<task name>`: where outputs of a task go when no dataset folder is involved.
 pub fn run_dir(spec: &TaskSpec) -> PathBuf {
     Path::new("runs").join(&spec.task.name)
 }
 
-/// The spec at `path`, fully checked against `registry`.
-pub fn load_spec(path: &Path, registry: &Registry) -> anyhow::Result<TaskSpec> {
-    TaskSpec::validate(path, registry)
+/// The spec at `path` with the pipeline's `--set` overrides, fully checked against its
+/// registry.
+pub fn load_spec(pipeline: &Pipeline, path: &Path) -> anyhow::Result<TaskSpec> {
+    TaskSpec::validate_with(path, pipeline.overrides(), pipeline.registry())
         .map_err(|e| anyhow::anyhow!("invalid spec {}:\n{e}", path.display()))
 }
 

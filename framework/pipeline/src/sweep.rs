@@ -24,7 +24,7 @@ use std::time::Instant;
 use anyhow::{Context, bail};
 use serde::Serialize;
 use skil_core::plugin::Split;
-use skil_dataset::spec_hash;
+use skil_dataset::{dataset_hash, spec_hash};
 use toml::{Table, Value};
 
 use crate::Pipeline;
@@ -278,8 +278,7 @@ pub(crate) fn train_points(
     if args.axes.is_empty() {
         bail!("nothing to sweep: give at least one --set KEY=V1,V2");
     }
-    let registry = pipeline.registry();
-    let base = load_spec(&args.spec, registry)?;
+    let base = load_spec(pipeline, &args.spec)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
 
@@ -308,7 +307,7 @@ pub(crate) fn train_points(
         let spec_path = dir.join("spec.toml");
         std::fs::write(&spec_path, point_spec(&args.spec, &settings)?)
             .with_context(|| format!("cannot write {}", spec_path.display()))?;
-        let spec = load_spec(&spec_path, registry)
+        let spec = load_spec(pipeline, &spec_path)
             .with_context(|| format!("grid point {name} gives an invalid spec"))?;
         let demos = spec
             .policy
@@ -347,7 +346,7 @@ pub(crate) fn train_points(
         entry.2 = entry.2.max(p.demos);
     }
     for (dir, spec, demos) in datasets.values() {
-        let hash = spec_hash(&load_spec(spec, registry)?)?;
+        let hash = dataset_hash(&load_spec(pipeline, spec)?)?;
         if !dataset_is_current(dir, &hash, *demos) {
             collect(
                 pipeline,
@@ -360,7 +359,7 @@ pub(crate) fn train_points(
 
     let mut points = Vec::new();
     for p in planned {
-        let spec = load_spec(&p.spec, registry)?;
+        let spec = load_spec(pipeline, &p.spec)?;
         let trainable = pipeline.trainables().for_spec(&spec)?;
         let data = &datasets[&p.data_key].0;
         let dir = args.out.join(&p.name);

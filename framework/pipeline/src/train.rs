@@ -112,7 +112,7 @@ fn outputs(trainable: &dyn TrainablePolicy, out: &Path) -> Vec<PathBuf> {
 
 /// Trains the spec's policy on the dataset.
 pub fn train(pipeline: &Pipeline, args: &TrainOptions) -> anyhow::Result<TrainReport> {
-    let spec = load_spec(&args.spec, pipeline.registry())?;
+    let spec = load_spec(pipeline, &args.spec)?;
     let trainable = pipeline.trainables().for_spec(&spec)?;
     let out = args
         .out

@@ -8,7 +8,7 @@ use skil_core::spec::TaskSpec;
 use skil_core::types::SegmentLabels;
 use skil_dataset::{
     CameraMeta, DatasetError, DatasetHeader, DatasetMeta, DatasetWriter, EpisodeData, EpisodeInfo,
-    spec_hash,
+    dataset_hash,
 };
 use skil_runtime::{EpisodeEnd, RecordLayout, Runtime};
 
@@ -293,7 +293,7 @@ pub fn dataset_header(
         CollectError::Plugin(PluginError::failed("collect", "the spec has no [camera]"))
     })?;
     Ok(DatasetHeader::new(
-        &spec_hash(spec)?,
+        &dataset_hash(spec)?,
         &spec.task.name,
         robot,
         CameraMeta::new(&k, &e),

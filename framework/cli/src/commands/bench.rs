@@ -43,6 +43,8 @@ pub struct Args {
     /// tick (asynchronous inference), and report the tick period's jitter, e.g. `10,100`.
     #[arg(long, value_name = "HZ", value_delimiter = ',')]
     async_hz: Vec<f64>,
+    #[command(flatten)]
+    pub overrides: super::spec_args::SpecOverrides,
 }
 
 /// Runs `skil bench`: the report as Markdown on stdout.

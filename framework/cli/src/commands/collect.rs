@@ -34,6 +34,8 @@ pub struct Args {
     /// Replace the dataset in a non-empty folder.
     #[arg(long)]
     overwrite: bool,
+    #[command(flatten)]
+    pub overrides: super::spec_args::SpecOverrides,
 }
 
 /// Runs `skil collect` (the pipeline's reporter prints the summary).

@@ -24,6 +24,8 @@ pub struct Args {
     /// `runs/<task>/reference.safetensors`).
     #[arg(long, value_name = "FILE")]
     reference: Option<PathBuf>,
+    #[command(flatten)]
+    pub overrides: super::spec_args::SpecOverrides,
 }
 
 /// Runs `skil describe`.

@@ -76,6 +76,8 @@ pub struct Args {
     /// (a fraction, `0.9`, or a percentage, `90%`), after writing the report; for CI.
     #[arg(long, value_name = "RATE", value_parser = parse_rate)]
     min_success: Option<f64>,
+    #[command(flatten)]
+    pub overrides: super::spec_args::SpecOverrides,
 }
 
 /// A success rate given as a fraction in [0, 1] (`0.9`) or a percentage (`90%`).

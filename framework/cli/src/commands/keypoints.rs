@@ -64,6 +64,8 @@ pub struct Args {
     /// writes `DIR/keypoints/accuracy.md`, `.json` and `.svg` (or `--out X.md`, …).
     #[arg(long, conflicts_with = "episode")]
     accuracy: bool,
+    #[command(flatten)]
+    pub overrides: super::spec_args::SpecOverrides,
 }
 
 /// `skil keypoints --accuracy`.
@@ -111,7 +113,7 @@ pub fn run(args: &Args, pipeline: &Pipeline) -> anyhow::Result<ExitCode> {
         return accuracy(args, pipeline);
     }
     let registry = pipeline.registry();
-    let spec = load_spec(&args.spec, registry)?;
+    let spec = load_spec(pipeline, &args.spec)?;
     let data = Dataset::open(&args.dataset)?;
     let ep = data.load_episode(args.episode)?;
     let mut extractor = extractor(&spec, registry)?;

@@ -16,6 +16,7 @@ pub mod robot;
 pub mod run;
 pub mod serve;
 mod sim_args;
+pub mod spec_args;
 pub mod sweep;
 pub mod tasks;
 pub mod train;

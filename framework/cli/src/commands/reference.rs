@@ -35,6 +35,8 @@ pub struct Args {
     /// Replace an existing `reference.safetensors` / `reference.png` in the output folder.
     #[arg(long)]
     overwrite: bool,
+    #[command(flatten)]
+    pub overrides: super::spec_args::SpecOverrides,
 }
 
 /// Builds the reference: `skil reference` (the pipeline's reporter prints what it built).

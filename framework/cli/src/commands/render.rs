@@ -6,10 +6,10 @@ use std::process::ExitCode;
 
 use super::sim_args::SplitArg;
 use anyhow::Context;
-use skil_core::plugin::{EpisodeSetup, Registry};
+use skil_core::plugin::EpisodeSetup;
 use skil_core::types::RgbImage;
-use skil_pipeline::load_spec;
 use skil_pipeline::overlay::write_gif;
+use skil_pipeline::{Pipeline, load_spec};
 use skil_sim::camera::{depth_colour_map, save_png, segmentation_colour_map};
 use skil_sim::{SimRun, run_expert_episode_with};
 
@@ -34,11 +34,14 @@ pub struct Args {
     /// Output folder.
     #[arg(long, value_name = "DIR", default_value = "render")]
     out: PathBuf,
+    #[command(flatten)]
+    pub overrides: super::spec_args::SpecOverrides,
 }
 
 /// Writes `rgb.png`, `depth.png` (colour map), `seg.png` and optionally `episode.gif`.
-pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
-    let spec = load_spec(&args.spec, registry)?;
+pub fn run(args: &Args, pipeline: &Pipeline) -> anyhow::Result<ExitCode> {
+    let registry = pipeline.registry();
+    let spec = load_spec(pipeline, &args.spec)?;
     let mut task = SimRun::from_spec(&spec, registry).map_err(|e| anyhow::anyhow!("{e}"))?;
     let setup = EpisodeSetup {
         seed: args.seed,

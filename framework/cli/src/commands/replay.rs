@@ -35,6 +35,8 @@ pub struct Args {
     /// beside it.
     #[arg(long, value_name = "FILE")]
     out: Option<PathBuf>,
+    #[command(flatten)]
+    pub overrides: super::spec_args::SpecOverrides,
 }
 
 /// Runs `skil replay` and prints the report.

@@ -29,6 +29,8 @@ pub struct Args {
     /// Cap evaluation episodes at this many ticks (default: `[task] max_steps`).
     #[arg(long, value_name = "TICKS", value_parser = clap::value_parser!(u32).range(1..))]
     eval_max_steps: Option<u32>,
+    #[command(flatten)]
+    pub overrides: super::spec_args::SpecOverrides,
 }
 
 /// A count of at least 1 (0 demonstrations, steps or episodes is a usage error).

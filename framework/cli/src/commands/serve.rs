@@ -28,6 +28,8 @@ pub struct Args {
     /// Port to listen on.
     #[arg(long, default_value_t = 50051)]
     port: u16,
+    #[command(flatten)]
+    pub overrides: super::spec_args::SpecOverrides,
 }
 
 /// Loads the policy and serves it until interrupted.

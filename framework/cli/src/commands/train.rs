@@ -39,6 +39,8 @@ pub struct Args {
     /// 20-demonstration points of a study on one dataset of 30.
     #[arg(long, value_name = "N", value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     demos: Option<usize>,
+    #[command(flatten)]
+    pub overrides: super::spec_args::SpecOverrides,
 }
 
 /// Runs `skil train` (the pipeline's reporter prints the summary).

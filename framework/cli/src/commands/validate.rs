@@ -11,7 +11,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use skil_core::plugin::Registry;
-use skil_core::spec::{SpecErrors, TaskSpec};
+use skil_core::spec::{SpecErrors, SpecOverride, TaskSpec};
 use skil_sim::SimRun;
 
 /// Arguments of `skil validate`.
@@ -23,11 +23,17 @@ pub struct Args {
     /// Print nothing for valid specs.
     #[arg(short, long)]
     quiet: bool,
+    #[command(flatten)]
+    pub overrides: super::spec_args::SpecOverrides,
 }
 
 /// The spec at `path` with the checks of every command that reads it.
-fn check(path: &std::path::Path, registry: &Registry) -> Result<TaskSpec, SpecErrors> {
-    let spec = TaskSpec::validate(path, registry)?;
+fn check(
+    path: &std::path::Path,
+    overrides: &[SpecOverride],
+    registry: &Registry,
+) -> Result<TaskSpec, SpecErrors> {
+    let spec = TaskSpec::validate_with(path, overrides, registry)?;
     if simulated(&spec) {
         SimRun::from_spec(&spec, registry)?;
     }
@@ -59,7 +65,7 @@ fn simulated(spec: &TaskSpec) -> bool {
 pub fn run(args: &Args, registry: &Registry) -> anyhow::Result<ExitCode> {
     let mut invalid = 0usize;
     for path in &args.specs {
-        match check(path, registry) {
+        match check(path, &args.overrides.set, registry) {
             Ok(spec) => {
                 if !args.quiet {
                     println!("ok      {} ({})", path.display(), spec.task.name);

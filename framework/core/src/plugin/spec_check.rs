@@ -5,13 +5,22 @@
 use std::path::Path;
 
 use super::{PluginKind, Registry};
-use crate::spec::{SpecError, SpecErrors, TaskSpec, is_library_path};
+use crate::spec::{SpecError, SpecErrors, SpecOverride, TaskSpec, is_library_path};
 
 impl TaskSpec {
     /// Reads the spec and checks it completely, including that every plugin it names is
     /// registered in `registry` or is a loadable shared library.
     pub fn validate(path: &Path, registry: &Registry) -> Result<Self, SpecErrors> {
-        let spec = Self::load(path)?;
+        Self::validate_with(path, &[], registry)
+    }
+
+    /// [`TaskSpec::validate`] with `--set` overrides ([`TaskSpec::load_with`]).
+    pub fn validate_with(
+        path: &Path,
+        overrides: &[SpecOverride],
+        registry: &Registry,
+    ) -> Result<Self, SpecErrors> {
+        let spec = Self::load_with(path, overrides)?;
         spec.check_plugins(registry)?;
         Ok(spec)
     }

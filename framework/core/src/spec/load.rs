@@ -5,17 +5,36 @@ use std::path::{Path, PathBuf};
 
 use toml::{Table, Value};
 
+use super::overrides::OVERRIDE_PREFIX;
 use super::source::{KeySegment, SourceFile, format_path};
-use super::{SpecError, SpecErrors, TaskSpec};
+use super::{SpecError, SpecErrors, SpecOverride, TaskSpec};
 
 /// Longest `extends` chain accepted (far more than any real spec needs; it bounds the work of a
 /// malicious or broken chain).
 const MAX_EXTENDS_DEPTH: usize = 16;
 
-/// The merged table of a spec and the files it came from, most derived first.
+/// The merged table of a spec and the sources it came from, most derived first: the first
+/// `overrides` entries of `files` are `--set` overrides.
 pub(crate) struct Merged {
     pub table: Table,
     pub files: Vec<SourceFile>,
+    pub overrides: usize,
+}
+
+/// Merges `overrides` over the files of `merged`, in order; each becomes the most derived
+/// source, so errors about its key are located in it.
+pub(crate) fn apply_overrides(
+    merged: &mut Merged,
+    overrides: &[SpecOverride],
+) -> Result<(), SpecError> {
+    for o in overrides {
+        let source = o.source();
+        let table = source.parse()?;
+        merge(&mut merged.table, table);
+        merged.files.insert(0, source);
+        merged.overrides += 1;
+    }
+    Ok(())
 }
 
 /// Reads `path` and every base it `extends`, merging bases under derived files.
@@ -95,6 +114,7 @@ pub(crate) fn read_chain_from(
     Ok(Merged {
         table: merged,
         files,
+        overrides: 0,
     })
 }
 
@@ -141,14 +161,22 @@ pub(crate) fn locate_error(files: &[SourceFile], key: &[KeySegment], message: St
         }
     }
     let fallback = files.first();
+    // An override is one line: its name says all a line and column would.
+    let best = best.map(|(f, pos, depth)| {
+        let in_override = f
+            .path
+            .to_str()
+            .is_some_and(|p| p.starts_with(OVERRIDE_PREFIX));
+        (f, (!in_override).then_some(pos), depth)
+    });
     SpecError {
         file: best
             .map(|b| b.0.path.clone())
             .or_else(|| fallback.map(|f| f.path.clone()))
             .unwrap_or_default(),
         key: (!key.is_empty()).then(|| format_path(key)),
-        line: best.map(|b| b.1.0),
-        column: best.map(|b| b.1.1),
+        line: best.and_then(|b| b.1).map(|p| p.0),
+        column: best.and_then(|b| b.1).map(|p| p.1),
         message,
     }
 }
@@ -157,7 +185,9 @@ pub(crate) fn locate_error(files: &[SourceFile], key: &[KeySegment], message: St
 /// Top-level sections the framework does not define are set aside first (they belong to the
 /// environment, which reads them with [`TaskSpec::section`]).
 pub(crate) fn deserialize(merged: Merged) -> Result<(TaskSpec, Vec<SourceFile>), SpecErrors> {
-    let Merged { mut table, files } = merged;
+    let Merged {
+        mut table, files, ..
+    } = merged;
     let foreign: Vec<String> = table
         .keys()
         .filter(|k| !TaskSpec::SECTIONS.contains(&k.as_str()))

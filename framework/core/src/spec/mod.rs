@@ -28,6 +28,7 @@ mod error;
 mod finite;
 pub mod limits;
 mod load;
+mod overrides;
 mod sections;
 mod source;
 
@@ -38,6 +39,7 @@ use serde::Deserialize;
 
 pub use check::SpecChecks;
 pub use error::{SpecError, SpecErrors};
+pub use overrides::SpecOverride;
 pub use sections::*;
 pub use source::{KeySegment, MAX_SPEC_BYTES, SourceFile, format_path, parse_path};
 
@@ -85,9 +87,15 @@ pub struct TaskSpec {
     sources: Sources,
 }
 
-/// The files a spec was read from, most derived first (kept to locate later errors).
+/// The sources a spec was read from, most derived first (kept to locate later errors): its
+/// `--set` overrides (the first `overrides` entries, last given first), then its files; and the
+/// merged table they make.
 #[derive(Debug, Clone, Default)]
-struct Sources(Arc<Vec<SourceFile>>);
+struct Sources {
+    files: Arc<Vec<SourceFile>>,
+    overrides: usize,
+    content: Arc<toml::Table>,
+}
 
 impl PartialEq for Sources {
     fn eq(&self, _: &Self) -> bool {
@@ -111,7 +119,16 @@ impl TaskSpec {
     /// Reads, merges and structurally checks the spec at `path` (no plugin lookups; see
     /// [`TaskSpec::check_plugins`]). Returns every problem found.
     pub fn load(path: &Path) -> Result<Self, SpecErrors> {
-        Self::finish(load::read_chain(path)?)
+        Self::load_with(path, &[])
+    }
+
+    /// [`TaskSpec::load`] with `overrides` merged over the files, in order (a later override of
+    /// the same key wins). They are checked as the files are; an error in one names it
+    /// (`--set policy.train.epochs=x: …`).
+    pub fn load_with(path: &Path, overrides: &[SpecOverride]) -> Result<Self, SpecErrors> {
+        let mut merged = load::read_chain(path)?;
+        load::apply_overrides(&mut merged, overrides)?;
+        Self::finish(merged)
     }
 
     /// Like [`TaskSpec::load`] for a spec held in memory; `path` is used in messages and to
@@ -142,8 +159,14 @@ impl TaskSpec {
         if !non_finite.is_empty() {
             return Err(SpecErrors(non_finite));
         }
+        let content = Arc::new(merged.table.clone());
+        let overrides = merged.overrides;
         let (mut spec, files) = load::deserialize(merged)?;
-        spec.sources = Sources(Arc::new(files));
+        spec.sources = Sources {
+            files: Arc::new(files),
+            overrides,
+            content,
+        };
         let errors = check::structure(&spec);
         if errors.is_empty() {
             Ok(spec)
@@ -154,15 +177,32 @@ impl TaskSpec {
 
     /// The file the spec was loaded from (the most derived one).
     pub fn path(&self) -> &Path {
-        self.sources
-            .0
-            .first()
-            .map_or(Path::new(""), |f| f.path.as_path())
+        self.files().next().unwrap_or(Path::new(""))
     }
 
     /// Every file of the `extends` chain, most derived first.
     pub fn files(&self) -> impl Iterator<Item = &Path> {
-        self.sources.0.iter().map(|f| f.path.as_path())
+        self.sources
+            .files
+            .iter()
+            .skip(self.sources.overrides)
+            .map(|f| f.path.as_path())
+    }
+
+    /// The `--set` overrides the spec was loaded with, as given (`KEY=VALUE`), in order.
+    pub fn overrides(&self) -> impl Iterator<Item = &str> {
+        self.sources.files[..self.sources.overrides]
+            .iter()
+            .rev()
+            .filter_map(|f| f.path.to_str())
+            .map(|p| p.strip_prefix(overrides::OVERRIDE_PREFIX).unwrap_or(p))
+    }
+
+    /// The merged table the spec was read from: every file of the chain with the overrides
+    /// applied, `extends` removed. Comments and formatting are gone, so it is what content
+    /// hashes of a spec are computed over.
+    pub fn content(&self) -> &toml::Table {
+        &self.sources.content
     }
 
     /// Resolves a path written in the spec: relative to the spec's directory when it exists
@@ -191,7 +231,7 @@ impl TaskSpec {
 
     /// An error about `key` (a dotted path), located in the file that sets it.
     pub fn error_at(&self, key: &str, message: impl Into<String>) -> SpecError {
-        load::locate_error(&self.sources.0, &parse_path(key), message.into())
+        load::locate_error(&self.sources.files, &parse_path(key), message.into())
     }
 
     /// The environment's section `[name]`, deserialized into `T`; `None` when the spec has no
@@ -206,7 +246,7 @@ impl TaskSpec {
             Some(v) => load::deserialize_at(
                 v.clone(),
                 &[KeySegment::Key(name.to_string())],
-                &self.sources.0,
+                &self.sources.files,
             )
             .map(Some),
         }

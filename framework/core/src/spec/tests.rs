@@ -297,3 +297,110 @@ fn every_task_spec_of_the_repository_is_within_the_limits() {
     }
     assert!(n >= 6);
 }
+
+/// A spec file on disk for the `--set` tests.
+fn spec_file(text: &str) -> (tempfile::TempDir, std::path::PathBuf) {
+    let dir = tempfile::tempdir().expect("dir");
+    let path = dir.path().join("t.toml");
+    std::fs::write(&path, text).expect("write");
+    (dir, path)
+}
+
+fn set(text: &str) -> SpecOverride {
+    SpecOverride::parse(text).expect("override")
+}
+
+const WITH_POLICY: &str = "[task]\nname = \"t\"\n[robot]\nplugin = \"franka\"\n[policy]\nplugin = \"skil\"\nobs_horizon = 2\nprediction_horizon = 4\naction_horizon = 2\n[policy.train]\nepochs = 5\n";
+
+#[test]
+fn overrides_set_keys_in_order_and_keep_the_files() {
+    let (_dir, path) = spec_file(WITH_POLICY);
+    let spec = TaskSpec::load_with(
+        &path,
+        &[
+            set("policy.train.epochs=7"),
+            set("task.max_steps = 50"),
+            set("policy.train.epochs=9"),
+            set("scene.background=[0.1, 0.2, 0.3]"),
+        ],
+    )
+    .expect("spec");
+    assert_eq!(
+        spec.policy
+            .as_ref()
+            .and_then(|p| p.train.as_ref())
+            .map(|t| t.epochs),
+        Some(9)
+    );
+    assert_eq!(spec.task.max_steps, 50);
+    // An environment section can be set too; it is kept for the environment.
+    assert_eq!(
+        spec.section_value("scene.background")
+            .map(ToString::to_string)
+            .as_deref(),
+        Some("[0.1, 0.2, 0.3]")
+    );
+    assert_eq!(spec.path(), path.as_path());
+    assert_eq!(spec.files().count(), 1);
+    let given: Vec<&str> = spec.overrides().collect();
+    assert_eq!(
+        given,
+        [
+            "policy.train.epochs=7",
+            "task.max_steps = 50",
+            "policy.train.epochs=9",
+            "scene.background=[0.1, 0.2, 0.3]"
+        ]
+    );
+    assert_eq!(
+        spec.content()["policy"]["train"]["epochs"].as_integer(),
+        Some(9)
+    );
+}
+
+#[test]
+fn an_override_is_checked_like_the_file_and_named_in_the_error() {
+    let (_dir, path) = spec_file(WITH_POLICY);
+    let e = TaskSpec::load_with(&path, &[set("policy.train.epochs=many")]).unwrap_err();
+    let e = &e.0[0];
+    assert_eq!(
+        e.file,
+        std::path::PathBuf::from("--set policy.train.epochs=many")
+    );
+    assert_eq!(e.key.as_deref(), Some("policy.train.epochs"));
+    assert_eq!(e.line, None);
+    assert!(e.message.contains("expected usize"), "{}", e.message);
+    assert!(
+        e.to_string()
+            .starts_with("--set policy.train.epochs=many: `policy.train.epochs`: "),
+        "{e}"
+    );
+    // Unknown keys and the documented limits are refused as in a file.
+    let e = TaskSpec::load_with(&path, &[set("policy.train.epochz=3")]).unwrap_err();
+    assert!(e.to_string().contains("--set policy.train.epochz=3"), "{e}");
+    assert!(e.to_string().contains("unknown field `epochz`"), "{e}");
+    let e = TaskSpec::load_with(&path, &[set("task.control_hz=-1")]).unwrap_err();
+    assert!(e.to_string().contains("--set task.control_hz=-1"), "{e}");
+}
+
+#[test]
+fn malformed_overrides_say_what_is_wrong() {
+    for (text, want) in [
+        ("policy.train.epochs", "expected KEY=VALUE"),
+        ("policy..epochs=1", "not a dotted key"),
+        ("scene.objects[0].category=cup", "array items cannot be set"),
+        ("extends=base.toml", "cannot be overridden"),
+        ("task.seed=", "no value after"),
+    ] {
+        let e = SpecOverride::parse(text).unwrap_err();
+        assert_eq!(e.file, std::path::PathBuf::from(format!("--set {text}")));
+        assert!(e.message.contains(want), "{text}: {}", e.message);
+    }
+    // A value that is not TOML is a string; one that is keeps its type.
+    assert_eq!(
+        set("keypoints.proposer=kmeans").value().as_str(),
+        Some("kmeans")
+    );
+    assert_eq!(set("task.seed=3").value().as_integer(), Some(3));
+    assert_eq!(set("policy.train.lr=1e-4").value().as_float(), Some(1e-4));
+}

@@ -147,8 +147,7 @@ impl EvalOptions {
 /// Evaluates the checkpoint and writes the report (`report.md`, `report.json`) into the
 /// report folder.
 pub fn eval(pipeline: &Pipeline, args: &EvalOptions) -> anyhow::Result<EvalReport> {
-    let registry = pipeline.registry();
-    let mut spec = load_spec(&args.spec, registry)?;
+    let mut spec = load_spec(pipeline, &args.spec)?;
     if let Some(n) = args.max_steps {
         spec.task.max_steps = n;
     }

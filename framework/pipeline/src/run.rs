@@ -168,10 +168,13 @@ pub fn run(pipeline: &Pipeline, args: &RunOptions) -> anyhow::Result<RunReport> 
     if trained && ref_current && current && args.max_steps.is_none() {
         log.push(format!("train      skipped: {} is current", best.display()));
     } else {
-        // Continue an interrupted training of the current dataset; anything else in the
-        // folder was trained on other data or another spec and is replaced.
-        let resume =
-            policy_dir.join(trainable.last_checkpoint()).exists() && ref_current && current;
+        // Continue an interrupted training of this spec on the current dataset; anything else
+        // in the folder was trained on other data or with other settings and is replaced.
+        let last = policy_dir.join(trainable.last_checkpoint());
+        let same_spec = trainable
+            .recorded_spec_hash(&last)
+            .is_ok_and(|h| h.as_deref() == Some(hash.as_str()));
+        let resume = last.exists() && same_spec && ref_current && current;
         let mut options = TrainOptions::new(&args.spec, &data)
             .out(&policy_dir)
             .resume(resume)

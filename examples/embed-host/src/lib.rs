@@ -6,6 +6,12 @@
 //! state into [`SensedState`] during `Sense`, and reads the guarded [`ActuatorCommand`] during
 //! `Step`, where it integrates its physics. The framework's policy and guard are plugins; the
 //! robot HAL is the host itself (no robot plugin is installed, so actions are joint targets).
+//!
+//! [`AppHost`] is the same host on bevy's `App`, with the runtime added as `SkilPlugin`.
+
+mod app_host;
+
+pub use app_host::AppHost;
 
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{ScheduleLabel, SingleThreadedExecutor};
@@ -86,7 +92,10 @@ impl Policy for ReachPolicy {
 }
 
 /// `Sense`: the host writes its arm's state for the framework.
-fn sense_arm(arm: Query<&SimArm>, mut robots: Query<&mut SensedState, With<RobotEntity>>) {
+pub(crate) fn sense_arm(
+    arm: Query<&SimArm>,
+    mut robots: Query<&mut SensedState, With<RobotEntity>>,
+) {
     let (Ok(arm), Ok(mut sensed)) = (arm.single(), robots.single_mut()) else {
         return;
     };
@@ -99,7 +108,7 @@ fn sense_arm(arm: Query<&SimArm>, mut robots: Query<&mut SensedState, With<Robot
 }
 
 /// `Step`: the host reads the guarded command and integrates its PD-controlled arm.
-fn step_arm(
+pub(crate) fn step_arm(
     mut arm: Query<&mut SimArm>,
     robots: Query<&ActuatorCommand, With<RobotEntity>>,
     mut steps: ResMut<PhysicsSteps>,
@@ -127,7 +136,7 @@ fn step_arm(
 }
 
 /// The host's own system, outside the framework's sets.
-fn blink(mut lights: Query<&mut Light>, steps: Res<PhysicsSteps>) {
+pub(crate) fn blink(mut lights: Query<&mut Light>, steps: Res<PhysicsSteps>) {
     for mut l in &mut lights {
         l.on = (steps.0 / 50) % 2 == 1;
     }

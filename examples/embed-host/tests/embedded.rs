@@ -1,6 +1,6 @@
 //! The host world drives the framework; the command stream is what the policy and guard imply.
 
-use skil_example_embed_host::{CommandLog, Host, Light, PhysicsSteps};
+use skil_example_embed_host::{AppHost, CommandLog, Host, Light, PhysicsSteps};
 use skil_runtime::{Metrics, SkilSet};
 
 #[test]
@@ -38,4 +38,28 @@ fn host_drives_framework_and_receives_the_guarded_command_stream() {
     for set in SkilSet::ORDER {
         assert_eq!(m.set(set).count, 60, "{set:?}");
     }
+}
+
+/// The `App` host with `SkilPlugin` is the bare-world host: the same commands, tick by tick,
+/// and every set timed on every tick.
+#[test]
+fn the_bevy_app_host_with_skil_plugin_runs_the_same_control_loop() {
+    let goal = [0.8f32, -0.5];
+    let mut bare = Host::new(goal);
+    bare.run(60);
+    let mut app = AppHost::new(goal);
+    app.run(60);
+    let world = app.app.world();
+    assert_eq!(
+        world.resource::<CommandLog>().0,
+        bare.world.resource::<CommandLog>().0
+    );
+    assert_eq!(world.resource::<PhysicsSteps>().0, 600);
+    let m = world.resource::<Metrics>();
+    for set in SkilSet::ORDER {
+        assert_eq!(m.set(set).count, 60, "{set:?}");
+    }
+    let entities = world.resource::<skil_runtime::SkilEntities>();
+    assert_ne!(entities.robot, entities.camera);
+    assert_eq!(app.arm().q, bare.arm().q);
 }

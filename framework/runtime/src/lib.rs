@@ -8,7 +8,11 @@
 //!   and systems to the host's schedule, [`init_world`] inserts the resources and spawns the robot
 //!   and camera entities. The host writes [`SensedState`] and [`LatestFrame`] (in or before
 //!   `Sense`), and reads [`ActuatorCommand`] (after `Guard`). See `examples/embed-host`.
+//!   A host built on bevy's `App` adds `SkilPlugin` instead (cargo feature `bevy_app`), which
+//!   does the same in `Plugin::build`.
 
+#[cfg(feature = "bevy_app")]
+pub mod app;
 pub mod inference;
 mod metrics;
 mod recorder;
@@ -21,6 +25,8 @@ use std::time::{Duration, Instant};
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{ScheduleLabel, SingleThreadedExecutor};
 
+#[cfg(feature = "bevy_app")]
+pub use app::{SkilEntities, SkilPlugin};
 pub use inference::InferenceWorker;
 pub use metrics::{LatencyStats, LatencySummary, Metrics};
 pub use recorder::{EpisodeRecorder, RecordLayout};

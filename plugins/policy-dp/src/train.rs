@@ -336,10 +336,7 @@ pub fn train(
         ));
     }
     let steps_per_epoch = train_windows.len().div_ceil(settings.batch_size);
-    let mut total = settings.epochs * steps_per_epoch;
-    if let Some(m) = settings.max_steps {
-        total = total.min(m);
-    }
+    let (warmup, total) = settings.schedule(steps_per_epoch);
     if options.resume && state.total_steps != total {
         return Err(DpError::checkpoint(
             &last_path,
@@ -351,7 +348,7 @@ pub fn train(
     }
     state.total_steps = total;
     let schedule = config.schedule_config().init()?;
-    let lr_schedule = CosineWarmup::new(settings.lr, settings.warmup_steps.min(total), total)?;
+    let lr_schedule = CosineWarmup::new(settings.lr, warmup, total)?;
     let meta = |step: usize, ema_step: usize, train: Option<TrainState>| DpCheckpointMeta {
         format: CHECKPOINT_FORMAT.into(),
         version: CHECKPOINT_VERSION,

@@ -362,10 +362,7 @@ pub fn train(
         ));
     }
     let steps_per_epoch = train_windows.len().div_ceil(settings.batch_size);
-    let mut total = settings.epochs * steps_per_epoch;
-    if let Some(m) = settings.max_steps {
-        total = total.min(m);
-    }
+    let (warmup, total) = settings.schedule(steps_per_epoch);
     if options.resume && state.total_steps != total {
         return Err(PolicyError::Mismatch {
             path: last_path,
@@ -375,7 +372,7 @@ pub fn train(
         });
     }
     state.total_steps = total;
-    let lr_schedule = CosineWarmup::new(settings.lr, settings.warmup_steps.min(total), total)?;
+    let lr_schedule = CosineWarmup::new(settings.lr, warmup, total)?;
 
     let write_last = |run: &Run,
                       model: &SkilModel,

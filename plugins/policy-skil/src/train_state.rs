@@ -117,6 +117,23 @@ pub struct TrainState {
     pub val_episodes: Vec<String>,
 }
 
+impl TrainSettings {
+    /// The run's warm-up and total steps for `steps_per_epoch`: `epochs × steps_per_epoch`, cut
+    /// to `max_steps`. A run shortened that way keeps the full run's share of warm-up, so that
+    /// its schedule still warms up and then decays to the end (a 200-step look at a spec with
+    /// 500 warm-up steps would otherwise warm up for its whole length).
+    pub fn schedule(&self, steps_per_epoch: usize) -> (usize, usize) {
+        let full = self.epochs * steps_per_epoch;
+        let total = self.max_steps.map_or(full, |m| full.min(m));
+        let warmup = if total < full {
+            (self.warmup_steps as u128 * total as u128 / full as u128) as usize
+        } else {
+            self.warmup_steps
+        };
+        (warmup.min(total), total)
+    }
+}
+
 impl TrainState {
     /// Closes the record of `step`: the mean of the training losses since the previous record,
     /// with `val_loss` and `lr`. Pushes it onto the history and returns it.
@@ -137,5 +154,26 @@ impl TrainState {
         self.history.push(record.clone());
         self.pending_losses.clear();
         record
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_shortened_run_keeps_its_share_of_warm_up() {
+        let spec: TrainSpec = toml::from_str("").expect("the defaults");
+        let mut settings = TrainSettings::from_spec(&spec, 0);
+        settings.epochs = 10;
+        settings.warmup_steps = 500;
+        // A full run of 4800 steps warms up for 500 of them.
+        assert_eq!(settings.schedule(480), (500, 4800));
+        // Cut to 480 steps, a tenth of the run, it warms up for a tenth as long.
+        settings.max_steps = Some(480);
+        assert_eq!(settings.schedule(480), (50, 480));
+        // A run shorter than its warm-up warms up for all of it.
+        settings.max_steps = None;
+        assert_eq!(settings.schedule(20), (200, 200));
     }
 }

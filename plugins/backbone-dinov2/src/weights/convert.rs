@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 
 use skil_tensor_io::{FloatTensor, FloatTensors, TensorWriter};
 
-use super::{WeightsError, WeightsSource};
+use super::{PypiPackage, WeightsError, WeightsSource};
 use crate::onnx::Graph;
 
 /// The Linear layers of a Hugging Face DINOv2 layer, by the last part of their name.
@@ -194,13 +194,17 @@ fn position_table(graph: &Graph<'_>) -> Result<FloatTensor, WeightsError> {
 
 /// The metadata of a converted file: `format` `pt` (as Hugging Face writes), the `model` it fits,
 /// the package member it came from and that member's sha256.
-pub(crate) fn cache_metadata(src: &WeightsSource, source_sha256: &str) -> BTreeMap<String, String> {
+pub(crate) fn cache_metadata(
+    src: &WeightsSource,
+    pkg: &PypiPackage,
+    source_sha256: &str,
+) -> BTreeMap<String, String> {
     BTreeMap::from([
         ("format".to_string(), "pt".to_string()),
         ("model".to_string(), src.model.to_string()),
         (
             "source".to_string(),
-            format!("pypi:{}=={}/{}", src.package, src.version, src.member),
+            format!("pypi:{}=={}/{}", pkg.package, pkg.version, pkg.member),
         ),
         ("source_sha256".to_string(), source_sha256.to_string()),
     ])

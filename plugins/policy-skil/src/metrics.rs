@@ -74,7 +74,7 @@ mod tests {
         LossRecord {
             step,
             train_loss: 1.0 / step as f32,
-            val_loss: (step % 2 == 0).then_some(0.5),
+            val_loss: step.is_multiple_of(2).then_some(0.5),
             lr: 1e-4,
         }
     }

@@ -168,10 +168,10 @@ mod tests {
     #[test]
     fn draws_both_curves_with_their_colours() {
         let history: Vec<LossRecord> = (1..=10)
-            .map(|k| {
+            .map(|k: usize| {
                 let step = 100 * k;
                 let train = 1.0 / k as f32;
-                (step, train, (k % 2 == 0).then_some(train * 1.3))
+                (step, train, k.is_multiple_of(2).then_some(train * 1.3))
             })
             .map(|(s, t, v)| record(s, t, v))
             .collect();

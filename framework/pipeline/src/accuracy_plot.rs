@@ -16,10 +16,7 @@ struct AccuracyChart<'a>(&'a AccuracyReport);
 /// Writes the chart of `report` to `path` (SVG or PNG by the extension), atomically.
 pub fn write(report: &AccuracyReport, path: &Path) -> anyhow::Result<()> {
     let chart = AccuracyChart(report);
-    let bytes = skil_plot::render_for(&chart, path, chart.size())
-        .map_err(|e| anyhow::anyhow!("accuracy plot {}: {e}", path.display()))?;
-    skil_dataset::write_atomic(path, &bytes)?;
-    Ok(())
+    crate::outputs::write_chart(&chart, chart.size(), path, "accuracy plot")
 }
 
 impl Chart for AccuracyChart<'_> {

@@ -26,10 +26,7 @@ struct CompareChart<'a>(&'a CompareReport);
 /// Writes the chart of `report` to `path` (SVG or PNG by the extension), atomically.
 pub fn write(report: &CompareReport, path: &Path) -> anyhow::Result<()> {
     let chart = CompareChart(report);
-    let bytes = skil_plot::render_for(&chart, path, chart.size())
-        .map_err(|e| anyhow::anyhow!("compare plot {}: {e}", path.display()))?;
-    skil_dataset::write_atomic(path, &bytes)?;
-    Ok(())
+    crate::outputs::write_chart(&chart, chart.size(), path, "compare plot")
 }
 
 impl Chart for CompareChart<'_> {

@@ -16,10 +16,7 @@ struct SweepChart<'a>(&'a SweepReport);
 /// Writes the chart of `report` to `path` (SVG or PNG by the extension), atomically.
 pub fn write(report: &SweepReport, path: &Path) -> anyhow::Result<()> {
     let chart = SweepChart(report);
-    let bytes = skil_plot::render_for(&chart, path, chart.size())
-        .map_err(|e| anyhow::anyhow!("sweep plot {}: {e}", path.display()))?;
-    skil_dataset::write_atomic(path, &bytes)?;
-    Ok(())
+    crate::outputs::write_chart(&chart, chart.size(), path, "sweep plot")
 }
 
 impl Chart for SweepChart<'_> {

@@ -474,6 +474,16 @@ fn run_redoes_only_what_a_spec_change_affects() {
         );
     }
     assert!(again.contains("eval       "), "{again}");
+    // The report says how the spec was changed.
+    let report = json(&dir.path().join("run/eval/report.json"));
+    assert_eq!(
+        report["overrides"],
+        serde_json::json!([
+            "policy.train.epochs=2",
+            "policy.eval.episodes_per_instance=1"
+        ]),
+        "{report}"
+    );
 
     let retrained = run(&["--set", "policy.train.epochs=3"]);
     assert!(retrained.contains("collect    skipped"), "{retrained}");

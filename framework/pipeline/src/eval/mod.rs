@@ -421,6 +421,7 @@ pub fn evaluate(
     Ok(EvalReport {
         task: spec.task.name.clone(),
         checkpoint: policy.to_string(),
+        overrides: spec.overrides().map(str::to_string).collect(),
         cells,
         per_instance: instance_cells(&results),
         episodes: results,

@@ -87,6 +87,8 @@ pub struct EvalReport {
     pub task: String,
     /// The checkpoint.
     pub checkpoint: String,
+    /// The `--set` overrides the spec was evaluated with, as given (`KEY=VALUE`).
+    pub overrides: Vec<String>,
     /// Per split × situation.
     pub cells: Vec<Cell>,
     /// Per object instance, for splits with more than one.
@@ -181,6 +183,14 @@ pub fn markdown(r: &EvalReport) -> String {
         "# {} — evaluation of {}\n\n| split | situation | success | 95 % CI | mean steps |\n|---|---|---|---|---|\n",
         r.task, r.checkpoint
     );
+    if !r.overrides.is_empty() {
+        let set: Vec<String> = r.overrides.iter().map(|o| format!("`--set {o}`")).collect();
+        s = s.replacen(
+            "\n\n|",
+            &format!("\n\nSpec overrides: {}.\n\n|", set.join(" ")),
+            1,
+        );
+    }
     for c in &r.cells {
         s += &format!(
             "| {} | {} | {}/{} = {:.0} % | {:.0}–{:.0} % | {:.1} |\n",
@@ -301,6 +311,7 @@ mod tests {
         let report = |by_reason: Vec<(String, u64)>| EvalReport {
             task: "laptop".into(),
             checkpoint: "c".into(),
+            overrides: vec!["policy.eval.ensemble=4".into()],
             cells: Vec::new(),
             per_instance: Vec::new(),
             episodes: Vec::new(),
@@ -316,6 +327,12 @@ mod tests {
         ]));
         assert!(
             md.contains("Guard: 7 clamped, 5 rejected commands (4 collision, 1 workspace)."),
+            "{md}"
+        );
+        assert!(
+            md.starts_with(
+                "# laptop — evaluation of c\n\nSpec overrides: `--set policy.eval.ensemble=4`.\n\n| split |"
+            ),
             "{md}"
         );
         let md = markdown(&report(Vec::new()));

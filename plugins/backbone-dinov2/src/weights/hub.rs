@@ -1,8 +1,9 @@
 //! Getting `model.safetensors` of a Hugging Face hub repository (`facebook/dinov2-small`, …)
 //! with the `hf-hub` crate (blocking, over ureq). The endpoint is `$HF_ENDPOINT` or
-//! huggingface.co, and `$HF_TOKEN` is sent when set, as `huggingface_hub` does. hf-hub's own
-//! cache is pointed at the fetch's temporary folder: the file enters the SKIL cache only after
-//! it loads as the model it should be.
+//! huggingface.co; the token sent is `$HF_TOKEN`, else the one `huggingface-cli login` stored
+//! in `$HF_HOME/token`, as `huggingface_hub` does (hf-hub itself reads only the file). hf-hub's
+//! own cache is pointed at the fetch's temporary folder: the file enters the SKIL cache only
+//! after it loads as the model it should be.
 
 use std::path::Path;
 
@@ -23,12 +24,14 @@ pub(crate) fn download(repo: &str, endpoint: &str, dir: &Path) -> Result<Vec<u8>
         endpoint: endpoint.to_string(),
         message,
     };
-    let api = ApiBuilder::from_env()
+    let mut builder = ApiBuilder::from_env()
         .with_endpoint(endpoint.to_string())
         .with_cache_dir(dir.to_path_buf())
-        .with_progress(false)
-        .build()
-        .map_err(|e| fail(e.to_string()))?;
+        .with_progress(false);
+    if let Some(token) = std::env::var("HF_TOKEN").ok().filter(|t| !t.is_empty()) {
+        builder = builder.with_token(Some(token));
+    }
+    let api = builder.build().map_err(|e| fail(e.to_string()))?;
     let path = api
         .model(repo.to_string())
         .download(HUB_FILE)

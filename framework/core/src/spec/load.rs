@@ -29,12 +29,37 @@ pub(crate) fn apply_overrides(
 ) -> Result<(), SpecError> {
     for o in overrides {
         let source = o.source();
-        let table = source.parse()?;
-        merge(&mut merged.table, table);
+        // Parsed for its errors' sake (a value TOML cannot read is named as the override); the
+        // value then *replaces* the key, so an inline table drops the keys it does not list.
+        source.parse()?;
+        set_key(&mut merged.table, o.key(), o.value().clone());
         merged.files.insert(0, source);
         merged.overrides += 1;
     }
     Ok(())
+}
+
+/// Sets the dotted `key` of `table` to `value`, creating the tables on its way (and replacing
+/// whatever non-table stood there).
+fn set_key(table: &mut Table, key: &str, value: Value) {
+    let mut segments: Vec<&str> = key.split('.').collect();
+    let Some(last) = segments.pop() else {
+        return;
+    };
+    let mut at = table;
+    for seg in segments {
+        let entry = at
+            .entry(seg.to_string())
+            .or_insert_with(|| Value::Table(Table::new()));
+        if !entry.is_table() {
+            *entry = Value::Table(Table::new());
+        }
+        let Value::Table(next) = entry else {
+            unreachable!("made a table above")
+        };
+        at = next;
+    }
+    at.insert(last.to_string(), value);
 }
 
 /// Reads `path` and every base it `extends`, merging bases under derived files.

@@ -1,7 +1,9 @@
 //! Command-line overrides of spec keys: `--set policy.train.epochs=100`. Each override is read
-//! as a one-line TOML source that is merged over the spec's files, most derived of all, so it is
-//! checked exactly like the file — by the same deserializer, limits and plugin checks — and an
-//! error in it names the override instead of a file.
+//! as a one-line TOML source laid over the spec's files, most derived of all, so it is checked
+//! exactly like the file — by the same deserializer, limits and plugin checks — and an error in
+//! it names the override instead of a file. An override sets its key to its value: an inline
+//! table (`--set 'keypoints.mask={ source = "depth-plane" }'`) replaces the table there, keys it
+//! does not list included; `--set keypoints.mask.source=…` changes one key of it.
 
 use std::path::PathBuf;
 

@@ -313,6 +313,22 @@ fn set(text: &str) -> SpecOverride {
 const WITH_POLICY: &str = "[task]\nname = \"t\"\n[robot]\nplugin = \"franka\"\n[policy]\nplugin = \"skil\"\nobs_horizon = 2\nprediction_horizon = 4\naction_horizon = 2\n[policy.train]\nepochs = 5\n";
 
 #[test]
+fn an_inline_table_override_replaces_the_table_and_a_key_override_changes_one_key() {
+    let text = format!("{WITH_POLICY}[policy.params]\nlayers = 2\nheads = 4\n");
+    let (_dir, path) = spec_file(&text);
+    let spec = TaskSpec::load_with(&path, &[set("policy.params={ layers = 3 }")]).expect("spec");
+    let params = &spec.content()["policy"]["params"];
+    assert_eq!(params.get("layers").and_then(|v| v.as_integer()), Some(3));
+    assert!(
+        params.get("heads").is_none(),
+        "the inline table replaced the table: {params}"
+    );
+    let spec = TaskSpec::load_with(&path, &[set("policy.params.layers=3")]).expect("spec");
+    let params = &spec.content()["policy"]["params"];
+    assert_eq!(params.get("heads").and_then(|v| v.as_integer()), Some(4));
+}
+
+#[test]
 fn overrides_set_keys_in_order_and_keep_the_files() {
     let (_dir, path) = spec_file(WITH_POLICY);
     let spec = TaskSpec::load_with(

@@ -129,8 +129,9 @@ enum Command {
     /// Replay a dataset's demonstrations through a trained policy, open loop: the predicted
     /// against the demonstrated action at every frame.
     Replay(commands::replay::Args),
-    /// Inspect a dataset: `info DIR` shows its task, camera, features, episodes, splits and
-    /// disk use (`--stats` the ranges of the state and action).
+    /// Inspect or convert a dataset: `info DIR` shows its task, camera, features, episodes,
+    /// splits and disk use (`--stats` the ranges of the state and action); `export DIR --format
+    /// lerobot OUT` and `import LEROBOT_DIR OUT` move it to and from LeRobot dataset v3.
     Dataset(commands::dataset::Args),
     /// Print a shell completion script (bash, zsh, fish, elvish, powershell) to stdout, e.g.
     /// `skil completions bash > ~/.local/share/bash-completion/completions/skil`.

@@ -262,6 +262,39 @@ impl EpisodeData {
         SegmentPoses::from_rows(rows).ok()
     }
 
+    /// Number of segments K of the recorded poses, `None` without them.
+    pub fn segment_count(&self) -> Option<usize> {
+        self.segment_count
+    }
+
+    /// All segment poses, `T × K × 7` (empty without them; see [`SegmentPoses`] for the layout).
+    pub fn segment_pose(&self) -> &[f32] {
+        &self.segment_pose
+    }
+
+    /// Sets the poses of `segments` segments for every frame pushed so far, as `T × K × 7` rows
+    /// (for episodes read from another format; the simulator's frames carry them instead).
+    pub fn set_segment_poses(
+        &mut self,
+        segments: usize,
+        rows: Vec<f32>,
+    ) -> Result<(), DatasetError> {
+        let want = self.frames * segments * POSE_VALUES;
+        if rows.len() != want {
+            return Err(DatasetError::shape(
+                "segment poses",
+                format!(
+                    "{want} values ({} frames × {segments} segments × {POSE_VALUES})",
+                    self.frames
+                ),
+                format!("{} values", rows.len()),
+            ));
+        }
+        self.segment_count = Some(segments);
+        self.segment_pose = rows;
+        Ok(())
+    }
+
     /// Whether the episode recorded its segments' poses.
     pub fn has_segment_poses(&self) -> bool {
         self.segment_count.is_some()

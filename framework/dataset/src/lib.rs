@@ -4,7 +4,8 @@
 //! A dataset is a folder:
 //!
 //! ```text
-//! meta.json                     spec hash, robot, camera, dims, the episode list
+//! meta.json                     spec hash, robot, camera, dims, fps, task text, features,
+//!                               per-feature statistics, the episode list
 //! episode_00000.safetensors     rgb u8 [T,H,W,3], depth f32 [T,H,W], seg u16 [T,H,W],
 //! episode_00001.safetensors     state f32 [T,S], action f32 [T,A]
 //! ```
@@ -41,6 +42,7 @@ mod error;
 mod meta;
 mod reader;
 mod spec_hash;
+mod stats;
 mod writer;
 
 #[cfg(test)]
@@ -51,10 +53,11 @@ pub use episode::EpisodeData;
 pub use error::DatasetError;
 pub use meta::{
     CameraMeta, DatasetHeader, DatasetMeta, Dims, EpisodeInfo, EpisodeMeta, FORMAT, FORMAT_VERSION,
-    episode_file_name,
+    FeatureMeta, episode_file_name,
 };
 pub use reader::Dataset;
 pub use spec_hash::{NOT_IN_CHECKPOINT, NOT_IN_DATASET, content_hash, dataset_hash, spec_hash};
+pub use stats::{FeatureStats, RunningStats, episode_stats};
 pub use writer::DatasetWriter;
 
 /// Name of the metadata file in a dataset folder.

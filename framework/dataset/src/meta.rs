@@ -1,10 +1,14 @@
 //! `meta.json`: what a dataset holds. Fields are declared in alphabetical order so the JSON has
 //! sorted keys whatever serde_json's map features are.
 
+use std::collections::BTreeMap;
+
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 use skil_core::types::{CameraExtrinsics, CameraIntrinsics, SegmentLabels};
+
+use super::FeatureStats;
 
 /// The `format` value of every SKIL dataset.
 pub const FORMAT: &str = "skil-dataset";
@@ -85,6 +89,31 @@ pub struct Dims {
     pub state: usize,
 }
 
+/// Element type and per-frame shape of one tensor of the episodes, as LeRobot's `info.json`
+/// records its features.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FeatureMeta {
+    /// Element type: `uint8`, `uint16` or `float32`.
+    pub dtype: String,
+    /// Names of the axes, or of the dimensions of a vector when they are known.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub names: Option<Vec<String>>,
+    /// Shape of one frame's value.
+    pub shape: Vec<usize>,
+}
+
+impl FeatureMeta {
+    /// A feature of `dtype` and `shape` with named axes.
+    pub fn new(dtype: &str, shape: &[usize], names: &[&str]) -> Self {
+        Self {
+            dtype: dtype.to_string(),
+            names: (!names.is_empty()).then(|| names.iter().map(|n| n.to_string()).collect()),
+            shape: shape.to_vec(),
+        }
+    }
+}
+
 /// What the writer is told about each episode besides its data.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct EpisodeInfo {
@@ -160,6 +189,10 @@ pub struct DatasetHeader {
     pub camera: CameraMeta,
     /// State and action sizes.
     pub dims: Dims,
+    /// Frames per second (the spec's `control_hz`), when known.
+    pub fps: Option<f64>,
+    /// The task in words (the spec's `[task] description`), when known.
+    pub task_text: Option<String>,
 }
 
 impl DatasetHeader {
@@ -181,7 +214,21 @@ impl DatasetHeader {
                 action: action_dim,
                 state: state_dim,
             },
+            fps: None,
+            task_text: None,
         }
+    }
+
+    /// The header with the frame rate, in frames per second.
+    pub fn with_fps(mut self, fps: f64) -> Self {
+        self.fps = Some(fps);
+        self
+    }
+
+    /// The header with the task in words; an empty text records none.
+    pub fn with_task_text(mut self, text: &str) -> Self {
+        self.task_text = (!text.trim().is_empty()).then(|| text.to_string());
+        self
     }
 }
 
@@ -195,14 +242,28 @@ pub struct DatasetMeta {
     pub dims: Dims,
     /// The complete episodes, in order.
     pub episodes: Vec<EpisodeMeta>,
+    /// Type and shape of each tensor per frame: `rgb`, `depth`, `state`, `action`, and `seg` and
+    /// `segment_pose` once an episode has them (empty in datasets written before it was kept).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub features: BTreeMap<String, FeatureMeta>,
     /// Always [`FORMAT`].
     pub format: String,
+    /// Frames per second, when known.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fps: Option<f64>,
     /// Robot plugin name.
     pub robot: String,
     /// Hex sha256 of the task spec.
     pub spec_hash: String,
+    /// Statistics of `rgb` (per channel), `depth`, `state` and `action` (per dimension) over the
+    /// episodes that have them.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub stats: BTreeMap<String, FeatureStats>,
     /// Task name.
     pub task: String,
+    /// The task in words, when known.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub task_text: Option<String>,
     /// Format version ([`FORMAT_VERSION`]).
     pub version: u32,
 }
@@ -210,15 +271,51 @@ pub struct DatasetMeta {
 impl DatasetMeta {
     /// An empty episode list for `header`.
     pub fn new(header: DatasetHeader) -> Self {
+        let (h, w) = (header.camera.height as usize, header.camera.width as usize);
+        let features = BTreeMap::from([
+            (
+                "rgb".to_string(),
+                FeatureMeta::new("uint8", &[h, w, 3], &["height", "width", "channel"]),
+            ),
+            (
+                "depth".to_string(),
+                FeatureMeta::new("float32", &[h, w], &["height", "width"]),
+            ),
+            (
+                "state".to_string(),
+                FeatureMeta::new("float32", &[header.dims.state], &[]),
+            ),
+            (
+                "action".to_string(),
+                FeatureMeta::new("float32", &[header.dims.action], &[]),
+            ),
+        ]);
         Self {
             camera: header.camera,
             dims: header.dims,
             episodes: Vec::new(),
+            features,
             format: FORMAT.to_string(),
+            fps: header.fps,
             robot: header.robot,
             spec_hash: header.spec_hash,
+            stats: BTreeMap::new(),
             task: header.task,
+            task_text: header.task_text,
             version: FORMAT_VERSION,
+        }
+    }
+
+    /// The header the dataset was written with.
+    pub fn header(&self) -> DatasetHeader {
+        DatasetHeader {
+            spec_hash: self.spec_hash.clone(),
+            task: self.task.clone(),
+            robot: self.robot.clone(),
+            camera: self.camera.clone(),
+            dims: self.dims,
+            fps: self.fps,
+            task_text: self.task_text.clone(),
         }
     }
 

@@ -130,29 +130,11 @@ fn meta_keys_are_sorted() {
     let dir = tempfile::tempdir().unwrap();
     write(dir.path());
     let text = std::fs::read_to_string(dir.path().join(META_FILE)).unwrap();
+    // serde_json's `Value` keeps objects in a sorted map, so written back it has every key in
+    // sorted order: the file must equal that text.
     let value: serde_json::Value = serde_json::from_str(&text).unwrap();
-    fn check(v: &serde_json::Value, text: &str) {
-        match v {
-            serde_json::Value::Object(m) => {
-                // Keys must appear in the text in sorted order.
-                let keys: Vec<&String> = m.keys().collect();
-                let mut sorted = keys.clone();
-                sorted.sort();
-                let positions: Vec<usize> = sorted
-                    .iter()
-                    .map(|k| text.find(&format!("\"{k}\"")).unwrap())
-                    .collect();
-                assert!(
-                    positions.windows(2).all(|p| p[0] < p[1]),
-                    "unsorted keys {keys:?}"
-                );
-                m.values().for_each(|v| check(v, text));
-            }
-            serde_json::Value::Array(a) => a.iter().for_each(|v| check(v, text)),
-            _ => {}
-        }
-    }
-    check(&value, &text);
+    let sorted = serde_json::to_string_pretty(&value).unwrap() + "\n";
+    assert_eq!(text, sorted, "meta.json's keys are not in sorted order");
     assert!(!text.contains("time"), "no timestamps in meta.json");
 }
 

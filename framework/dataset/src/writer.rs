@@ -1,11 +1,15 @@
 //! Writing a dataset folder, one episode at a time.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use sha2::{Digest, Sha256};
 
 use super::episode::EpisodeData;
-use super::meta::{DatasetHeader, DatasetMeta, EpisodeInfo, EpisodeMeta, episode_file_name};
+use super::meta::{
+    DatasetHeader, DatasetMeta, EpisodeInfo, EpisodeMeta, FeatureMeta, episode_file_name,
+};
+use super::stats::{RunningStats, episode_stats};
 use super::{DatasetError, META_FILE, remove_stale_temporaries, write_atomic};
 
 pub(super) fn hex(bytes: &[u8]) -> String {
@@ -18,6 +22,7 @@ pub(super) fn hex(bytes: &[u8]) -> String {
 pub struct DatasetWriter {
     dir: PathBuf,
     meta: DatasetMeta,
+    stats: BTreeMap<String, RunningStats>,
 }
 
 impl DatasetWriter {
@@ -49,6 +54,7 @@ impl DatasetWriter {
         let writer = Self {
             dir: dir.to_path_buf(),
             meta: DatasetMeta::new(header),
+            stats: BTreeMap::new(),
         };
         writer.write_meta()?;
         Ok(writer)
@@ -77,6 +83,7 @@ impl DatasetWriter {
         let bytes = episode.to_bytes(&path)?;
         let sha256 = hex(&Sha256::digest(&bytes));
         write_atomic(&path, &bytes)?;
+        self.note_features_and_stats(episode);
         self.meta.episodes.push(EpisodeMeta {
             embodiment: info.embodiment,
             file,
@@ -98,6 +105,41 @@ impl DatasetWriter {
     /// Ends writing and returns the final metadata.
     pub fn finish(self) -> DatasetMeta {
         self.meta
+    }
+
+    /// Adds the features only some episodes have (`seg`, `segment_pose`) when the first such
+    /// episode comes, and merges the episode's statistics into the dataset's.
+    fn note_features_and_stats(&mut self, ep: &EpisodeData) {
+        let (h, w) = (ep.height() as usize, ep.width() as usize);
+        if ep.has_segmentation() {
+            self.meta
+                .features
+                .entry("seg".into())
+                .or_insert_with(|| FeatureMeta::new("uint16", &[h, w], &["height", "width"]));
+        }
+        if let Some(k) = ep.segment_count() {
+            self.meta
+                .features
+                .entry("segment_pose".into())
+                .or_insert_with(|| {
+                    FeatureMeta::new(
+                        "float32",
+                        &[k, skil_core::types::POSE_VALUES],
+                        &["segment", "pose"],
+                    )
+                });
+        }
+        for (name, s) in episode_stats(ep) {
+            self.stats
+                .entry(name)
+                .and_modify(|all| all.merge(&s))
+                .or_insert(s);
+        }
+        self.meta.stats = self
+            .stats
+            .iter()
+            .filter_map(|(k, s)| Some((k.clone(), s.finish()?)))
+            .collect();
     }
 
     fn check(&self, ep: &EpisodeData, path: &Path) -> Result<(), DatasetError> {

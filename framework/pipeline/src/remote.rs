@@ -89,7 +89,9 @@ pub fn recording_header(
         CameraMeta::new(&k, &e),
         info.state_dim,
         info.action_dim,
-    );
+    )
+    .with_fps(spec.task.control_hz)
+    .with_task_text(&spec.task.description);
     let layout = RecordLayout {
         width: k.width,
         height: k.height,

@@ -299,7 +299,9 @@ pub fn dataset_header(
         CameraMeta::new(&k, &e),
         info.state_dim,
         info.action_dim,
-    ))
+    )
+    .with_fps(spec.task.control_hz)
+    .with_task_text(&spec.task.description))
 }
 
 /// What a dataset records about a simulated episode of `setup` by `robot`.

@@ -1,7 +1,11 @@
-//! `skil dataset info DIR`: what a dataset holds, from its `meta.json` — task, robot, camera,
-//! features with their shapes, episodes by embodiment, split and situation, frame counts, seeds,
-//! success, disk use and the caches beside it; `--stats` also reads every episode (checking its
-//! hash) for the per-dimension range of the state and the action.
+//! `skil dataset`: looking at a dataset and moving it between formats.
+//!
+//! - `info DIR`: what a dataset holds, from its `meta.json` — task, robot, camera, features with
+//!   their shapes, episodes by embodiment, split and situation, frame counts, seeds, success,
+//!   disk use and the caches beside it; `--stats` also reads every episode (checking its hash)
+//!   for the per-dimension range of the state and the action.
+//! - `export DIR --format lerobot OUT` and `import LEROBOT_DIR OUT`: LeRobot dataset v3 both
+//!   ways (`skil_lerobot`).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -31,6 +35,82 @@ enum Command {
         #[arg(long)]
         stats: bool,
     },
+    /// Write a dataset in another format: LeRobot dataset v3 (parquet, images inside it).
+    Export {
+        /// The dataset folder.
+        #[arg(value_name = "DIR")]
+        dir: PathBuf,
+        /// Output folder; must not exist or be empty.
+        #[arg(value_name = "OUT")]
+        out: PathBuf,
+        /// The format to write.
+        #[arg(long, value_enum, default_value_t = Format::Lerobot)]
+        format: Format,
+        /// Frame rate, for datasets whose `meta.json` records none.
+        #[arg(long, value_name = "HZ")]
+        fps: Option<f64>,
+        /// Start a new data file once one reaches this size.
+        #[arg(long, value_name = "MB", default_value_t = 100)]
+        data_file_size_mb: usize,
+    },
+    /// Read a LeRobot dataset v3 folder into a new SKIL dataset. Images must be image features
+    /// (video features need a decoder this build lacks); depth and the camera model are
+    /// required, from the dataset's features or the options below.
+    Import {
+        /// The LeRobot dataset folder (with `meta/info.json`).
+        #[arg(value_name = "LEROBOT_DIR")]
+        src: PathBuf,
+        /// Output folder; must not exist or be empty. Nothing is written there on failure.
+        #[arg(value_name = "OUT")]
+        out: PathBuf,
+        /// The format to read.
+        #[arg(long, value_enum, default_value_t = Format::Lerobot)]
+        format: Format,
+        /// The image feature to take frames from (default `observation.image`, else the only
+        /// image feature).
+        #[arg(long, value_name = "FEATURE")]
+        camera: Option<String>,
+        /// The depth feature, float `[height, width]` in metres (default `observation.depth`).
+        #[arg(long, value_name = "FEATURE")]
+        depth: Option<String>,
+        /// Camera intrinsics in pixels, when the dataset has no `observation.camera.intrinsics`.
+        #[arg(long, value_name = "FX,FY,CX,CY", value_parser = floats::<4>)]
+        intrinsics: Option<[f64; 4]>,
+        /// Camera pose in the robot base frame (metres, unit quaternion), when the dataset has
+        /// no `observation.camera.pose`.
+        #[arg(long, value_name = "X,Y,Z,QW,QX,QY,QZ", value_parser = floats::<7>)]
+        camera_pose: Option<[f64; 7]>,
+        /// Robot plugin name (default: the dataset's `robot_type`).
+        #[arg(long, value_name = "NAME")]
+        robot: Option<String>,
+        /// Task name (default: the dataset folder's name).
+        #[arg(long, value_name = "NAME")]
+        task: Option<String>,
+    },
+}
+
+/// Dataset formats besides SKIL's own.
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+enum Format {
+    /// LeRobot dataset v3 (`meta/info.json`, parquet data and episode files).
+    Lerobot,
+}
+
+/// `N` comma-separated numbers.
+fn floats<const N: usize>(text: &str) -> Result<[f64; N], String> {
+    let values: Vec<f64> = text
+        .split(',')
+        .map(|v| {
+            v.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| format!("`{}` is not a finite number", v.trim()))
+        })
+        .collect::<Result<_, _>>()?;
+    values
+        .try_into()
+        .map_err(|v: Vec<f64>| format!("{} numbers, expected {N}", v.len()))
 }
 
 /// Runs `skil dataset`.
@@ -41,6 +121,66 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             episodes,
             stats,
         } => info(dir, *episodes, *stats),
+        Command::Export {
+            dir,
+            out,
+            format: Format::Lerobot,
+            fps,
+            data_file_size_mb,
+        } => {
+            let dataset = Dataset::open(dir)?;
+            let options = skil_lerobot::ExportOptions {
+                fps: *fps,
+                data_file_size_mb: *data_file_size_mb,
+            };
+            let s = skil_lerobot::export(&dataset, out, &options)?;
+            let mut text = String::new();
+            outln!(
+                text,
+                "exported {} episodes, {} frames as LeRobot {} to {} ({} data file(s))",
+                s.episodes,
+                s.frames,
+                skil_lerobot::CODEBASE_VERSION,
+                out.display(),
+                s.data_files.len()
+            );
+            outln!(text, "features  {}", s.features.join(", "));
+            crate::printer::write_stdout(&text)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Import {
+            src,
+            out,
+            format: Format::Lerobot,
+            camera,
+            depth,
+            intrinsics,
+            camera_pose,
+            robot,
+            task,
+        } => {
+            let options = skil_lerobot::ImportOptions {
+                camera: camera.clone(),
+                depth: depth.clone(),
+                intrinsics: *intrinsics,
+                camera_pose: *camera_pose,
+                robot: robot.clone(),
+                task: task.clone(),
+            };
+            let meta = skil_lerobot::import(src, out, &options)?;
+            let mut text = String::new();
+            outln!(
+                text,
+                "imported {} episodes, {} frames from {} into {}",
+                meta.episodes.len(),
+                meta.total_frames(),
+                src.display(),
+                out.display()
+            );
+            summary(&Dataset::open(out)?, false, &mut text)?;
+            crate::printer::write_stdout(&text)?;
+            Ok(ExitCode::SUCCESS)
+        }
     }
 }
 
@@ -109,6 +249,12 @@ fn summary(dataset: &Dataset, list: bool, out: &mut String) -> anyhow::Result<()
         meta.camera.cx,
         meta.camera.cy
     );
+    if let Some(text) = &meta.task_text {
+        outln!(out, "task text {text}");
+    }
+    if let Some(fps) = meta.fps {
+        outln!(out, "rate      {fps} frames per second");
+    }
     let (s, a) = (meta.dims.state, meta.dims.action);
     let seg = meta.episodes.iter().filter(|e| e.has_segmentation).count();
     let acted = meta.episodes.iter().filter(|e| e.has_actions).count();

@@ -144,7 +144,7 @@ enum Command {
 impl Command {
     /// The `--set` overrides of a command that reads a task spec (`skil sweep` sets keys its
     /// own way: each `--set` of it is an axis of the grid).
-    fn overrides(&self) -> Vec<SpecOverride> {
+    fn overrides(&self) -> (Vec<SpecOverride>, Option<skil_nn::DeviceName>) {
         let set = match self {
             Command::Validate(a) => &a.overrides,
             Command::Collect(a) => &a.overrides,
@@ -165,9 +165,9 @@ impl Command {
             | Command::Weights(_)
             | Command::Sweep(_)
             | Command::Dataset(_)
-            | Command::Completions(_) => return Vec::new(),
+            | Command::Completions(_) => return (Vec::new(), None),
         };
-        set.set.clone()
+        (set.set.clone(), set.device)
     }
 }
 
@@ -184,9 +184,9 @@ pub fn main_with(
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();
-    let overrides = cli.command.overrides();
+    let (overrides, device) = cli.command.overrides();
     let result = pipeline(extend).and_then(|pipeline| {
-        let pipeline = pipeline.with_overrides(overrides);
+        let pipeline = pipeline.with_overrides(overrides).with_device(device);
         let registry = pipeline.registry();
         match cli.command {
             Command::Validate(args) => commands::validate::run(&args, registry),

@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{root, skil, stdout};
+use common::{root, skil, stdout, text};
 
 use std::path::Path;
 
@@ -243,4 +243,30 @@ fn version_and_help() {
             "{cmd}"
         );
     }
+}
+
+/// `--device` names a device this build can open; a GPU backend left out of the build is
+/// refused before any work, naming the feature to build with.
+#[test]
+fn a_device_whose_backend_is_not_built_is_refused_naming_the_feature() {
+    let spec = "tasks/metaworld/button_press.toml";
+    let o = skil(&["validate", spec, "--device", "cpu"]);
+    assert!(o.status.success(), "{}", text(&o));
+    #[cfg(not(feature = "cuda"))]
+    {
+        let o = skil(&["validate", spec, "--device", "cuda:1"]);
+        assert!(!o.status.success(), "{}", text(&o));
+        let t = text(&o);
+        assert!(
+            t.contains("`cuda:1` needs the `cuda` backend") && t.contains("--features cuda"),
+            "{t}"
+        );
+    }
+    let o = skil(&["validate", spec, "--device", "tpu"]);
+    assert!(!o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("unknown device `tpu` (expected one of cpu, cuda[:N], wgpu[:N])"),
+        "{}",
+        text(&o)
+    );
 }

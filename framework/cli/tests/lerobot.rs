@@ -186,6 +186,9 @@ fn export_reads_in_the_reference_reader_round_trips_and_a_lerobot_written_copy_t
         &path("imported"),
         "--max-steps",
         "3",
+        // The device path: sets the policy's and the backbone's device keys.
+        "--device",
+        "cpu",
     ]);
     assert!(o.status.success(), "{}", text(&o));
     assert!(

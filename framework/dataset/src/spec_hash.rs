@@ -7,7 +7,8 @@
 //! - [`dataset_hash`]: a dataset depends on everything but `[features]`, `[keypoints]` and
 //!   `[policy]` (perception and learning read the data, they do not make it);
 //! - [`spec_hash`]: a trained checkpoint depends on everything but `[policy.eval]`, which only
-//!   says how to evaluate it.
+//!   says how to evaluate it, and the devices (`policy.params.device`,
+//!   `features.params.device`), which say where the networks run, not what they compute.
 
 use serde_json::Value as Json;
 use sha2::{Digest, Sha256};
@@ -20,7 +21,11 @@ use super::writer::hex;
 pub const NOT_IN_DATASET: &[&str] = &["features", "keypoints", "policy"];
 
 /// The keys a trained checkpoint does not depend on.
-pub const NOT_IN_CHECKPOINT: &[&str] = &["policy.eval"];
+pub const NOT_IN_CHECKPOINT: &[&str] = &[
+    "policy.eval",
+    "policy.params.device",
+    "features.params.device",
+];
 
 /// Hex sha256 of the spec's content without the dotted keys of `exclude`. The content is
 /// written as JSON with sorted keys (TOML's own tables are sorted), so the hash depends only on
@@ -36,7 +41,7 @@ pub fn content_hash(spec: &TaskSpec, exclude: &[&str]) -> Result<String, Dataset
     Ok(hex(&Sha256::digest(json.to_string().as_bytes())))
 }
 
-/// The hash a trained checkpoint records: the content without `[policy.eval]`.
+/// The hash a trained checkpoint records: the content without `[policy.eval]` and the devices.
 pub fn spec_hash(spec: &TaskSpec) -> Result<String, DatasetError> {
     content_hash(spec, NOT_IN_CHECKPOINT)
 }
@@ -52,8 +57,15 @@ fn remove_dotted(table: &mut toml::Table, key: &str) {
             table.remove(key);
         }
         Some((head, rest)) => {
-            if let Some(toml::Value::Table(inner)) = table.get_mut(head) {
+            if let Some(toml::Value::Table(inner)) = table.get_mut(head)
+                && inner.contains_key(rest.split('.').next().unwrap_or(rest))
+            {
                 remove_dotted(inner, rest);
+                // A table that held only the removed key is as if it were never written
+                // (`[policy.params] device = …` alone hashes like no `[policy.params]`).
+                if inner.is_empty() {
+                    table.remove(head);
+                }
             }
         }
     }
@@ -102,6 +114,11 @@ mod tests {
         // An evaluation setting changes neither.
         assert_eq!(
             hashes(&load(SPEC, &["policy.eval.episodes_per_instance=1"])),
+            (data.clone(), ckpt.clone())
+        );
+        // Nor does the device the networks run on.
+        assert_eq!(
+            hashes(&load(SPEC, &["policy.params.device=wgpu"])),
             (data.clone(), ckpt.clone())
         );
         // A policy setting changes the checkpoint's, not the dataset's.

@@ -27,6 +27,7 @@
 #![warn(missing_docs)]
 
 mod conv;
+pub mod device;
 mod dropout;
 mod ema;
 mod encoder;
@@ -42,6 +43,7 @@ mod spatial_softmax;
 mod unet;
 
 pub use conv::conv1d_gemm;
+pub use device::{DEVICE_NAMES, DeviceError, DeviceName, device_param, open_device};
 pub use dropout::{DropoutStream, dropout};
 pub use ema::Ema;
 pub use encoder::{

@@ -79,6 +79,7 @@ pub struct Pipeline {
     trainables: TrainableRegistry,
     reporter: Box<dyn Reporter>,
     overrides: Vec<SpecOverride>,
+    device: Option<String>,
 }
 
 impl Pipeline {
@@ -89,6 +90,7 @@ impl Pipeline {
             trainables,
             reporter: Box::new(NoReport),
             overrides: Vec::new(),
+            device: None,
         }
     }
 
@@ -102,6 +104,18 @@ impl Pipeline {
     /// The spec overrides every stage applies.
     pub fn overrides(&self) -> &[SpecOverride] {
         &self.overrides
+    }
+
+    /// The same pipeline running the networks on `device` (`--device`: `cpu`, `cuda[:N]`,
+    /// `wgpu[:N]`): [`load_spec`] sets the device key of the spec's policy and backbone.
+    pub fn with_device(mut self, device: Option<impl ToString>) -> Self {
+        self.device = device.map(|d| d.to_string());
+        self
+    }
+
+    /// The device every stage runs the networks on, when one was chosen.
+    pub fn device(&self) -> Option<&str> {
+        self.device.as_deref()
     }
 
     /// The same pipeline reporting progress, messages and finished stages to `reporter`.

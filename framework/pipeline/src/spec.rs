@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use skil_core::plugin::{FeatureExtractor, Registry, kind};
-use skil_core::spec::{KeypointsSection, TaskSpec};
+use skil_core::spec::{KeypointsSection, SpecOverride, TaskSpec};
 use skil_keypoints::{REFERENCE_FILE, Reference};
 
 use crate::Pipeline;
@@ -18,8 +18,27 @@ pub fn run_dir(spec: &TaskSpec) -> PathBuf {
 /// The spec at `path` with the pipeline's `--set` overrides, fully checked against its
 /// registry.
 pub fn load_spec(pipeline: &Pipeline, path: &Path) -> anyhow::Result<TaskSpec> {
-    TaskSpec::validate_with(path, pipeline.overrides(), pipeline.registry())
-        .map_err(|e| anyhow::anyhow!("invalid spec {}:\n{e}", path.display()))
+    let load = |overrides: &[SpecOverride]| {
+        TaskSpec::validate_with(path, overrides, pipeline.registry())
+            .map_err(|e| anyhow::anyhow!("invalid spec {}:\n{e}", path.display()))
+    };
+    let spec = load(pipeline.overrides())?;
+    let Some(device) = pipeline.device() else {
+        return Ok(spec);
+    };
+    // `--device` is the device key of the networks the spec has, after the user's overrides.
+    let mut overrides = pipeline.overrides().to_vec();
+    for (section, present) in [
+        ("policy", spec.policy.is_some()),
+        ("features", spec.features.is_some()),
+    ] {
+        if present {
+            overrides.push(SpecOverride::parse(&format!(
+                "{section}.params.device=\"{device}\""
+            ))?);
+        }
+    }
+    load(&overrides)
 }
 
 /// The spec's `[keypoints]` section.

@@ -131,29 +131,6 @@ impl Default for ExtractorOptions {
     }
 }
 
-fn device_by_name(name: &str) -> Result<Device, String> {
-    #[cfg_attr(all(feature = "cuda", feature = "wgpu"), allow(unused_variables))]
-    let missing = |feature: &str| {
-        format!("device `{feature}` needs skil-backbone-dinov2 built with the `{feature}` feature")
-    };
-    match name {
-        "flex" | "cpu" => Ok(Device::flex()),
-        "cuda" => {
-            #[cfg(feature = "cuda")]
-            return Ok(Device::cuda(0));
-            #[cfg(not(feature = "cuda"))]
-            Err(missing(name))
-        }
-        "wgpu" => {
-            #[cfg(feature = "wgpu")]
-            return Ok(Device::wgpu(Default::default()));
-            #[cfg(not(feature = "wgpu"))]
-            Err(missing(name))
-        }
-        other => Err(format!("unknown device `{other}` (flex, cuda, wgpu)")),
-    }
-}
-
 impl ExtractorOptions {
     /// Reads the plugin's `params` table (see [`param_docs`]); unknown keys are errors.
     pub fn from_params(params: &toml::Table) -> PluginResult<Self> {
@@ -210,8 +187,8 @@ impl ExtractorOptions {
             ));
         }
         let threads = p.usize("threads", 0)?;
-        let device_name = p.str("device", "flex")?;
-        let device = device_by_name(device_name).map_err(|m| p.invalid("device", m))?;
+        let device_name = p.str("device", "cpu")?;
+        let device = skil_nn::open_device(Some(device_name)).map_err(|m| p.invalid("device", m))?;
         p.finish()?;
         Ok(Self {
             weights,
@@ -254,8 +231,8 @@ pub fn param_docs() -> Vec<ParamDoc> {
         ParamDoc::new(
             "device",
             "string",
-            "\"flex\"",
-            "flex (CPU), or cuda / wgpu when built with those features",
+            "\"cpu\"",
+            "cpu (burn's flex backend), cuda[:N] or wgpu[:N] when built with the `cuda` / `wgpu` feature",
         ),
     ]
 }

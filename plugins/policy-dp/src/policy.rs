@@ -56,9 +56,13 @@ impl std::fmt::Debug for DpPolicy {
 }
 
 impl DpPolicy {
-    /// The policy of a checkpoint.
+    /// The policy of a checkpoint, on the CPU.
     pub fn from_checkpoint(ckpt: &DpCheckpoint) -> Result<Self, DpError> {
-        let device = Device::flex();
+        Self::from_checkpoint_on(ckpt, Device::flex())
+    }
+
+    /// The policy of a checkpoint, its network on `device`.
+    pub fn from_checkpoint_on(ckpt: &DpCheckpoint, device: Device) -> Result<Self, DpError> {
         let config = ckpt.meta.config.clone();
         let sampler = config
             .schedule_config()
@@ -272,6 +276,12 @@ fn register_one(registry: &Registry, observation: Observation) -> PluginResult<(
     };
     docs.extend(own);
     docs.push(ParamDoc::new(
+        "device",
+        "string",
+        "\"cpu\"",
+        "where the network trains and runs: cpu, cuda[:N] or wgpu[:N] (with the `cuda` / `wgpu` feature)",
+    ));
+    docs.push(ParamDoc::new(
         "down_dims / kernel_size / n_groups / diffusion_step_embed_dim / train_timesteps",
         "as SKIL's",
         "preset's",
@@ -287,6 +297,8 @@ fn register_one(registry: &Registry, observation: Observation) -> PluginResult<(
         let seed = p.usize("seed", 0)? as u64;
         let spec_hash = p.str_opt("spec_hash")?;
         let steps = p.usize_opt("inference_steps")?;
+        let device = p.str_opt("device")?;
+        let device = skil_nn::open_device(device).map_err(|m| p.invalid("device", m))?;
         for key in PARAM_KEYS.iter().chain(&[
             "state_dim",
             "action_dim",
@@ -319,7 +331,7 @@ fn register_one(registry: &Registry, observation: Observation) -> PluginResult<(
                 ),
             )));
         }
-        let mut policy = DpPolicy::from_checkpoint(&ckpt)
+        let mut policy = DpPolicy::from_checkpoint_on(&ckpt, device)
             .map_err(fail)?
             .with_seed(seed);
         if let Some(k) = steps {

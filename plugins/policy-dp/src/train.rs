@@ -135,6 +135,8 @@ pub struct DpTrainOptions<'a> {
     pub progress: Option<&'a mut dyn FnMut(&skil_trainable::TrainProgress)>,
     /// Stop (after writing the resume checkpoint) once this many steps are done, as if killed.
     pub stop_after: Option<usize>,
+    /// Where the network trains (`[policy.params] device`); a run resumes on any device.
+    pub device: Device,
 }
 
 /// What a training run did.
@@ -171,6 +173,9 @@ fn labelled(episodes: &[ImageEpisode], windows: &[Window]) -> Vec<(String, i64)>
         .collect()
 }
 
+// The validation data, the schedule, the step for messages and the device: a struct would only
+// name them again.
+#[allow(clippy::too_many_arguments)]
 fn mean_loss(
     model: &DpModel,
     schedule: &DdpmSchedule,
@@ -179,14 +184,14 @@ fn mean_loss(
     config: &DpPolicyConfig,
     settings: &TrainSettings,
     step: usize,
+    device: &Device,
 ) -> Result<f32, DpError> {
-    let device = Device::flex();
     let mut rng = ChaCha8Rng::seed_from_u64(mix(settings.seed, STREAM_VAL, 0));
     let mut sum = 0.0f64;
     for chunk in val.chunks(settings.batch_size) {
         let host = assemble(episodes, chunk, config, &mut rng, false)?;
         let timesteps = host.timesteps.clone();
-        let (obs, actions, noise) = host.upload(config, &device);
+        let (obs, actions, noise) = host.upload(config, device);
         let loss = model
             .loss(schedule, obs, actions, noise, &timesteps)?
             .into_scalar::<f32>();
@@ -225,7 +230,7 @@ pub fn train(
     skil_dataset::remove_stale_temporaries(&out)?;
     let (last_path, best_path) = (out.join(LAST_CHECKPOINT), out.join(BEST_CHECKPOINT));
 
-    let device = Device::flex().autodiff();
+    let device = options.device.clone().autodiff();
     let optim_config = OptimizerConfig::new()
         .with_lr(settings.lr)
         .with_weight_decay(settings.weight_decay as f32);
@@ -419,6 +424,7 @@ pub fn train(
                     config,
                     settings,
                     step,
+                    &options.device,
                 )?;
                 val_loss = Some(v);
                 if state.best_val_loss.is_none_or(|b| v < b) {

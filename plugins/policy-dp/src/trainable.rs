@@ -112,10 +112,14 @@ impl TrainablePolicy for DpTrainable {
             .context("the spec has no [policy.train] section")?;
         let mut settings = TrainSettings::from_spec(&train_spec, setup.spec.task.seed);
         settings.max_steps = setup.max_steps;
+        let device = skil_nn::device_param(&setup.policy.params, "policy.params")
+            .and_then(|d| d.device().map_err(|e| format!("policy.params.device: {e}")))
+            .map_err(anyhow::Error::msg)?;
         Ok(Box::new(DpTrainer {
             config,
             settings,
             dt: 1.0 / setup.spec.task.control_hz,
+            device,
         }))
     }
 
@@ -182,6 +186,8 @@ struct DpTrainer {
     settings: TrainSettings,
     /// Seconds per frame (the frames' time stamps).
     dt: f64,
+    /// Where the network trains.
+    device: burn::tensor::Device,
 }
 
 impl PolicyTrainer for DpTrainer {
@@ -226,6 +232,7 @@ impl PolicyTrainer for DpTrainer {
                 spec_hash: Some(run.spec_hash),
                 progress: Some(run.progress),
                 stop_after: None,
+                device: self.device.clone(),
             },
         )?;
         Ok(TrainSummary {

@@ -104,6 +104,7 @@ fn a_briefly_trained_policy_acts_by_what_it_sees() {
             spec_hash: Some("hash".into()),
             progress: None,
             stop_after: None,
+            device: burn::tensor::Device::flex(),
         },
     )
     .expect("train");

@@ -46,6 +46,7 @@ fn options(
         spec_hash: Some("h".into()),
         progress: None,
         stop_after,
+        device: burn::tensor::Device::flex(),
     }
 }
 

@@ -58,14 +58,21 @@ impl std::fmt::Debug for SkilPolicy {
 }
 
 impl SkilPolicy {
-    /// The policy of a checkpoint read with [`Checkpoint::read`].
+    /// The policy of a checkpoint read with [`Checkpoint::read`], on the CPU.
     pub fn from_checkpoint(ckpt: &Checkpoint) -> Result<Self, PolicyError> {
-        let model = ckpt.ema_model(&Device::flex())?;
-        Self::new(
+        Self::from_checkpoint_on(ckpt, Device::flex())
+    }
+
+    /// The policy of a checkpoint, its network on `device`.
+    pub fn from_checkpoint_on(ckpt: &Checkpoint, device: Device) -> Result<Self, PolicyError> {
+        let model = ckpt.ema_model(&device)?;
+        let mut policy = Self::new(
             model,
             ckpt.meta.config.clone(),
             ckpt.meta.normalizer.clone(),
-        )
+        )?;
+        policy.device = device;
+        Ok(policy)
     }
 
     /// The policy of an in-memory network on the CPU backend (`model.valid()` of a trained
@@ -406,6 +413,12 @@ pub fn register(registry: &Registry) -> PluginResult<()> {
             "trained policy (.safetensors); `skil eval --checkpoint` passes its file in the plugin context instead",
         ),
         ParamDoc::new(
+            "device",
+            "string",
+            "\"cpu\"",
+            "where the network trains and runs: cpu, cuda[:N] or wgpu[:N] (with the `cuda` / `wgpu` feature)",
+        ),
+        ParamDoc::new(
             "seed",
             "integer ≥ 0",
             "0",
@@ -486,6 +499,8 @@ pub fn register(registry: &Registry) -> PluginResult<()> {
             let ensemble = p.usize_opt("ensemble")?;
             let inference_steps = p.usize_opt("inference_steps")?;
             let execute_steps = p.usize_opt("execute_steps")?;
+            let device = p.str_opt("device")?;
+            let device = skil_nn::open_device(device).map_err(|m| p.invalid("device", m))?;
             for key in WIDTH_KEYS {
                 let _ = p.value(key);
             }
@@ -519,7 +534,7 @@ pub fn register(registry: &Registry) -> PluginResult<()> {
                 .apply_params(&widths, prefix)
                 .map_err(fail)?;
             ckpt.expect_config(&from_spec).map_err(fail)?;
-            let mut policy = SkilPolicy::from_checkpoint(&ckpt)
+            let mut policy = SkilPolicy::from_checkpoint_on(&ckpt, device)
                 .map_err(fail)?
                 .with_seed(seed);
             if let Some(e) = ensemble {

@@ -67,6 +67,9 @@ pub struct TrainOptions<'a> {
     pub progress: Option<&'a mut dyn FnMut(&Progress)>,
     /// Write the loss-curve PNG (at every resume checkpoint and at the end).
     pub loss_curve: bool,
+    /// Where the network trains (`[policy.params] device`; default the CPU). Not a training
+    /// setting: a run resumes on any device.
+    pub device: Device,
 }
 
 impl TrainOptions<'_> {
@@ -79,6 +82,7 @@ impl TrainOptions<'_> {
             spec_hash: None,
             progress: None,
             loss_curve: true,
+            device: Device::flex(),
         }
     }
 }
@@ -148,6 +152,8 @@ struct Run<'a> {
     episodes: Vec<NormEpisode>,
     normalizer: PolicyNormalizer,
     spec_hash: Option<String>,
+    /// The device of the network without autodiff (validation runs there).
+    device: Device,
 }
 
 impl Run<'_> {
@@ -172,7 +178,7 @@ impl Run<'_> {
         val: &[Window],
         step: usize,
     ) -> Result<f32, PolicyError> {
-        let device = Device::flex();
+        let device = self.device.clone();
         let mut rng = ChaCha8Rng::seed_from_u64(mix(self.settings.seed, STREAM_VAL, 0));
         let mut sum = 0.0f64;
         for chunk in val.chunks(self.settings.batch_size) {
@@ -256,6 +262,7 @@ pub fn train(
         episodes: Vec::new(),
         normalizer,
         spec_hash: options.spec_hash.clone(),
+        device: options.device.clone(),
     };
 
     let out = options.out_dir.clone();
@@ -265,7 +272,7 @@ pub fn train(
     let last_path = out.join(LAST_CHECKPOINT);
     let best_path = out.join(BEST_CHECKPOINT);
 
-    let device = Device::flex().autodiff();
+    let device = options.device.clone().autodiff();
     let optim_config = OptimizerConfig::new()
         .with_lr(settings.lr)
         .with_weight_decay(settings.weight_decay as f32);

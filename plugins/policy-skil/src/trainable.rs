@@ -104,7 +104,14 @@ impl TrainablePolicy for SkilTrainable {
             .context("the spec has no [policy.train] section")?;
         let mut settings = TrainSettings::from_spec(&train_spec, setup.spec.task.seed);
         settings.max_steps = setup.max_steps;
-        Ok(Box::new(SkilTrainer { config, settings }))
+        let device = skil_nn::device_param(&setup.policy.params, "policy.params")
+            .and_then(|d| d.device().map_err(|e| format!("policy.params.device: {e}")))
+            .map_err(anyhow::Error::msg)?;
+        Ok(Box::new(SkilTrainer {
+            config,
+            settings,
+            device,
+        }))
     }
 
     fn check_checkpoint(
@@ -182,6 +189,7 @@ impl TrainablePolicy for SkilTrainable {
 struct SkilTrainer {
     config: SkilPolicyConfig,
     settings: TrainSettings,
+    device: burn::tensor::Device,
 }
 
 impl PolicyTrainer for SkilTrainer {
@@ -221,6 +229,7 @@ impl PolicyTrainer for SkilTrainer {
         options.resume = run.resume;
         options.spec_hash = Some(run.spec_hash);
         options.progress = Some(&mut on_step);
+        options.device = self.device.clone();
         let report = train(&self.config, &self.settings, &episodes, options)?;
         Ok(TrainSummary {
             steps: report.steps,

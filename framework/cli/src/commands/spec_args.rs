@@ -11,6 +11,22 @@ pub struct SpecOverrides {
     /// overrides, so `skil run` redoes what a changed key affects.
     #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse_override)]
     pub set: Vec<SpecOverride>,
+    /// Run the networks on this device: `cpu` (default), `cuda[:N]` or `wgpu[:N]` (a build
+    /// with the `cuda` / `wgpu` feature). Sets `policy.params.device` and
+    /// `features.params.device` for the spec's policy and backbone; checkpoints do not depend
+    /// on it, so a policy trained on a GPU evaluates on the CPU.
+    #[arg(long, value_name = "DEVICE", value_parser = parse_device)]
+    pub device: Option<skil_nn::DeviceName>,
+}
+
+/// A device name this build can open (a GPU backend left out of the build is refused here,
+/// before any work).
+fn parse_device(text: &str) -> Result<skil_nn::DeviceName, String> {
+    let name: skil_nn::DeviceName = text
+        .parse()
+        .map_err(|e: skil_nn::DeviceError| e.to_string())?;
+    name.device().map_err(|e| e.to_string())?;
+    Ok(name)
 }
 
 fn parse_override(text: &str) -> Result<SpecOverride, String> {

@@ -210,6 +210,13 @@ impl Leaf for i64 {
     }
 }
 
+/// Any arrow integer, `uint64` seeds above `i64::MAX` included.
+impl Leaf for i128 {
+    fn extend(array: &dyn Array, out: &mut Vec<Self>) -> Result<(), String> {
+        integers(array, out)
+    }
+}
+
 /// The values of row `row` of a (possibly nested) list column, checked against `shape`
 /// (empty for a scalar column), appended to `out`.
 pub fn row_values<T: Leaf>(

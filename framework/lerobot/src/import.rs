@@ -301,19 +301,9 @@ fn bool_at(c: &dyn Array, row: usize) -> Option<bool> {
 }
 
 fn int_at(c: &dyn Array, row: usize) -> Option<i128> {
-    let mut v: Vec<i64> = Vec::new();
-    if i64::extend(&c.slice(row, 1), &mut v).is_ok() {
-        return v.first().map(|&x| x.into());
-    }
-    let mut u = Vec::new();
-    u64_extend(&c.slice(row, 1), &mut u).ok()?;
-    u.first().map(|&x| x.into())
-}
-
-fn u64_extend(c: &dyn Array, out: &mut Vec<u64>) -> Result<(), String> {
-    c.as_primitive_opt::<arrow_array::types::UInt64Type>()
-        .map(|a| out.extend(a.values()))
-        .ok_or_else(|| "not uint64".to_string())
+    let mut v: Vec<i128> = Vec::new();
+    i128::extend(&c.slice(row, 1), &mut v).ok()?;
+    v.first().copied()
 }
 
 /// The episode metadata under `meta/episodes/`, sorted by episode index.
@@ -523,10 +513,11 @@ pub fn import(
                         ),
                     ));
                 }
+                // Each frame is decoded once: the first one also sizes the camera.
+                let img = decode(&batch, r, &plan, &path)?;
                 if let std::collections::btree_map::Entry::Vacant(slot) = open.entry(pos) {
-                    let first = FirstFrame::read(&batch, r, &plan, &path)?;
                     if header.is_none() {
-                        let camera = camera_meta(&first, &batch, r, &plan, options, &path)?;
+                        let camera = camera_meta(&img, &batch, r, &plan, options, &path)?;
                         header = Some(DatasetHeader {
                             spec_hash: foreign_hash.clone(),
                             task: task_name.clone(),
@@ -570,7 +561,7 @@ pub fn import(
                         ),
                     ));
                 }
-                push_row(a, &batch, r, &plan, &path)?;
+                push_row(a, &img, &batch, r, &plan, &path)?;
                 if a.episode.frames() == a.row.length {
                     let a = open.remove(&pos).expect("present");
                     done.insert(pos, a);
@@ -621,27 +612,7 @@ pub fn import(
     Ok(meta)
 }
 
-/// The image of a frame, decoded.
-struct FirstFrame {
-    width: u32,
-    height: u32,
-}
-
-impl FirstFrame {
-    fn read(
-        batch: &RecordBatch,
-        row: usize,
-        plan: &Plan,
-        path: &Path,
-    ) -> Result<Self, LerobotError> {
-        let img = decode(batch, row, plan, path)?;
-        Ok(Self {
-            width: img.width(),
-            height: img.height(),
-        })
-    }
-}
-
+/// The image of row `row`, decoded.
 fn decode(
     batch: &RecordBatch,
     row: usize,
@@ -663,7 +634,7 @@ fn decode(
 
 /// The camera model: the dataset's camera features at its first frame, else the options.
 fn camera_meta(
-    first: &FirstFrame,
+    first: &image::RgbImage,
     batch: &RecordBatch,
     row: usize,
     plan: &Plan,
@@ -702,21 +673,21 @@ fn camera_meta(
         cy: k[3],
         fx: k[0],
         fy: k[1],
-        height: first.height,
-        width: first.width,
+        height: first.height(),
+        width: first.width(),
     })
 }
 
-/// Appends row `r` of `batch` to the episode being assembled.
+/// Appends row `r` of `batch` (its image `img` decoded) to the episode being assembled.
 fn push_row(
     a: &mut Assembly,
+    img: &image::RgbImage,
     batch: &RecordBatch,
     r: usize,
     plan: &Plan,
     path: &Path,
 ) -> Result<(), LerobotError> {
     let (w, h) = (a.episode.width(), a.episode.height());
-    let img = decode(batch, r, plan, path)?;
     if (img.width(), img.height()) != (w, h) {
         return Err(LerobotError::schema(
             path,

@@ -102,11 +102,6 @@ impl DeviceName {
         }
     }
 
-    /// Whether this is the CPU, where the CPU-only fast paths apply.
-    pub fn is_cpu(&self) -> bool {
-        matches!(self, Self::Cpu)
-    }
-
     #[cfg(any(not(feature = "cuda"), not(feature = "wgpu")))]
     fn not_built(&self, feature: &'static str) -> DeviceError {
         DeviceError::NotBuilt {
@@ -126,18 +121,15 @@ pub fn open_device(name: Option<&str>) -> Result<Device, String> {
     name.device().map_err(|e| e.to_string())
 }
 
-/// The device `table`'s `device` key names (`cpu` when it has none); an error names `prefix`'s
-/// key.
-pub fn device_param(table: &toml::Table, prefix: &str) -> Result<DeviceName, String> {
+/// The device `table`'s `device` key names (`cpu` when it has none), opened; an error names
+/// `prefix`'s key.
+pub fn device_param(table: &toml::Table, prefix: &str) -> Result<Device, String> {
     match table.get("device") {
-        None => Ok(DeviceName::Cpu),
-        Some(toml::Value::String(s)) => s
-            .parse()
-            .map_err(|e: DeviceError| format!("{prefix}.device: {e}")),
-        Some(v) => Err(format!(
-            "{prefix}.device: expected a string ({DEVICE_NAMES}), got {v}"
-        )),
+        None => open_device(None),
+        Some(toml::Value::String(s)) => open_device(Some(s)),
+        Some(v) => Err(format!("expected a string ({DEVICE_NAMES}), got {v}")),
     }
+    .map_err(|e| format!("{prefix}.device: {e}"))
 }
 
 #[cfg(test)]
@@ -179,7 +171,7 @@ mod tests {
             assert!(err.contains("--features cuda"), "{err}");
         }
         let mut t = toml::Table::new();
-        assert_eq!(device_param(&t, "policy.params"), Ok(DeviceName::Cpu));
+        assert_eq!(device_param(&t, "policy.params"), Ok(Device::flex()));
         t.insert("device".into(), toml::Value::Integer(3));
         let err = device_param(&t, "policy.params").unwrap_err();
         assert!(

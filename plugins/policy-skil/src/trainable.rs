@@ -105,7 +105,6 @@ impl TrainablePolicy for SkilTrainable {
         let mut settings = TrainSettings::from_spec(&train_spec, setup.spec.task.seed);
         settings.max_steps = setup.max_steps;
         let device = skil_nn::device_param(&setup.policy.params, "policy.params")
-            .and_then(|d| d.device().map_err(|e| format!("policy.params.device: {e}")))
             .map_err(anyhow::Error::msg)?;
         Ok(Box::new(SkilTrainer {
             config,

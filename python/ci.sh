@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # CI of the Python half of the bridge: installs what the tests need (Debian's OpenGL libraries
-# for MuJoCo's offscreen rendering, then `pip install -e 'python/[test,metaworld,lerobot]'`),
+# for MuJoCo's offscreen rendering, then `pip install -e 'python/[test,metaworld,lerobot,rerun]'`),
 # then runs ruff check, ruff format --check and pytest. Assumes only python3 with pip; exits
 # non-zero on any failure. Run from anywhere: `bash python/ci.sh`.
 set -euo pipefail
@@ -41,8 +41,8 @@ then
     PY=python/.venv/bin/python
 fi
 
-echo "== python: pip install -e 'python/[test,metaworld,lerobot]'"
-"$PY" -m pip install --quiet --disable-pip-version-check -e 'python/[test,metaworld,lerobot]'
+echo "== python: pip install -e 'python/[test,metaworld,lerobot,rerun]'"
+"$PY" -m pip install --quiet --disable-pip-version-check -e 'python/[test,metaworld,lerobot,rerun]'
 
 echo "== python: ruff check"
 "$PY" -m ruff check python/

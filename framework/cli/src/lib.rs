@@ -24,6 +24,7 @@ mod builtin;
 mod commands;
 mod printer;
 mod progress;
+mod rerun;
 
 use std::process::ExitCode;
 
@@ -169,6 +170,20 @@ impl Command {
         };
         (set.set.clone(), set.device)
     }
+
+    /// The rerun recording the command asks for, with the command's name and the task's.
+    fn rerun(&self) -> Option<(&commands::rerun_args::RerunArgs, &'static str, String)> {
+        let (args, command, spec) = match self {
+            Command::Collect(a) => (&a.rerun, "collect", &a.spec),
+            Command::Eval(a) => (&a.rerun, "eval", &a.spec),
+            Command::Train(a) => (&a.rerun, "train", &a.spec),
+            Command::Keypoints(a) => (&a.rerun, "keypoints", &a.spec),
+            Command::Run(a) => (&a.rerun, "run", &a.spec),
+            _ => return None,
+        };
+        let task = spec.file_stem().map(|s| s.to_string_lossy().into_owned());
+        Some((args, command, task.unwrap_or_default()))
+    }
 }
 
 /// Runs `skil` with the built-in plugins and those `extend` adds (to the plugin registry and
@@ -187,29 +202,21 @@ pub fn main_with(
     let (overrides, device) = cli.command.overrides();
     let result = pipeline(extend).and_then(|pipeline| {
         let pipeline = pipeline.with_overrides(overrides).with_device(device);
-        let registry = pipeline.registry();
-        match cli.command {
-            Command::Validate(args) => commands::validate::run(&args, registry),
-            Command::Plugins(args) => commands::plugins::run(&args, registry),
-            Command::Robot(args) => commands::robot::run(&args, registry),
-            Command::Collect(args) => commands::collect::run(&args, &pipeline),
-            Command::Render(args) => commands::render::run(&args, &pipeline),
-            Command::Train(args) => commands::train::run(&args, &pipeline),
-            Command::Eval(args) => commands::eval::run(&args, &pipeline),
-            Command::Run(args) => commands::run::run(&args, &pipeline),
-            Command::Bench(args) => commands::bench::run(&args, &pipeline),
-            Command::Weights(args) => commands::weights::run(&args, registry),
-            Command::Reference(args) => commands::reference::run(&args, &pipeline),
-            Command::Keypoints(args) => commands::keypoints::run(&args, &pipeline),
-            Command::Describe(args) => commands::describe::run(&args, &pipeline),
-            Command::Sweep(args) => commands::sweep::run(&args, &pipeline),
-            Command::Compare(args) => commands::compare::run(&args, &pipeline),
-            Command::Replay(args) => commands::replay::run(&args, &pipeline),
-            Command::Serve(args) => commands::serve::run(&args, pipeline),
-            Command::Tasks(args) => commands::tasks::run(&args),
-            Command::Dataset(args) => commands::dataset::run(&args),
-            Command::Completions(args) => commands::completions::run(&args, Cli::command()),
+        let session = match cli.command.rerun() {
+            Some((args, command, task)) => rerun::Session::open(args, command, &task)?,
+            None => None,
+        };
+        let pipeline = match &session {
+            Some(s) => s.observe(pipeline),
+            None => pipeline,
+        };
+        let code = run_command(cli.command, pipeline, session.as_ref());
+        if let Some(session) = &session {
+            // Even a failed run's recording is worth keeping: it shows where it went wrong.
+            let target = session.finish()?;
+            eprintln!("rerun recording: {target}");
         }
+        code
     });
     match result {
         Ok(code) => code,
@@ -217,6 +224,37 @@ pub fn main_with(
             eprintln!("error: {e:#}");
             ExitCode::FAILURE
         }
+    }
+}
+
+/// Runs one parsed command.
+fn run_command(
+    command: Command,
+    pipeline: Pipeline,
+    session: Option<&rerun::Session>,
+) -> anyhow::Result<ExitCode> {
+    let registry = pipeline.registry();
+    match command {
+        Command::Validate(args) => commands::validate::run(&args, registry),
+        Command::Plugins(args) => commands::plugins::run(&args, registry),
+        Command::Robot(args) => commands::robot::run(&args, registry),
+        Command::Collect(args) => commands::collect::run(&args, &pipeline),
+        Command::Render(args) => commands::render::run(&args, &pipeline),
+        Command::Train(args) => commands::train::run(&args, &pipeline),
+        Command::Eval(args) => commands::eval::run(&args, &pipeline),
+        Command::Run(args) => commands::run::run(&args, &pipeline),
+        Command::Bench(args) => commands::bench::run(&args, &pipeline),
+        Command::Weights(args) => commands::weights::run(&args, registry),
+        Command::Reference(args) => commands::reference::run(&args, &pipeline),
+        Command::Keypoints(args) => commands::keypoints::run(&args, &pipeline, session),
+        Command::Describe(args) => commands::describe::run(&args, &pipeline),
+        Command::Sweep(args) => commands::sweep::run(&args, &pipeline),
+        Command::Compare(args) => commands::compare::run(&args, &pipeline),
+        Command::Replay(args) => commands::replay::run(&args, &pipeline),
+        Command::Serve(args) => commands::serve::run(&args, pipeline),
+        Command::Tasks(args) => commands::tasks::run(&args),
+        Command::Dataset(args) => commands::dataset::run(&args),
+        Command::Completions(args) => commands::completions::run(&args, Cli::command()),
     }
 }
 

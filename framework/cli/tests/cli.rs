@@ -270,3 +270,26 @@ fn a_device_whose_backend_is_not_built_is_refused_naming_the_feature() {
         text(&o)
     );
 }
+
+/// `--rerun` on a build without the rerun SDK is refused before any work, naming the feature
+/// (the recordings themselves are tested in `tests/rerun.rs`, built with it).
+#[cfg(not(feature = "rerun"))]
+#[test]
+fn a_rerun_recording_without_the_feature_is_refused_naming_it() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("demos");
+    let rrd = dir.path().join("x.rrd");
+    let o = skil(&[
+        "collect",
+        "tasks/metaworld/button_press.toml",
+        "--episodes",
+        "1",
+        "--out",
+        &out.display().to_string(),
+        "--rerun",
+        &rrd.display().to_string(),
+    ]);
+    assert!(!o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("--features rerun"), "{}", text(&o));
+    assert!(!out.exists() && !rrd.exists(), "nothing is written");
+}

@@ -142,6 +142,9 @@ impl Perception for KeypointPerception {
     fn reset(&mut self) {
         KeypointPerception::reset(self);
     }
+    fn keypoint_pixels(&self) -> Option<Vec<skil_core::types::Pixel>> {
+        self.last.as_ref().map(|l| l.matches.pixels().to_vec())
+    }
     fn record_metrics(&mut self, metrics: &mut skil_runtime::Metrics) {
         self.take_events().record(metrics);
         for (backbone, matching) in self.timings.drain(..) {

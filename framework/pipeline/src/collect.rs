@@ -101,6 +101,7 @@ pub fn collect(pipeline: &Pipeline, args: &CollectOptions) -> anyhow::Result<Col
             args.spec.display()
         );
     }
+    pipeline.attach_observers(task.runtime_mut())?;
     let options = SimCollectOptions {
         episodes: args.episodes,
         split: args.split,

@@ -34,6 +34,7 @@ pub mod compare;
 mod compare_plot;
 pub mod describe;
 pub mod eval;
+pub mod observe;
 pub mod outputs;
 pub mod overlay;
 pub mod reference;
@@ -50,6 +51,8 @@ pub mod train;
 /// without depending on the pipeline).
 pub use skil_trainable as trainable;
 
+use std::sync::Arc;
+
 use skil_core::plugin::Registry;
 use skil_core::spec::SpecOverride;
 
@@ -60,6 +63,7 @@ pub use collect::{CollectOptions, CollectReport, collect};
 pub use compare::{CompareCell, CompareOptions, CompareReport, CompareRow, compare};
 pub use describe::{DescribeOptions, DescribeReport, describe};
 pub use eval::{EvalOptions, EvalReport, eval};
+pub use observe::RunObserver;
 pub use reference::{ReferenceOptions, ReferenceReport, reference};
 pub use replay::{ReplayOptions, ReplayReport, replay};
 pub use report::{NoReport, ProgressEvent, Reporter, Stage, StageReport};
@@ -80,6 +84,7 @@ pub struct Pipeline {
     reporter: Box<dyn Reporter>,
     overrides: Vec<SpecOverride>,
     device: Option<String>,
+    observers: Vec<Arc<dyn RunObserver>>,
 }
 
 impl Pipeline {
@@ -91,6 +96,7 @@ impl Pipeline {
             reporter: Box::new(NoReport),
             overrides: Vec::new(),
             device: None,
+            observers: Vec::new(),
         }
     }
 
@@ -122,6 +128,29 @@ impl Pipeline {
     pub fn with_reporter(mut self, reporter: Box<dyn Reporter>) -> Self {
         self.reporter = reporter;
         self
+    }
+
+    /// The same pipeline also showing its runs to `observer` (e.g. a rerun recording): every
+    /// runtime a stage builds and every training step.
+    pub fn with_observer(mut self, observer: Arc<dyn RunObserver>) -> Self {
+        self.observers.push(observer);
+        self
+    }
+
+    /// The observers of the runs.
+    pub fn observers(&self) -> &[Arc<dyn RunObserver>] {
+        &self.observers
+    }
+
+    /// Hands a runtime a stage built to every observer.
+    pub(crate) fn attach_observers(
+        &self,
+        runtime: &mut skil_runtime::Runtime,
+    ) -> anyhow::Result<()> {
+        for o in &self.observers {
+            o.attach(runtime)?;
+        }
+        Ok(())
     }
 
     /// The plugin registry.

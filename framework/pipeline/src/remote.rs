@@ -110,6 +110,7 @@ pub fn collect(
 ) -> anyhow::Result<CollectReport> {
     let t0 = Instant::now();
     let mut rt = expert_runtime(spec, pipeline.registry())?;
+    pipeline.attach_observers(&mut rt)?;
     let (header, layout) = recording_header(spec, &mut rt)?;
     rt.record_episodes(Some(layout));
     let mut writer = DatasetWriter::create(&args.out, header, args.overwrite)

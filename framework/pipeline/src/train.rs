@@ -237,6 +237,9 @@ fn train_from_dataset(
             total: p.total_steps as u64,
             message: &message,
         });
+        for o in pipeline.observers() {
+            o.train_step(p);
+        }
     };
     if !resume {
         crate::outputs::remove_existing(&outputs(trainable, out))?;

@@ -30,7 +30,7 @@ pub use app::{SkilEntities, SkilPlugin};
 pub use inference::InferenceWorker;
 pub use metrics::{LatencyStats, LatencySummary, Metrics};
 pub use recorder::{EpisodeRecorder, RecordLayout};
-pub use sets::{SkilSet, configure_sets};
+pub use sets::{SkilSet, TickBookkeeping, configure_sets};
 pub use state::*;
 pub use systems::{ASYNC_STALE_ACTIONS, GUARD_REJECT_PREFIX};
 
@@ -118,7 +118,9 @@ pub fn add_to_schedule(schedule: &mut Schedule) {
         recorder::record
             .in_set(SkilSet::Evaluate)
             .before(systems::evaluate),
-        systems::evaluate.in_set(SkilSet::Evaluate),
+        systems::evaluate
+            .in_set(SkilSet::Evaluate)
+            .in_set(TickBookkeeping),
     ));
 }
 
@@ -165,6 +167,7 @@ pub fn init_world(world: &mut World, config: &RuntimeConfig) -> (Entity, Entity)
             CameraEntity,
             LatestFrame::default(),
             LatestDescriptors::default(),
+            LatestKeypoints::default(),
         ))
         .id();
     (robot, camera)

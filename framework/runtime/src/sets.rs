@@ -49,6 +49,13 @@ impl SkilSet {
     }
 }
 
+/// The last system of [`SkilSet::Evaluate`]: the task status, the episode's end and the clock's
+/// advance. A system that observes a finished tick (a viewer, a logger) runs
+/// `.in_set(SkilSet::Evaluate).after(TickBookkeeping)`, where [`crate::Episode::end`] says how the
+/// tick ended the episode and [`crate::Clock::tick`] already counts it.
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct TickBookkeeping;
+
 /// Chains the seven sets in `schedule` and adds the boundary timestamps that measure each set's
 /// latency (see [`super::Metrics`]). Systems of a host added to a set run inside its timing.
 pub fn configure_sets(schedule: &mut Schedule) {

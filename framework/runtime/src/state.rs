@@ -8,7 +8,7 @@ use bevy_ecs::resource::Resource;
 
 use skil_core::plugin::{Environment, EpisodeSetup, PluginResult, Policy};
 use skil_core::types::{
-    Action, ActionChunk, CameraFrame, Command, DescriptorFrame, ObsWindow, RobotState,
+    Action, ActionChunk, CameraFrame, Command, DescriptorFrame, ObsWindow, Pixel, RobotState,
 };
 use skil_hal::Hal;
 use skil_safety::CommandGuard;
@@ -60,6 +60,11 @@ pub struct DecidedLabel(pub Option<Action>);
 #[derive(Component, Debug, Clone, Default, PartialEq)]
 pub struct LatestDescriptors(pub Option<DescriptorFrame>);
 
+/// Where `Perceive` found the keypoints in the latest frame (pixels, in keypoint order), for a
+/// perception stage that says ([`Perception::keypoint_pixels`]); what viewers draw on the image.
+#[derive(Component, Debug, Clone, Default, PartialEq)]
+pub struct LatestKeypoints(pub Option<Vec<Pixel>>);
+
 /// Turns a camera frame into keypoint descriptors (backbone + reference keypoints + matching).
 pub trait Perception: Send {
     /// Descriptors of `frame`.
@@ -68,6 +73,11 @@ pub trait Perception: Send {
     fn reset(&mut self) {}
     /// Moves event counts gathered since the last call (e.g. depth holes) into `metrics`.
     fn record_metrics(&mut self, _metrics: &mut super::Metrics) {}
+    /// The pixels of the keypoints found by the last [`Perception::perceive`], in keypoint order
+    /// (`None` for a stage that does not locate keypoints in the image).
+    fn keypoint_pixels(&self) -> Option<Vec<Pixel>> {
+        None
+    }
 }
 
 macro_rules! plugin_resource {

@@ -68,11 +68,19 @@ pub(super) fn sense_camera(
 /// `Perceive`: descriptors of the latest frame.
 pub(super) fn perceive(
     perception: Option<ResMut<PerceptionStage>>,
-    mut cameras: Query<(&LatestFrame, &mut LatestDescriptors), With<CameraEntity>>,
+    mut cameras: Query<
+        (
+            &LatestFrame,
+            &mut LatestDescriptors,
+            Option<&mut LatestKeypoints>,
+        ),
+        With<CameraEntity>,
+    >,
     mut metrics: ResMut<Metrics>,
     mut faults: ResMut<Faults>,
 ) {
-    let (Some(mut perception), Ok((frame, mut out))) = (perception, cameras.single_mut()) else {
+    let (Some(mut perception), Ok((frame, mut out, pixels))) = (perception, cameras.single_mut())
+    else {
         return;
     };
     let Some(frame) = &frame.0 else {
@@ -83,6 +91,9 @@ pub(super) fn perceive(
     match perception.perceive(frame) {
         Ok(d) => out.0 = Some(d),
         Err(e) => fault(&mut faults, SkilSet::Perceive, format!("perception: {e}")),
+    }
+    if let Some(mut pixels) = pixels {
+        pixels.0 = perception.keypoint_pixels();
     }
     perception.record_metrics(&mut metrics);
     metrics.record_stage("perception", t0.elapsed().as_secs_f64());

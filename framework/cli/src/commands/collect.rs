@@ -12,7 +12,7 @@ use super::sim_args::SplitArg;
 pub struct Args {
     /// Task spec (TOML).
     #[arg(value_name = "SPEC")]
-    spec: PathBuf,
+    pub spec: PathBuf,
     /// Successful episodes to write (≥ 1).
     #[arg(long, default_value_t = 10, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     episodes: usize,
@@ -36,6 +36,8 @@ pub struct Args {
     overwrite: bool,
     #[command(flatten)]
     pub overrides: super::spec_args::SpecOverrides,
+    #[command(flatten)]
+    pub rerun: super::rerun_args::RerunArgs,
 }
 
 /// Runs `skil collect` (the pipeline's reporter prints the summary).

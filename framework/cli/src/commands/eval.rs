@@ -16,7 +16,7 @@ use super::sim_args::SplitArg;
 pub struct Args {
     /// Task spec (TOML).
     #[arg(value_name = "SPEC")]
-    spec: PathBuf,
+    pub spec: PathBuf,
     /// The trained policy (`best.safetensors` from `skil train`).
     #[arg(long, value_name = "FILE", required_unless_present = "expert")]
     checkpoint: Option<PathBuf>,
@@ -78,6 +78,8 @@ pub struct Args {
     min_success: Option<f64>,
     #[command(flatten)]
     pub overrides: super::spec_args::SpecOverrides,
+    #[command(flatten)]
+    pub rerun: super::rerun_args::RerunArgs,
 }
 
 /// A success rate given as a fraction in [0, 1] (`0.9`) or a percentage (`90%`).

@@ -44,7 +44,7 @@ fn robust_box(matched: &[Vec<Pixel>]) -> Vec<Pixel> {
 pub struct Args {
     /// Task spec (TOML) with `[features]`.
     #[arg(value_name = "SPEC")]
-    spec: PathBuf,
+    pub spec: PathBuf,
     /// The dataset.
     #[arg(long, value_name = "DIR")]
     dataset: PathBuf,
@@ -66,6 +66,8 @@ pub struct Args {
     accuracy: bool,
     #[command(flatten)]
     pub overrides: super::spec_args::SpecOverrides,
+    #[command(flatten)]
+    pub rerun: super::rerun_args::RerunArgs,
 }
 
 /// `skil keypoints --accuracy`.
@@ -107,9 +109,17 @@ fn progress(n: u64, what: &str) -> ProgressBar {
     bar
 }
 
-/// Runs `skil keypoints`.
-pub fn run(args: &Args, pipeline: &Pipeline) -> anyhow::Result<ExitCode> {
+/// Runs `skil keypoints`; with `--rerun`, every frame also goes to the recording with its
+/// matched keypoints.
+pub fn run(
+    args: &Args,
+    pipeline: &Pipeline,
+    session: Option<&crate::rerun::Session>,
+) -> anyhow::Result<ExitCode> {
     if args.accuracy {
+        if session.is_some() {
+            anyhow::bail!("--accuracy writes tables, not a recording: leave out --rerun");
+        }
         return accuracy(args, pipeline);
     }
     let registry = pipeline.registry();
@@ -122,6 +132,7 @@ pub fn run(args: &Args, pipeline: &Pipeline) -> anyhow::Result<ExitCode> {
     let backbone = extractor.backbone_id();
     let (w, h) = (ep.width(), ep.height());
 
+    let mut recording = session.map(crate::rerun::Session::frames);
     let mut matcher = Matcher::new();
     let mut matched: Vec<Vec<Pixel>> = Vec::with_capacity(ep.frames());
     let bar = progress(ep.frames() as u64, "matching");
@@ -134,6 +145,9 @@ pub fn run(args: &Args, pipeline: &Pipeline) -> anyhow::Result<ExitCode> {
         let m = matcher
             .match_features(&features, &backbone, &reference)
             .with_context(|| format!("frame {t}"))?;
+        if let Some(r) = recording.as_mut() {
+            r.log(args.episode, t, &frame, m.pixels());
+        }
         matched.push(m.pixels().to_vec());
         bar.inc(1);
     }

@@ -12,6 +12,7 @@ pub mod plugins;
 pub mod reference;
 pub mod render;
 pub mod replay;
+pub mod rerun_args;
 pub mod robot;
 pub mod run;
 pub mod serve;

@@ -12,7 +12,7 @@ use skil_pipeline::{Pipeline, RunOptions};
 pub struct Args {
     /// Task spec (TOML) with `[expert]`, `[features]`, `[keypoints]` and `[policy]`.
     #[arg(value_name = "SPEC")]
-    spec: PathBuf,
+    pub spec: PathBuf,
     /// Output folder (default: `runs/<task name>`).
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
@@ -31,6 +31,8 @@ pub struct Args {
     eval_max_steps: Option<u32>,
     #[command(flatten)]
     pub overrides: super::spec_args::SpecOverrides,
+    #[command(flatten)]
+    pub rerun: super::rerun_args::RerunArgs,
 }
 
 /// A count of at least 1 (0 demonstrations, steps or episodes is a usage error).

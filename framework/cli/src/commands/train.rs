@@ -13,7 +13,7 @@ use skil_pipeline::{Pipeline, TrainOptions};
 pub struct Args {
     /// Task spec (TOML) with `[policy]` (and `[features]`, `[keypoints]` for a keypoint policy).
     #[arg(value_name = "SPEC")]
-    spec: PathBuf,
+    pub spec: PathBuf,
     /// The dataset (from `skil collect`).
     #[arg(long, value_name = "DIR")]
     dataset: PathBuf,
@@ -41,6 +41,8 @@ pub struct Args {
     demos: Option<usize>,
     #[command(flatten)]
     pub overrides: super::spec_args::SpecOverrides,
+    #[command(flatten)]
+    pub rerun: super::rerun_args::RerunArgs,
 }
 
 /// Runs `skil train` (the pipeline's reporter prints the summary).

@@ -205,6 +205,7 @@ pub fn eval(pipeline: &Pipeline, args: &EvalOptions) -> anyhow::Result<EvalRepor
             "the scripted expert".to_string(),
         ),
     };
+    pipeline.attach_observers(&mut rt)?;
     let mut report = evaluate(
         pipeline,
         &spec,

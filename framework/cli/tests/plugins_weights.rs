@@ -78,6 +78,33 @@ fn weights_list_hashes_each_file() {
         .to_string();
     assert!(line.contains("  ok"), "{}", text(&out));
 
+    // The blobs behind the names: the name's own, and one no name records.
+    let blobs = dir.path().join("blobs/sha256");
+    std::fs::create_dir_all(&blobs).unwrap();
+    std::fs::write(
+        blobs.join(format!("{}.safetensors", sha256sum(b"weights"))),
+        b"weights",
+    )
+    .unwrap();
+    std::fs::write(
+        blobs.join(format!("{}.safetensors", sha256sum(b"older"))),
+        b"older",
+    )
+    .unwrap();
+    let out = skil_env(&["weights", "list"], &[("SKIL_HOME", &home)]);
+    assert!(out.status.success(), "{}", text(&out));
+    let listing = stdout(&out);
+    assert!(listing.contains("2 file(s)"), "{listing}");
+    assert!(
+        listing.contains(&format!("sha256:{}  dinov2-small", sha256sum(b"weights"))),
+        "{listing}"
+    );
+    assert!(
+        listing.contains(&format!("sha256:{}  no name", sha256sum(b"older"))),
+        "{listing}"
+    );
+    std::fs::remove_dir_all(dir.path().join("blobs")).unwrap();
+
     // Same size, one byte different: the recorded hash no longer holds.
     cache_with(dir.path(), b"weightS", b"weights");
     let out = skil_env(&["weights", "list"], &[("SKIL_HOME", &home)]);

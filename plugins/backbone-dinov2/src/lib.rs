@@ -79,13 +79,18 @@ pub enum WeightsRef {
     Cached(String),
     /// A safetensors file.
     Path(PathBuf),
+    /// The cached file with this sha256 (`sha256:<hex>`: the blob
+    /// `<home>/blobs/sha256/<hex>.safetensors`), whatever name fetched it.
+    Blob(String),
 }
 
 impl WeightsRef {
-    /// A path when `s` contains a path separator or ends with `.safetensors`, else a cache
-    /// name.
+    /// `sha256:<64 hex digits>` pins the cached file with that content; a path when `s`
+    /// contains a path separator or ends with `.safetensors`; else a cache name.
     pub fn parse(s: &str) -> Self {
-        if s.contains('/') || s.contains('\\') || s.ends_with(".safetensors") {
+        if let Some(hex) = s.strip_prefix("sha256:") {
+            Self::Blob(hex.to_lowercase())
+        } else if s.contains('/') || s.contains('\\') || s.ends_with(".safetensors") {
             Self::Path(PathBuf::from(s))
         } else {
             Self::Cached(s.to_string())
@@ -97,6 +102,7 @@ impl WeightsRef {
         match self {
             Self::Cached(name) => weights::cache_path(name, home),
             Self::Path(p) => p.clone(),
+            Self::Blob(hex) => weights::blob_path(home, hex),
         }
     }
 }
@@ -208,7 +214,7 @@ pub fn param_docs() -> Vec<ParamDoc> {
             "weights",
             "string",
             "\"dinov2-small\"",
-            "cache name (`skil weights fetch NAME`) or path to a Hugging Face Dinov2Model .safetensors",
+            "cache name (`skil weights fetch NAME`), `sha256:<hex>` (the cached file with that content), or path to a Hugging Face Dinov2Model .safetensors",
         ),
         ParamDoc::new(
             "model",
@@ -280,6 +286,14 @@ impl DinoV2Extractor {
     pub fn new(options: &ExtractorOptions) -> PluginResult<Self> {
         let config = DinoV2Config::by_name(&options.model)
             .ok_or_else(|| failed(format!("unknown model `{}`", options.model)))?;
+        if let WeightsRef::Blob(hex) = &options.weights
+            && !weights::is_sha256(hex)
+        {
+            return Err(failed(format!(
+                "weights `sha256:{hex}`: a sha256 is 64 hexadecimal digits (`skil weights list` \
+                 shows each cached file's)"
+            )));
+        }
         let path = options.weights.path(&options.home);
         if !path.exists() {
             let hint = match &options.weights {
@@ -297,6 +311,11 @@ impl DinoV2Extractor {
                         .join(", ")
                 ),
                 WeightsRef::Path(_) => "check the path".to_string(),
+                WeightsRef::Blob(_) => format!(
+                    "no cached file has that sha256 in {} (`skil weights list` shows the cached \
+                     ones; `skil weights fetch NAME` brings a name's)",
+                    options.home.display()
+                ),
             };
             return Err(failed(format!(
                 "weights file {} does not exist: {hint}",
@@ -304,6 +323,16 @@ impl DinoV2Extractor {
             )));
         }
         let loaded = load_safetensors(&config, &path, &options.device).map_err(failed)?;
+        if let WeightsRef::Blob(hex) = &options.weights
+            && &loaded.sha256 != hex
+        {
+            return Err(failed(format!(
+                "{} hashes to {}, not the sha256 its name says: the cache is corrupt; \
+                 delete the file and fetch again",
+                path.display(),
+                loaded.sha256
+            )));
+        }
         Self::from_model(
             loaded.model,
             config,

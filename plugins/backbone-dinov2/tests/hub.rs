@@ -10,8 +10,9 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use skil_backbone_dinov2::weights::{
-    FetchOptions, WeightsError, cache_path, default_home, fetch, fetch_with,
+    FetchOptions, WeightsError, blob_path, blobs, cache_path, default_home, fetch, fetch_with,
 };
+use skil_backbone_dinov2::{DinoV2Extractor, ExtractorOptions, WeightsRef};
 
 /// Serves `body` as `repo`'s `model.safetensors` on 127.0.0.1 until the process ends; returns
 /// the endpoint and the count of requests served.
@@ -104,6 +105,37 @@ fn the_hub_is_tried_first_and_its_file_is_checked_and_cached() {
     let before = served.load(Ordering::SeqCst);
     fetch_with("dinov2-small", home.path(), &options).expect("cached");
     assert_eq!(served.load(Ordering::SeqCst), before);
+
+    // Keyed by content: the file is the blob named by its sha256, and `sha256:<hex>` loads it
+    // whatever name fetched it; a name's file removed is restored from its blob, unasked.
+    let hex = blobs(home.path()).expect("blobs")[0].sha256.clone();
+    assert_eq!(
+        std::fs::read(blob_path(home.path(), &hex)).expect("blob"),
+        bytes
+    );
+    let pinned = |weights: &str| {
+        DinoV2Extractor::new(&ExtractorOptions {
+            weights: WeightsRef::parse(weights),
+            home: home.path().to_path_buf(),
+            ..ExtractorOptions::default()
+        })
+    };
+    pinned(&format!("sha256:{hex}")).expect("the pinned blob loads");
+    let Err(e) = pinned(&format!("sha256:{}", "0".repeat(64))) else {
+        panic!("no such blob")
+    };
+    assert!(
+        e.to_string().contains("no cached file has that sha256"),
+        "{e}"
+    );
+    let Err(e) = pinned("sha256:abc") else {
+        panic!("not a sha256")
+    };
+    assert!(e.to_string().contains("64 hexadecimal digits"), "{e}");
+    std::fs::remove_file(&path).expect("remove the name's file");
+    fetch_with("dinov2-small", home.path(), &options).expect("from the blob");
+    assert_eq!(served.load(Ordering::SeqCst), before, "no download");
+    assert!(std::fs::read(&path).expect("restored") == bytes);
 }
 
 #[test]

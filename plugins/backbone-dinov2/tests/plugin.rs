@@ -34,6 +34,9 @@ fn defaults_and_values_are_read() {
     assert_eq!(o.resolution, (308, 224));
     assert_eq!(o.threads, 2);
     assert_eq!(o.weights, WeightsRef::Path("/tmp/x.safetensors".into()));
+    let hex = "AB".repeat(32);
+    let o = ExtractorOptions::from_params(&params(&format!("weights = \"sha256:{hex}\""))).unwrap();
+    assert_eq!(o.weights, WeightsRef::Blob(hex.to_lowercase()));
 }
 
 #[test]

@@ -30,7 +30,8 @@ enum Action {
         name: String,
     },
     /// Show the cached weights, each hashed against its recorded sha256 ("ok" or "MISMATCH"),
-    /// and the names `fetch` knows. Exit status 1 when a file does not match its hash.
+    /// the content-addressed blobs behind the names (`weights = "sha256:<hex>"` loads one), and
+    /// the names `fetch` knows. Exit status 1 when a file does not match its hash.
     List {
         /// Do not hash the files (about a second per 100 MB); show them as "unverified".
         #[arg(long)]
@@ -78,6 +79,30 @@ pub fn run(args: &Args, _registry: &Registry) -> anyhow::Result<ExitCode> {
                     mismatched.push(e.name.clone());
                 }
                 println!("  {e}");
+            }
+            // The content-addressed store behind the names: a blob no name records is an older
+            // fetch of some name (or another source's file), kept for `sha256:<hex>` pins.
+            let blobs = weights::blobs(&home)?;
+            if !blobs.is_empty() {
+                let mib = blobs.iter().map(|b| b.bytes).sum::<u64>() as f64 / (1024.0 * 1024.0);
+                println!(
+                    "  blobs in {}: {} file(s), {mib:.1} MiB",
+                    weights::blob_folder(&home).display(),
+                    blobs.len()
+                );
+                for b in &blobs {
+                    let names: Vec<&str> = cached
+                        .iter()
+                        .filter(|e| e.sha256.as_deref() == Some(b.sha256.as_str()))
+                        .map(|e| e.name.as_str())
+                        .collect();
+                    let named = if names.is_empty() {
+                        "no name (load it as `sha256:<hex>`)".to_string()
+                    } else {
+                        names.join(", ")
+                    };
+                    println!("    sha256:{}  {named}", b.sha256);
+                }
             }
             for s in weights::SOURCES {
                 if !cached.iter().any(|e| e.name == s.name) {

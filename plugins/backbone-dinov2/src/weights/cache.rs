@@ -88,7 +88,7 @@ impl fmt::Display for CachedWeights {
 }
 
 /// Hex sha256 of the file at `path`, read in blocks.
-fn sha256_file(path: &Path) -> Result<String, WeightsError> {
+pub(crate) fn sha256_file(path: &Path) -> Result<String, WeightsError> {
     use sha2::{Digest, Sha256};
     let mut file = std::fs::File::open(path).map_err(io(path))?;
     let mut hasher = Sha256::new();

@@ -13,20 +13,14 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
-use common::{ensure_weights, root, skil, stdout, text};
+use common::{ensure_weights, python_ready, root, skil, stdout, text};
 
 /// Runs the reference script; `None` (after saying why) when its modules are missing.
 fn reference_script(args: &[&str]) -> Option<std::process::Output> {
-    let ready = Command::new("python3")
-        .args(["-c", "import pyarrow, pandas, PIL"])
-        .status()
-        .is_ok_and(|s| s.success());
-    if !ready {
-        let msg = "python3 cannot import pyarrow, pandas and PIL: run `pip install -e 'python/[lerobot]'`";
-        if std::env::var("SKIL_REQUIRE_PYTHON_BRIDGE").is_ok_and(|v| v == "1") {
-            panic!("{msg}");
-        }
-        eprintln!("skipped: {msg}");
+    if !python_ready(
+        "import pyarrow, pandas, PIL",
+        "pip install -e 'python/[lerobot]'",
+    ) {
         return None;
     }
     let script = root().join("python/scripts/lerobot_dataset.py");

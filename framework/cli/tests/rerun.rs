@@ -15,21 +15,15 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
-use common::{ensure_weights, root, skil, text};
+use common::{ensure_weights, python_ready, root, skil, text};
 
 /// Checks `rrd` with the rerun SDK against `require` (`ENTITY:ARCHETYPE[:MIN_ROWS]`); `false`
 /// (after saying why) when the SDK is not installed.
 fn check_recording(rrd: &Path, require: &[String]) -> bool {
-    let ready = Command::new("python3")
-        .args(["-c", "import rerun.experimental"])
-        .status()
-        .is_ok_and(|s| s.success());
-    if !ready {
-        let msg = "python3 cannot import rerun: run `pip install -e 'python/[rerun]'`";
-        if std::env::var("SKIL_REQUIRE_PYTHON_BRIDGE").is_ok_and(|v| v == "1") {
-            panic!("{msg}");
-        }
-        eprintln!("skipped: {msg}");
+    if !python_ready(
+        "import rerun.experimental",
+        "pip install -e 'python/[rerun]'",
+    ) {
         return false;
     }
     let mut cmd = Command::new("python3");

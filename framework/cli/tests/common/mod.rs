@@ -46,6 +46,24 @@ pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+/// Whether `python3` runs `import_line` (e.g. `import pyarrow, pandas`). When it cannot, says
+/// so with the `install` hint and returns `false` — or panics, where `SKIL_REQUIRE_PYTHON_BRIDGE=1`
+/// (as CI sets) forbids skipping the Python half of a test.
+pub fn python_ready(import_line: &str, install: &str) -> bool {
+    let ready = Command::new("python3")
+        .args(["-c", import_line])
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ready {
+        let msg = format!("python3 cannot `{import_line}`: run `{install}`");
+        if std::env::var("SKIL_REQUIRE_PYTHON_BRIDGE").is_ok_and(|v| v == "1") {
+            panic!("{msg}");
+        }
+        eprintln!("skipped: {msg}");
+    }
+    ready
+}
+
 /// The DINOv2 weights in the cache the `skil` processes read, fetched when missing.
 pub fn ensure_weights() {
     let home = skil_backbone_dinov2::weights::default_home();

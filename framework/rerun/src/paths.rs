@@ -18,8 +18,9 @@
 //! train/loss · train/lr · train/val_loss
 //! ```
 //!
-//! Timelines: `step` counts every tick of the recording, `episode` and `tick` say which episode
-//! and which tick within it; training uses `train_step`.
+//! Timelines: `step` counts every tick of the recording and `episode` its episodes (both across
+//! every runtime the recording watched: `skil run` collects and evaluates in two), `tick` is the
+//! tick within the episode; training uses `train_step`.
 
 /// The base frame.
 pub const WORLD: &str = "world";

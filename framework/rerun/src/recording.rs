@@ -11,7 +11,7 @@ use skil_trainable::TrainProgress;
 use crate::camera::{CameraLog, log, log_static};
 use crate::error::RerunError;
 use crate::layout::Layout;
-use crate::ticks::{self, TickLog};
+use crate::ticks::{self, Counters, TickLog};
 use crate::{paths, robot};
 
 /// The application id of every recording (the viewer groups recordings by it).
@@ -47,6 +47,8 @@ pub struct Recording {
     viewer: Option<String>,
     /// Names the training curves at the first training step.
     curves_named: Arc<Once>,
+    /// Ticks and episodes logged, over every runtime attached.
+    counters: Arc<Counters>,
 }
 
 /// How long [`Recording::finish`] waits for a viewer to take what is left.
@@ -105,6 +107,7 @@ impl Recording {
             rec,
             viewer: None,
             curves_named: Arc::new(Once::new()),
+            counters: Arc::default(),
         }
     }
 
@@ -126,7 +129,7 @@ impl Recording {
     /// The tick logger's resource, for a host that adds [`crate::add_to_schedule`] to
     /// its own schedule (log the robot with [`Recording::log_robot`] first).
     pub fn tick_log(&self) -> TickLog {
-        TickLog::new(self.rec.clone())
+        TickLog::new(self.rec.clone(), self.counters.clone())
     }
 
     /// Logs the solids of `model`'s links (static), for a host that attaches the logger itself.

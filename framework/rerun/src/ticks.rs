@@ -1,6 +1,9 @@
 //! The system that logs each tick of a runtime: it runs after the tick's bookkeeping, so it sees
 //! everything the seven sets made of the tick and how the tick ended the episode.
 
+use std::sync::Arc;
+use std::sync::atomic::{AtomicI64, Ordering};
+
 use bevy_ecs::prelude::*;
 use rerun::{RecordingStream, Scalars, TextLog, TextLogLevel};
 use skil_runtime::{
@@ -20,10 +23,14 @@ use crate::robot;
 pub struct TickLog {
     rec: RecordingStream,
     camera: CameraLog,
-    /// Ticks logged so far (the `step` timeline).
-    step: i64,
-    /// The episode being logged.
+    /// The recording's counters of ticks and episodes, shared by every runtime it watches
+    /// (`skil run` collects and evaluates in two), so the `step` and `episode` timelines never
+    /// repeat a value.
+    counters: Arc<Counters>,
+    /// The runtime's index of the episode being logged.
     episode: Option<u64>,
+    /// That episode's number in the recording (the `episode` timeline).
+    number: i64,
     /// Whether that episode's end was logged.
     ended: bool,
     /// The guard's rejection and clamp counters after the last tick.
@@ -32,17 +39,25 @@ pub struct TickLog {
 }
 
 impl TickLog {
-    pub(crate) fn new(rec: RecordingStream) -> Self {
+    pub(crate) fn new(rec: RecordingStream, counters: Arc<Counters>) -> Self {
         Self {
             rec,
             camera: CameraLog::default(),
-            step: 0,
+            counters,
             episode: None,
+            number: 0,
             ended: false,
             rejects: 0,
             clamps: 0,
         }
     }
+}
+
+/// Ticks and episodes logged so far in one recording.
+#[derive(Debug, Default)]
+pub(crate) struct Counters {
+    ticks: AtomicI64,
+    episodes: AtomicI64,
 }
 
 /// Adds the tick logger to a host's `schedule` (the [`TickLog`] resource must be in its world):
@@ -90,6 +105,7 @@ fn log_tick(
     let state = &mut *state;
     if state.episode != Some(episode.index) {
         state.episode = Some(episode.index);
+        state.number = state.counters.episodes.fetch_add(1, Ordering::Relaxed) + 1;
         state.ended = false;
         state.camera.reset();
     } else if state.ended {
@@ -98,10 +114,10 @@ fn log_tick(
     let rec = state.rec.clone();
     // The bookkeeping has counted this tick already.
     let tick = clock.tick.saturating_sub(1);
-    rec.set_time_sequence(paths::STEP, state.step);
-    rec.set_time_sequence(paths::EPISODE_TIMELINE, episode.index as i64);
+    let step = state.counters.ticks.fetch_add(1, Ordering::Relaxed);
+    rec.set_time_sequence(paths::STEP, step);
+    rec.set_time_sequence(paths::EPISODE_TIMELINE, state.number);
     rec.set_time_sequence(paths::TICK, tick as i64);
-    state.step += 1;
     if tick == 0 {
         let s = &episode.setup;
         log(
@@ -109,7 +125,7 @@ fn log_tick(
             paths::EPISODE,
             &TextLog::new(format!(
                 "episode {} begins: seed {}, split {:?}, situation {}",
-                episode.index, s.seed, s.split, s.situation
+                state.number, s.seed, s.split, s.situation
             ))
             .with_level(TextLogLevel::INFO),
         );
@@ -175,7 +191,7 @@ fn log_tick(
             paths::EPISODE,
             &TextLog::new(format!(
                 "episode {} ends after {} ticks: {text}",
-                episode.index, clock.tick
+                state.number, clock.tick
             ))
             .with_level(level),
         );

@@ -212,9 +212,13 @@ pub fn main_with(
         };
         let code = run_command(cli.command, pipeline, session.as_ref());
         if let Some(session) = &session {
-            // Even a failed run's recording is worth keeping: it shows where it went wrong.
-            let target = session.finish()?;
-            eprintln!("rerun recording: {target}");
+            // Even a failed run's recording is worth keeping: it shows where it went wrong. The
+            // run's own error comes first; the recording's is then only reported.
+            match (session.finish(), &code) {
+                (Ok(target), _) => eprintln!("rerun recording: {target}"),
+                (Err(e), Ok(_)) => return Err(e),
+                (Err(e), Err(_)) => eprintln!("warning: {e:#}"),
+            }
         }
         code
     });

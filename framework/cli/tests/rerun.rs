@@ -205,4 +205,19 @@ fn a_viewer_that_is_not_there_or_not_a_proxy_url_is_refused_before_any_work() {
         text(&o)
     );
     assert!(!dir.path().join("demos").exists(), "nothing is written");
+
+    // `keypoints --accuracy` writes tables, not frames: a recording is a usage error.
+    let rrd = dir.path().join("accuracy.rrd");
+    let o = skil(&[
+        "keypoints",
+        "tasks/metaworld/button_press.toml",
+        "--dataset",
+        &out,
+        "--accuracy",
+        "--rerun",
+        &rrd.display().to_string(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("cannot be used with"), "{}", text(&o));
+    assert!(!rrd.exists(), "nothing is written");
 }

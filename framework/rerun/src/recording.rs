@@ -86,12 +86,13 @@ impl Recording {
     }
 
     /// A recording over a stream the caller built (another sink: a spawned viewer, memory),
-    /// with the views of `layout` sent as its default blueprint.
+    /// with the views of `layout` sent as its blueprint, active at once as [`Recording::open`]
+    /// makes it.
     pub fn from_stream(rec: RecordingStream, layout: Layout) -> Self {
         if let Err(e) = layout.blueprint().send(
             &rec,
             rerun::blueprint::BlueprintActivation {
-                make_active: false,
+                make_active: true,
                 make_default: true,
             },
         ) {

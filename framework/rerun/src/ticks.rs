@@ -94,7 +94,7 @@ const REJECTED: f64 = 2.0;
 #[allow(clippy::too_many_arguments)]
 fn log_tick(
     mut state: ResMut<TickLog>,
-    robot: Option<ResMut<RobotPlugin>>,
+    mut hal: Option<ResMut<RobotPlugin>>,
     robots: Query<RobotView<'_>, With<RobotEntity>>,
     cameras: Query<CameraView<'_>, With<CameraEntity>>,
     episode: Res<Episode>,
@@ -142,7 +142,6 @@ fn log_tick(
         }
     }
 
-    let mut hal = robot;
     if let Ok((sensed, command, decided, guarded)) = robots.single() {
         if let Some(hal) = hal.as_mut()
             && let Err(e) = robot::log_pose(&rec, hal.get().model(), &sensed.0)
@@ -150,13 +149,7 @@ fn log_tick(
             tracing::warn!(error = %e, "rerun: robot links not logged");
         }
         if let Some(action) = decided.and_then(|d| d.0.as_ref()) {
-            for (i, a) in action.iter().enumerate() {
-                log(
-                    &rec,
-                    &paths::action(i, "commanded"),
-                    &Scalars::single(*a as f64),
-                );
-            }
+            log_action(&rec, "commanded", action);
         }
         // What the robot was given: the policy's action when the guard let it through, else the
         // action towards the command the guard sent instead.
@@ -166,13 +159,7 @@ fn log_tick(
             _ => None,
         };
         if let Some(action) = executed {
-            for (i, a) in action.iter().enumerate() {
-                log(
-                    &rec,
-                    &paths::action(i, "executed"),
-                    &Scalars::single(*a as f64),
-                );
-            }
+            log_action(&rec, "executed", &action);
         }
         if command.0.is_some() {
             log_verdict(state, &rec, &metrics, &last_rejection);
@@ -196,6 +183,17 @@ fn log_tick(
             .with_level(level),
         );
         state.ended = true;
+    }
+}
+
+/// Each dimension of `action` as the series `action/<i>/<kind>`.
+fn log_action(rec: &RecordingStream, kind: &str, action: &[f32]) {
+    for (i, a) in action.iter().enumerate() {
+        log(
+            rec,
+            &paths::action(i, kind),
+            &Scalars::single(f64::from(*a)),
+        );
     }
 }
 

@@ -89,11 +89,13 @@ pub(super) fn perceive(
     let t0 = Instant::now();
     let perception = perception.get();
     match perception.perceive(frame) {
-        Ok(d) => out.0 = Some(d),
+        Ok(d) => {
+            out.0 = Some(d);
+            if let Some(mut pixels) = pixels {
+                pixels.0 = perception.keypoint_pixels();
+            }
+        }
         Err(e) => fault(&mut faults, SkilSet::Perceive, format!("perception: {e}")),
-    }
-    if let Some(mut pixels) = pixels {
-        pixels.0 = perception.keypoint_pixels();
     }
     perception.record_metrics(&mut metrics);
     metrics.record_stage("perception", t0.elapsed().as_secs_f64());

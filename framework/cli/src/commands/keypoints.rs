@@ -62,7 +62,7 @@ pub struct Args {
     /// Measure the matched keypoints of every episode against their ground-truth tracks (a
     /// dataset the simulator recorded, a reference made on it) instead of drawing one episode;
     /// writes `DIR/keypoints/accuracy.md`, `.json` and `.svg` (or `--out X.md`, …).
-    #[arg(long, conflicts_with = "episode")]
+    #[arg(long, conflicts_with_all = ["episode", "rerun", "rerun_connect"])]
     accuracy: bool,
     #[command(flatten)]
     pub overrides: super::spec_args::SpecOverrides,
@@ -117,9 +117,6 @@ pub fn run(
     session: Option<&crate::rerun::Session>,
 ) -> anyhow::Result<ExitCode> {
     if args.accuracy {
-        if session.is_some() {
-            anyhow::bail!("--accuracy writes tables, not a recording: leave out --rerun");
-        }
         return accuracy(args, pipeline);
     }
     let registry = pipeline.registry();

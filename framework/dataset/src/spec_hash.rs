@@ -4,11 +4,13 @@
 //! reformatting or moving a key between a spec and its base changes nothing, an override or an
 //! edited value does. Each artefact records the hash of what it depends on:
 //!
-//! - [`dataset_hash`]: a dataset depends on everything but `[features]`, `[keypoints]` and
-//!   `[policy]` (perception and learning read the data, they do not make it);
+//! - [`dataset_hash`]: a dataset depends on everything but `[features]`, `[keypoints]`,
+//!   `[policy]` and `[tracker]` (perception, tracking and learning read the data, they do not
+//!   make it);
 //! - [`spec_hash`]: a trained checkpoint depends on everything but `[policy.eval]`, which only
-//!   says how to evaluate it, and the devices (`policy.params.device`,
-//!   `features.params.device`), which say where the networks run, not what they compute.
+//!   says how to evaluate it, the devices (`policy.params.device`, `features.params.device`),
+//!   which say where the networks run, not what they compute, and `[tracker]`, which only makes
+//!   the track files that `skil track` writes beside a dataset.
 
 use serde_json::Value as Json;
 use sha2::{Digest, Sha256};
@@ -18,13 +20,14 @@ use super::DatasetError;
 use super::writer::hex;
 
 /// The sections a dataset does not depend on.
-pub const NOT_IN_DATASET: &[&str] = &["features", "keypoints", "policy"];
+pub const NOT_IN_DATASET: &[&str] = &["features", "keypoints", "policy", "tracker"];
 
 /// The keys a trained checkpoint does not depend on.
 pub const NOT_IN_CHECKPOINT: &[&str] = &[
     "policy.eval",
     "policy.params.device",
     "features.params.device",
+    "tracker",
 ];
 
 /// Hex sha256 of the spec's content without the dotted keys of `exclude`. The content is
@@ -41,12 +44,14 @@ pub fn content_hash(spec: &TaskSpec, exclude: &[&str]) -> Result<String, Dataset
     Ok(hex(&Sha256::digest(json.to_string().as_bytes())))
 }
 
-/// The hash a trained checkpoint records: the content without `[policy.eval]` and the devices.
+/// The hash a trained checkpoint records: the content without `[policy.eval]`, the devices and
+/// `[tracker]`.
 pub fn spec_hash(spec: &TaskSpec) -> Result<String, DatasetError> {
     content_hash(spec, NOT_IN_CHECKPOINT)
 }
 
-/// The hash a dataset records: the content without `[features]`, `[keypoints]` and `[policy]`.
+/// The hash a dataset records: the content without `[features]`, `[keypoints]`, `[policy]` and
+/// `[tracker]`.
 pub fn dataset_hash(spec: &TaskSpec) -> Result<String, DatasetError> {
     content_hash(spec, NOT_IN_DATASET)
 }
@@ -116,9 +121,14 @@ mod tests {
             hashes(&load(SPEC, &["policy.eval.episodes_per_instance=1"])),
             (data.clone(), ckpt.clone())
         );
-        // Nor does the device the networks run on.
+        // Nor does the device the networks run on, or the point tracker.
         assert_eq!(
             hashes(&load(SPEC, &["policy.params.device=wgpu"])),
+            (data.clone(), ckpt.clone())
+        );
+        let with_tracker = format!("{SPEC}[tracker]\nplugin = \"lucas-kanade\"\n");
+        assert_eq!(
+            hashes(&load(&with_tracker, &[])),
             (data.clone(), ckpt.clone())
         );
         // A policy setting changes the checkpoint's, not the dataset's.

@@ -21,7 +21,6 @@ use anyhow::Context;
 use nalgebra::Point3;
 use serde::Serialize;
 use skil_core::spec::KeypointSource;
-use skil_core::types::{CameraFrame, Pixel};
 use skil_dataset::Dataset;
 use skil_keypoints::{GroundTruthAnchors, Reference};
 
@@ -123,25 +122,6 @@ pub struct AccuracyReport {
     pub by_phase: Vec<PhaseStats>,
 }
 
-/// Whether `truth` is hidden in `frame`: outside the image, or behind something nearer.
-fn occluded(frame: &CameraFrame, truth: &Point3<f64>, pixel: Pixel) -> bool {
-    let in_camera = frame
-        .extrinsics
-        .camera_to_base
-        .inverse_transform_point(truth);
-    let inside = frame.intrinsics.project(&in_camera).is_some_and(|(u, v)| {
-        (0.0..f64::from(frame.intrinsics.width)).contains(&u)
-            && (0.0..f64::from(frame.intrinsics.height)).contains(&v)
-    });
-    if !inside {
-        return true;
-    }
-    match frame.depth.depth(pixel) {
-        Some(z) => f64::from(z) < in_camera.z - OCCLUSION_MARGIN,
-        None => false,
-    }
-}
-
 /// One keypoint-frame's measurement.
 struct Sample {
     phase: usize,
@@ -208,7 +188,7 @@ pub fn keypoint_accuracy(
                 let dv = f64::from(a.v) - f64::from(b.v);
                 samples.push(Sample {
                     phase: (t * PHASES / t_count).min(PHASES - 1),
-                    hidden: occluded(&frame, &truth[i], b),
+                    hidden: !frame.sees(&truth[i], OCCLUSION_MARGIN),
                     keypoint: i,
                     pixel: du.hypot(dv),
                     mm: (position - truth[i]).norm() * 1000.0,

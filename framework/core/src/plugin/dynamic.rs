@@ -50,6 +50,7 @@ fn params_section(kind: PluginKind) -> &'static str {
         PluginKind::Policy => "policy.params",
         PluginKind::Robot => "robot.params",
         PluginKind::Environment => "task.params",
+        PluginKind::Tracker => "tracker.params",
     }
 }
 

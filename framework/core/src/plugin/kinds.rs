@@ -6,7 +6,7 @@
 use super::PluginResult;
 use crate::types::{
     ActionChunk, CameraExtrinsics, CameraFrame, CameraIntrinsics, Command, FeatureMap, Mask,
-    ObsWindow, Pixel, RgbImage, RobotDescription, RobotState, TcpTarget,
+    ObsWindow, Pixel, RgbImage, RobotDescription, RobotState, TcpTarget, Tracks, Video,
 };
 
 /// Identifies the features a backbone produces, so a reference made with one backbone is never
@@ -46,6 +46,22 @@ pub trait KeypointProposer: Send {
 pub trait MaskSource: Send {
     /// The mask of the task's objects in `frame`.
     fn mask(&mut self, frame: &CameraFrame) -> PluginResult<Mask>;
+}
+
+/// Follows points through a video: SKIL-H's trajectory labels are the reference keypoints of a
+/// video's first frame tracked through every later frame (robot and human videos alike).
+///
+/// A tracker sees the whole video at once, so offline trackers (which look at later frames to
+/// place earlier ones) fit the same interface as frame-to-frame ones.
+pub trait PointTracker: Send {
+    /// Whether [`PointTracker::track`] wants the backbone's feature map of every frame in
+    /// [`Video::features`] (the caller computes them only then). The default is `false`.
+    fn needs_features(&self) -> bool {
+        false
+    }
+    /// Tracks `queries`, pixels of the video's first frame, through every frame. The result has
+    /// one frame per video frame; its frame 0 holds the queries.
+    fn track(&mut self, video: &Video<'_>, queries: &[Pixel]) -> PluginResult<Tracks>;
 }
 
 /// Static facts about a policy that the runtime needs to drive it.

@@ -46,8 +46,8 @@ pub use context::PluginContext;
 pub use error::{PluginError, PluginResult};
 pub use kinds::{
     BackboneId, Environment, EnvironmentCamera, EpisodeSetup, FeatureExtractor, JointBackend,
-    KeypointProposer, Lifecycle, MaskSource, Policy, PolicyInfo, Robot, RobotInfo, Split,
-    TaskStatus,
+    KeypointProposer, Lifecycle, MaskSource, PointTracker, Policy, PolicyInfo, Robot, RobotInfo,
+    Split, TaskStatus,
 };
 pub use params::{ParamDoc, ParamReader};
 pub use registry::{

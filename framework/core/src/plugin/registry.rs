@@ -11,7 +11,7 @@ use crate::spec::is_library_path;
 
 use super::{
     Environment, FeatureExtractor, KeypointProposer, MaskSource, ParamDoc, PluginContext,
-    PluginError, PluginResult, Policy, Robot,
+    PluginError, PluginResult, PointTracker, Policy, Robot,
 };
 
 /// The kinds of plugin a task spec can name.
@@ -29,17 +29,20 @@ pub enum PluginKind {
     Robot,
     /// Environment (`[task] environment`).
     Environment,
+    /// Point tracker (`[tracker] plugin`).
+    Tracker,
 }
 
 impl PluginKind {
     /// Every kind, in display order.
-    pub const ALL: [PluginKind; 6] = [
+    pub const ALL: [PluginKind; 7] = [
         Self::FeatureExtractor,
         Self::KeypointProposer,
         Self::MaskSource,
         Self::Policy,
         Self::Robot,
         Self::Environment,
+        Self::Tracker,
     ];
 }
 
@@ -52,6 +55,7 @@ impl fmt::Display for PluginKind {
             Self::Policy => "policy",
             Self::Robot => "robot",
             Self::Environment => "environment",
+            Self::Tracker => "point tracker",
         })
     }
 }
@@ -108,6 +112,8 @@ pub enum AnyFactory {
     Robot(Factory<dyn Robot>),
     /// An environment factory.
     Environment(Factory<dyn Environment>),
+    /// A point tracker factory.
+    Tracker(Factory<dyn PointTracker>),
 }
 
 impl AnyFactory {
@@ -120,6 +126,7 @@ impl AnyFactory {
             Self::Policy(_) => PluginKind::Policy,
             Self::Robot(_) => PluginKind::Robot,
             Self::Environment(_) => PluginKind::Environment,
+            Self::Tracker(_) => PluginKind::Tracker,
         }
     }
 }
@@ -170,6 +177,8 @@ pub mod kind {
         RobotKind => Robot, dyn Robot;
         /// Environments ([`Environment`]).
         Env => Environment, dyn Environment;
+        /// Point trackers ([`PointTracker`]).
+        TrackerKind => Tracker, dyn PointTracker;
     }
 }
 

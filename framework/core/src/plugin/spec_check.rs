@@ -62,6 +62,9 @@ fn plugin_errors(spec: &TaskSpec, registry: &Registry) -> Vec<SpecError> {
     if let Some(p) = &spec.policy {
         named.push((PluginKind::Policy, &p.plugin, "policy.plugin"));
     }
+    if let Some(t) = &spec.tracker {
+        named.push((PluginKind::Tracker, &t.plugin, "tracker.plugin"));
+    }
     let mut errors = Vec::new();
     for (kind, name, key) in named {
         let resolved = spec.plugin_name(name);

@@ -79,6 +79,9 @@ pub struct TaskSpec {
     /// `[safety]`.
     #[serde(default)]
     pub safety: Option<SafetySection>,
+    /// `[tracker]`: the point tracker that follows keypoints through videos (`skil track`).
+    #[serde(default)]
+    pub tracker: Option<PluginRef>,
     /// The top-level sections the framework does not define, as written: the environment's
     /// own (the simulator's `[scene]`, `[expert]`, `[success]`), read with [`TaskSpec::section`].
     #[serde(skip)]
@@ -114,6 +117,7 @@ impl TaskSpec {
         "keypoints",
         "policy",
         "safety",
+        "tracker",
     ];
 
     /// Reads, merges and structurally checks the spec at `path` (no plugin lookups; see

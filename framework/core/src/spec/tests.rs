@@ -129,6 +129,26 @@ fn unknown_plugins_are_reported_with_their_key() {
         "{}",
         e.message
     );
+    // The point tracker of `[tracker]` is checked as every other plugin.
+    let tracked = parse(&format!(
+        "{MINIMAL}[tracker]\nplugin = \"cotracker\"\nparams = {{ window = 15 }}\n"
+    ))
+    .unwrap();
+    assert_eq!(
+        tracked.tracker.as_ref().unwrap().params["window"].as_integer(),
+        Some(15)
+    );
+    let errors = tracked.check_plugins(&registry).unwrap_err().0;
+    let e = errors
+        .iter()
+        .find(|e| e.key.as_deref() == Some("tracker.plugin"))
+        .expect("an error at tracker.plugin");
+    assert!(
+        e.message
+            .contains("no point tracker plugin named `cotracker`"),
+        "{}",
+        e.message
+    );
 }
 
 const CAMERA: &str = "[camera]\nwidth = 64\nheight = 48\nfov_y_deg = 50.0\nposition = [1.0, 0.0, 1.0]\nlook_at = [0.0, 0.0, 0.0]\n";

@@ -140,6 +140,35 @@ impl CameraFrame {
                 .transform_point(&self.intrinsics.back_project(p, z)),
         )
     }
+
+    /// Whether the camera sees the base-frame `point`: it projects inside the image, in front of
+    /// the camera, and the depth seen at its pixel is not nearer than its own by more than
+    /// `margin` metres (nothing hides it). A depth hole at the pixel counts as seen.
+    pub fn sees(&self, point: &Point3<f64>, margin: f64) -> bool {
+        let in_camera = self
+            .extrinsics
+            .camera_to_base
+            .inverse_transform_point(point);
+        let Some((u, v)) = self.intrinsics.project(&in_camera) else {
+            return false;
+        };
+        let (w, h) = (
+            f64::from(self.intrinsics.width),
+            f64::from(self.intrinsics.height),
+        );
+        // Pixel centres sit at integers, so a pixel covers [u − 0.5, u + 0.5).
+        if !(-0.5..w - 0.5).contains(&u) || !(-0.5..h - 0.5).contains(&v) {
+            return false;
+        }
+        let pixel = Pixel::new(
+            (u.round() as u32).min(self.intrinsics.width - 1),
+            (v.round() as u32).min(self.intrinsics.height - 1),
+        );
+        match self.depth.depth(pixel) {
+            Some(z) => f64::from(z) >= in_camera.z - margin,
+            None => true,
+        }
+    }
 }
 
 #[cfg(test)]
@@ -176,6 +205,43 @@ mod tests {
             let p = k.back_project(Pixel::new(u, v), z);
             let (pu, pv) = k.project(&p).unwrap();
             prop_assert!((pu - u as f64).abs() < 1e-9 && (pv - v as f64).abs() < 1e-9);
+        }
+
+        #[test]
+        fn a_surface_point_is_seen_and_a_point_behind_it_is_not(
+            u in 0u32..32, v in 0u32..24, z in 0.2f64..3.0, behind in 0.02f64..1.0,
+        ) {
+            let frame = CameraFrame {
+                rgb: RgbImage::filled(32, 24, 0),
+                depth: DepthImage::filled(32, 24, z as f32),
+                segmentation: None,
+                labels: None,
+                segment_poses: None,
+                intrinsics: CameraIntrinsics::from_fov_y(32, 24, 60.0),
+                extrinsics: CameraExtrinsics::look_at(
+                    Point3::new(0.3, -0.2, 1.0),
+                    Point3::new(0.5, 0.0, 0.0),
+                    Vector3::z(),
+                )
+                .unwrap(),
+                stamp: 0.0,
+            };
+            let on_surface = frame.point_in_base(Pixel::new(u, v)).unwrap();
+            prop_assert!(frame.sees(&on_surface, 0.01));
+            // The same ray, `behind` metres further along the optical axis.
+            let k = &frame.intrinsics;
+            let far = frame
+                .extrinsics
+                .camera_to_base
+                .transform_point(&k.back_project(Pixel::new(u, v), z + behind));
+            prop_assert!(!frame.sees(&far, 0.01));
+            prop_assert!(frame.sees(&far, behind + 0.01));
+            // Behind the camera, nothing is seen.
+            let behind_camera = frame
+                .extrinsics
+                .camera_to_base
+                .transform_point(&Point3::new(0.0, 0.0, -1.0));
+            prop_assert!(!frame.sees(&behind_camera, 10.0));
         }
     }
 }

@@ -18,6 +18,7 @@ mod observation;
 mod robot;
 mod robot_description;
 mod segment_poses;
+mod track;
 
 pub use action::{Action, ActionChunk};
 pub use camera::{CameraExtrinsics, CameraFrame, CameraIntrinsics};
@@ -31,6 +32,7 @@ pub use robot_description::{
     FingerLayout, GripperLayout, ModelLayout, RobotDescription, RobotHome,
 };
 pub use segment_poses::{POSE_VALUES, SegmentPoses};
+pub use track::{TrackPoint, Tracks, Video};
 
 /// A shape mismatch in a data type: what was expected and what was given.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

@@ -12,6 +12,7 @@ pub fn registry() -> PluginResult<Registry> {
     skil_robot_allegro_sim::register(&registry)?;
     skil_proposers::register(&registry)?;
     skil_masks::register(&registry)?;
+    skil_trackers::register(&registry)?;
     skil_backbone_dinov2::register(&registry)?;
     skil_sim::register(&registry)?;
     skil_bridge::register(&registry)?;

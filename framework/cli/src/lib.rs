@@ -120,6 +120,10 @@ enum Command {
     Keypoints(commands::keypoints::Args),
     /// Compute the descriptors of every frame of a dataset once and cache them beside it.
     Describe(commands::describe::Args),
+    /// Track the keypoints of each episode's first frame through the episode and lift them to
+    /// 3-D (SKIL-H's trajectory labels); `--accuracy` compares a simulated dataset's tracks with
+    /// the ground truth.
+    Track(commands::track::Args),
     /// Run a grid over spec keys (`--set keypoints.count=10,20,30`): collect, reference, train
     /// and evaluate each point, sharing datasets and caches; one table and one plot.
     Sweep(commands::sweep::Args),
@@ -157,6 +161,7 @@ impl Command {
             Command::Reference(a) => &a.overrides,
             Command::Keypoints(a) => &a.overrides,
             Command::Describe(a) => &a.overrides,
+            Command::Track(a) => &a.overrides,
             Command::Compare(a) => &a.overrides,
             Command::Replay(a) => &a.overrides,
             Command::Serve(a) => &a.overrides,
@@ -252,6 +257,7 @@ fn run_command(
         Command::Reference(args) => commands::reference::run(&args, &pipeline),
         Command::Keypoints(args) => commands::keypoints::run(&args, &pipeline, session),
         Command::Describe(args) => commands::describe::run(&args, &pipeline),
+        Command::Track(args) => commands::track::run(&args, &pipeline),
         Command::Sweep(args) => commands::sweep::run(&args, &pipeline),
         Command::Compare(args) => commands::compare::run(&args, &pipeline),
         Command::Replay(args) => commands::replay::run(&args, &pipeline),

@@ -40,6 +40,7 @@ fn template(stage: Stage) -> &'static str {
         Stage::Describe => "{msg} [{bar:30}] {pos}/{len} frames, {per_sec}, eta {eta}",
         Stage::Train => "train [{bar:30}] {pos}/{len} steps {msg} ({elapsed}, ETA {eta})",
         Stage::Eval => "eval [{bar:30}] {pos}/{len} episodes {msg} ({elapsed}, ETA {eta})",
+        Stage::Track => "track [{bar:30}] {pos}/{len} frames, {per_sec}, eta {eta}",
     }
 }
 

@@ -45,7 +45,7 @@ struct LoopState {
 fn unit(stage: Stage) -> &'static str {
     match stage {
         Stage::Collect | Stage::Eval => "episodes",
-        Stage::Describe => "frames",
+        Stage::Describe | Stage::Track => "frames",
         Stage::Train => "steps",
     }
 }
@@ -57,6 +57,7 @@ fn name(stage: Stage) -> &'static str {
         Stage::Describe => "describe",
         Stage::Train => "train",
         Stage::Eval => "eval",
+        Stage::Track => "track",
     }
 }
 

@@ -96,8 +96,12 @@ fn plugins_lists_every_kind_with_origin() {
         "policy:",
         "robot:",
         "environment:",
+        "point tracker:",
     ] {
         assert!(text.contains(kind), "{kind} missing from:\n{text}");
+    }
+    for tracker in ["lucas-kanade", "ground-truth"] {
+        assert!(text.contains(tracker), "{tracker} missing from:\n{text}");
     }
     assert!(text.contains("[built in]"), "{text}");
 }

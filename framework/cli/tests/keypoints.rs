@@ -544,3 +544,82 @@ fn reference_rejects_bad_images_and_masks_with_clear_errors() {
             .all(|p| (9..19).contains(&p.u) && (9..19).contains(&p.v))
     );
 }
+
+/// The JSON report `skil track` wrote beside the tracks of `tracker`.
+fn track_report(data: &Path, tracker: &str) -> serde_json::Value {
+    let path = data.join(format!("tracks/{tracker}.json"));
+    serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap()
+}
+
+#[test]
+fn track_follows_the_first_frames_keypoints_through_an_expert_episode() {
+    ensure_weights();
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    let d = data.to_str().unwrap();
+    for args in [
+        &["collect", CUP, "--episodes", "1", "--out", d][..],
+        &["reference", CUP, "--dataset", d],
+    ] {
+        let out = skil(args);
+        assert!(out.status.success(), "{}", text(&out));
+    }
+    let frames = Dataset::open(&data).unwrap().meta().total_frames();
+
+    // The ground truth against itself: every seen point exactly where it is.
+    let out = skil(&[
+        "track",
+        CUP,
+        "--dataset",
+        d,
+        "--tracker",
+        "ground-truth",
+        "--accuracy",
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    let truth = track_report(&data, "ground-truth");
+    let (all, moving) = (&truth["accuracy"][0], &truth["accuracy"][1]);
+    assert_eq!(truth["frames"], frames, "{truth}");
+    assert_eq!(all["kept"], 1.0, "{truth}");
+    assert_eq!(all["pixel_median"], 0.0, "{truth}");
+    assert_eq!(all["false_visible"], 0.0, "{truth}");
+    assert!(
+        moving["visible"].as_u64().unwrap() > 0,
+        "the cup moves: {truth}"
+    );
+
+    // Lucas-Kanade with the backbone's features (the default tracker): the points the truth
+    // sees move are mostly kept, within a few pixels.
+    let out = skil(&["track", CUP, "--dataset", d, "--accuracy"]);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(text(&out).contains("| moving |"), "{}", text(&out));
+    let lk = track_report(&data, "lucas-kanade");
+    let moving = &lk["accuracy"][1];
+    assert!(moving["kept"].as_f64().unwrap() > 0.2, "{lk}");
+    assert!(moving["pixel_median"].as_f64().unwrap() < 4.0, "{lk}");
+    assert!(lk["accuracy"][0]["kept"].as_f64().unwrap() > 0.5, "{lk}");
+
+    // The track file: per episode the pixels, the flags and the lifted positions.
+    let bytes = std::fs::read(data.join("tracks/lucas-kanade.safetensors")).unwrap();
+    let file = skil_tensor_io::TensorFile::parse(&bytes).unwrap();
+    let t = frames;
+    let uv: Vec<f32> = file.values("episode_00000.uv", &[t, 20, 2]).unwrap();
+    let seen: Vec<u8> = file.values("episode_00000.visible", &[t, 20]).unwrap();
+    let points: Vec<f32> = file.values("episode_00000.points", &[t, 20, 3]).unwrap();
+    assert!(uv.iter().chain(&points).all(|v| v.is_finite()));
+    assert!(
+        seen[..20].iter().all(|&s| s == 1),
+        "frame 0 holds the queries"
+    );
+    let meta: serde_json::Value = serde_json::from_str(file.metadata("skil").unwrap()).unwrap();
+    assert_eq!(meta["tracker"], "lucas-kanade", "{meta}");
+
+    // A tracker that is not registered is named with the ones that are.
+    let out = skil(&["track", CUP, "--dataset", d, "--tracker", "cotracker"]);
+    assert!(!out.status.success());
+    let err = stderr(&out);
+    assert!(
+        err.contains("cotracker") && err.contains("lucas-kanade"),
+        "{err}"
+    );
+}

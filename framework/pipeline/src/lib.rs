@@ -13,6 +13,7 @@
 //! | [`eval()`] | [`EvalOptions`] | [`EvalReport`] |
 //! | [`bench()`] | [`BenchOptions`] | [`BenchReport`] |
 //! | [`run()`] | [`RunOptions`] | [`RunReport`] |
+//! | [`track()`] | [`TrackOptions`] | [`TrackReport`] |
 //!
 //! Errors are [`anyhow::Error`]s whose context chain names the file, spec key or plugin at
 //! fault. Stages never replace earlier results silently: an existing output is an error unless
@@ -46,6 +47,7 @@ pub mod serve;
 pub mod spec;
 pub mod sweep;
 mod sweep_plot;
+pub mod track;
 pub mod train;
 /// The trainable-policy interface (the `skil-trainable` crate, which a policy plugin depends on
 /// without depending on the pipeline).
@@ -70,6 +72,7 @@ pub use report::{NoReport, ProgressEvent, Reporter, Stage, StageReport};
 pub use run::{RunOptions, RunReport, run};
 pub use spec::load_spec;
 pub use sweep::{SweepAxis, SweepOptions, SweepPoint, SweepReport, sweep};
+pub use track::{TrackAccuracy, TrackOptions, TrackReport, track};
 pub use train::{TrainOptions, TrainReport, train};
 pub use trainable::{
     DatasetNeeds, InferenceVariant, PolicyTrainer, TrainProgress, TrainRun, TrainSummary,

@@ -14,6 +14,8 @@ pub enum Stage {
     Train,
     /// Evaluation episodes run.
     Eval,
+    /// Dataset frames tracked (`done` of `total` frames).
+    Track,
 }
 
 /// One progress update of a [`Stage`].

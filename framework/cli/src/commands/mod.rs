@@ -20,6 +20,7 @@ mod sim_args;
 pub mod spec_args;
 pub mod sweep;
 pub mod tasks;
+pub mod track;
 pub mod train;
 pub mod validate;
 pub mod weights;

@@ -84,16 +84,7 @@ fn accuracy(args: &Args, pipeline: &Pipeline) -> anyhow::Result<ExitCode> {
         .out
         .clone()
         .unwrap_or_else(|| args.dataset.join("keypoints/accuracy.md"));
-    if let Some(dir) = md_path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    }
-    let md = report.markdown();
-    for (path, text) in [
-        (md_path.clone(), md.clone()),
-        (md_path.with_extension("json"), report.json()?),
-    ] {
-        std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
-    }
+    let md = super::write_report(&md_path, report.markdown(), report.json()?)?;
     report.write_plot(&md_path.with_extension("svg"))?;
     println!("{md}\nwrote {} (and .json, .svg)", md_path.display());
     Ok(ExitCode::SUCCESS)

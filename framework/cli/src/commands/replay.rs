@@ -6,7 +6,6 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::Context;
 use skil_pipeline::{Pipeline, ReplayOptions};
 
 /// Arguments of `skil replay`.
@@ -57,13 +56,7 @@ pub fn run(args: &Args, pipeline: &Pipeline) -> anyhow::Result<ExitCode> {
             .parent()
             .map_or_else(|| PathBuf::from("replay.md"), |d| d.join("replay.md"))
     });
-    let md = report.markdown();
-    for (path, text) in [
-        (md_path.clone(), md.clone()),
-        (md_path.with_extension("json"), report.json()?),
-    ] {
-        std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
-    }
+    let md = super::write_report(&md_path, report.markdown(), report.json()?)?;
     println!("{md}\nwrote {} (and .json)", md_path.display());
     Ok(ExitCode::SUCCESS)
 }

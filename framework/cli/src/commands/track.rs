@@ -6,7 +6,6 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::Context;
 use skil_pipeline::{Pipeline, TrackOptions};
 
 /// Arguments of `skil track`.
@@ -56,16 +55,7 @@ pub fn run(args: &Args, pipeline: &Pipeline) -> anyhow::Result<ExitCode> {
         .out
         .clone()
         .unwrap_or_else(|| report.file.with_extension("md"));
-    if let Some(dir) = md_path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    }
-    let md = report.markdown();
-    for (path, text) in [
-        (md_path.clone(), md.clone()),
-        (md_path.with_extension("json"), report.json()?),
-    ] {
-        std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
-    }
+    let md = super::write_report(&md_path, report.markdown(), report.json()?)?;
     println!("{md}\nwrote {} (and .json)", md_path.display());
     Ok(ExitCode::SUCCESS)
 }

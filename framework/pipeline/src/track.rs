@@ -128,7 +128,8 @@ pub struct TrackReport {
 
 /// The base-frame position of every tracked point in every frame: the depth at the rounded
 /// tracked pixel where the tracker sees the point, else the last such position (frame 0's
-/// queries, lifted, to start with).
+/// queries, lifted, to start with). A point that has had no depth yet (a hole at its query and
+/// every pixel since) is NaN.
 pub fn lift(video: &[CameraFrame], tracks: &Tracks) -> Vec<Vec<Point3<f64>>> {
     let mut last: Vec<Option<Point3<f64>>> = vec![None; tracks.points()];
     let mut out = Vec::with_capacity(video.len());
@@ -144,11 +145,8 @@ pub fn lift(video: &[CameraFrame], tracks: &Tracks) -> Vec<Vec<Point3<f64>>> {
                 last[i] = Some(q);
             }
         }
-        out.push(
-            last.iter()
-                .map(|p| p.unwrap_or_else(Point3::origin))
-                .collect(),
-        );
+        let unknown = Point3::new(f64::NAN, f64::NAN, f64::NAN);
+        out.push(last.iter().map(|p| p.unwrap_or(unknown)).collect());
     }
     out
 }
@@ -233,9 +231,11 @@ impl Comparison {
                     tally.visible += 1;
                     let err = f64::from(p.distance_to(g.u, g.v));
                     tally.pixel_all.push(err);
-                    tally
-                        .mm
-                        .push((lifted[t][i] - true_points[t][i]).norm() * 1000.0);
+                    let mm = (lifted[t][i] - true_points[t][i]).norm() * 1000.0;
+                    // A point without any depth yet has no 3-D position to compare.
+                    if mm.is_finite() {
+                        tally.mm.push(mm);
+                    }
                     if p.visible {
                         tally.kept += 1;
                         tally.pixel.push(err);

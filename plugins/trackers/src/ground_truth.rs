@@ -134,13 +134,13 @@ fn attach(first: &CameraFrame, queries: &[Pixel]) -> PluginResult<Vec<Attachment
 impl PointTracker for GroundTruthTracker {
     fn track(&mut self, video: &Video<'_>, queries: &[Pixel]) -> PluginResult<Tracks> {
         let mut tracks = Tracks::new(queries.len());
-        let Some(first) = video.frames.first() else {
-            return Ok(tracks);
-        };
-        let attachments = attach(first, queries)?;
-        for (t, frame) in video.frames.iter().enumerate() {
+        for (frame, points) in video
+            .frames
+            .iter()
+            .zip(self.trajectories(video.frames, queries)?)
+        {
             let to_camera = frame.extrinsics.camera_to_base.inverse();
-            let row = Self::positions(&attachments, frame, t)?
+            let row = points
                 .iter()
                 .map(|p| {
                     let (u, v) = frame

@@ -46,6 +46,14 @@ pub struct AccuracyOptions {
     pub reference: Option<PathBuf>,
 }
 
+/// The `f`-quantile of ascending `sorted` values (the nearest rank), NaN when there are none.
+pub(crate) fn quantile(sorted: &[f64], f: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    sorted[((sorted.len() - 1) as f64 * f).round() as usize]
+}
+
 /// Summary of a set of errors.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
 pub struct ErrorStats {
@@ -70,13 +78,12 @@ impl ErrorStats {
         }
         pixel.sort_by(f64::total_cmp);
         mm.sort_by(f64::total_cmp);
-        let q = |v: &[f64], f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
         Self {
             count: pixel.len(),
-            pixel_median: q(pixel, 0.5),
-            pixel_p90: q(pixel, 0.9),
-            mm_median: q(mm, 0.5),
-            mm_p90: q(mm, 0.9),
+            pixel_median: quantile(pixel, 0.5),
+            pixel_p90: quantile(pixel, 0.9),
+            mm_median: quantile(mm, 0.5),
+            mm_p90: quantile(mm, 0.9),
             within_2cm: mm.iter().filter(|&&e| e < 20.0).count() as f64 / mm.len() as f64,
         }
     }

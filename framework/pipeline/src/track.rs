@@ -34,6 +34,7 @@ use skil_tensor_io::TensorWriter;
 use skil_trackers::GroundTruthTracker;
 
 use crate::Pipeline;
+use crate::accuracy::quantile;
 use crate::describe::descriptors;
 use crate::report::{ProgressEvent, Stage};
 use crate::spec::{dt, extractor, load_reference, load_spec, reference_path};
@@ -149,13 +150,6 @@ pub fn lift(video: &[CameraFrame], tracks: &Tracks) -> Vec<Vec<Point3<f64>>> {
         out.push(last.iter().map(|p| p.unwrap_or(unknown)).collect());
     }
     out
-}
-
-fn quantile(sorted: &[f64], f: f64) -> f64 {
-    if sorted.is_empty() {
-        return f64::NAN;
-    }
-    sorted[((sorted.len() - 1) as f64 * f).round() as usize]
 }
 
 /// A true point counts as moving in a frame once it is this many pixels from where it started.
@@ -315,16 +309,10 @@ pub fn track(pipeline: &Pipeline, args: &TrackOptions) -> anyhow::Result<TrackRe
         );
         let lifted = lift(&video, &tracks);
         if let Some(c) = &mut comparison {
-            let truth_tracks = GroundTruthTracker
-                .track(
-                    &Video {
-                        frames: &video,
-                        features: None,
-                    },
-                    &queries,
-                )
+            let truth = GroundTruthTracker
+                .trajectories(&video, &queries)
                 .with_context(|| format!("episode {index}: ground truth for --accuracy"))?;
-            let truth = GroundTruthTracker.trajectories(&video, &queries)?;
+            let truth_tracks = GroundTruthTracker::project(&video, &truth)?;
             c.add(&tracks, &truth_tracks, &lifted, &truth);
         }
         push_episode(&mut writer, index, &tracks, &lifted)?;

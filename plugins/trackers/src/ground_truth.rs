@@ -131,14 +131,16 @@ fn attach(first: &CameraFrame, queries: &[Pixel]) -> PluginResult<Vec<Attachment
         .collect()
 }
 
-impl PointTracker for GroundTruthTracker {
-    fn track(&mut self, video: &Video<'_>, queries: &[Pixel]) -> PluginResult<Tracks> {
-        let mut tracks = Tracks::new(queries.len());
-        for (frame, points) in video
-            .frames
-            .iter()
-            .zip(self.trajectories(video.frames, queries)?)
-        {
+impl GroundTruthTracker {
+    /// The tracks of base-frame `trajectories` (one row of points per frame of `video`, as
+    /// [`GroundTruthTracker::trajectories`] gives them): each point projected, visible where the
+    /// camera sees it.
+    pub fn project(
+        video: &[CameraFrame],
+        trajectories: &[Vec<Point3<f64>>],
+    ) -> PluginResult<Tracks> {
+        let mut tracks = Tracks::new(trajectories.first().map_or(0, Vec::len));
+        for (frame, points) in video.iter().zip(trajectories) {
             let to_camera = frame.extrinsics.camera_to_base.inverse();
             let row = points
                 .iter()
@@ -155,6 +157,15 @@ impl PointTracker for GroundTruthTracker {
                 .map_err(|e| PluginError::failed(NAME, e.to_string()))?;
         }
         Ok(tracks)
+    }
+}
+
+impl PointTracker for GroundTruthTracker {
+    fn track(&mut self, video: &Video<'_>, queries: &[Pixel]) -> PluginResult<Tracks> {
+        if video.frames.is_empty() {
+            return Ok(Tracks::new(queries.len()));
+        }
+        Self::project(video.frames, &self.trajectories(video.frames, queries)?)
     }
 }
 

@@ -44,8 +44,10 @@ pub struct IkOptions {
 }
 
 impl Default for IkOptions {
-    /// 1 mm and 0.01 rad, 60 iterations per attempt, 48 restarts (measured: 100 % of 1000 random
-    /// reachable poses per arm converge from random seeds, 4 attempts on average).
+    /// 1 mm and 0.01 rad, 60 iterations per attempt, 48 restarts (measured by the
+    /// `ik_convergence_rate` test on 10 000 random reachable poses per arm from random seeds:
+    /// 2, 0 and 7 did not converge on the Panda, Sawyer and xArm6, 3.6–4.3 attempts on average;
+    /// twice the restarts leave 0, 0 and 2).
     fn default() -> Self {
         Self {
             mode: IkMode::Full,

@@ -246,7 +246,15 @@ fn batch_rate(
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 2, failure_persistence: None, ..ProptestConfig::default() })]
+    // A fixed generator seed: these are rate bars, and about 1 in 1500 random poses sits in a
+    // basin the default restarts miss (see `ik_convergence_rate`), so freshly drawn batches of
+    // 150 fail the 99 % bar by chance in about one run in a hundred.
+    #![proptest_config(ProptestConfig {
+        cases: 2,
+        failure_persistence: None,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x1c_0f_fee),
+        ..ProptestConfig::default()
+    })]
 
     /// FK∘IK: from a random seed, ≥ 99 % of random reachable poses converge within 1 mm and
     /// 0.01 rad, for each arm.
@@ -576,4 +584,31 @@ fn ik_report_refuses_a_wrong_seed_without_calling_the_pose_unreachable() {
     let r = ik_report(&m, &far, None).unwrap();
     assert!(!r.solved);
     assert!(r.text.contains("out of reach"), "{}", r.text);
+}
+
+/// The measurement behind `IkOptions::default`'s doc comment: 10 000 random reachable poses per
+/// arm from random seeds. Run with `cargo test -p skil-kinematics --lib ik_convergence_rate --
+/// --ignored --nocapture` (about 90 s).
+#[test]
+#[ignore = "a measurement, about 90 s"]
+fn ik_convergence_rate() {
+    for m in [panda(), sawyer(), xarm_allegro()] {
+        let mut rng = skil_core::rng::SplitMix64::new(12345);
+        let (mut failed, mut attempts) = (0, 0);
+        let n = 10_000;
+        for _ in 0..n {
+            let t: Vec<f64> = (0..7).map(|_| rng.range(0.0, 1.0)).collect();
+            let s: Vec<f64> = (0..7).map(|_| rng.range(0.0, 1.0)).collect();
+            let target = m.tcp_pose(&lerp_limits(&m, &t)).unwrap();
+            match m.solve_ik(&target, &lerp_limits(&m, &s), &IkOptions::default()) {
+                Ok(solution) => attempts += solution.attempts,
+                Err(_) => failed += 1,
+            }
+        }
+        let mean = attempts as f64 / (n - failed) as f64;
+        eprintln!(
+            "{}: {failed}/{n} did not converge, {mean:.2} attempts on average",
+            m.name()
+        );
+    }
 }

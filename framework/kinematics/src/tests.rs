@@ -252,7 +252,7 @@ proptest! {
     #![proptest_config(ProptestConfig {
         cases: 2,
         failure_persistence: None,
-        rng_seed: proptest::test_runner::RngSeed::Fixed(0x1c_0f_fee),
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x1c0f_fee0),
         ..ProptestConfig::default()
     })]
 

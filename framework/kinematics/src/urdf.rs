@@ -101,6 +101,9 @@ pub struct LinkInfo {
     pub visual_count: usize,
     /// Mass from `<inertial>`, kg (0 when absent).
     pub mass: f64,
+    /// RGB in [0, 1] of the first `<visual>` whose `<material>` has a colour (given inline or
+    /// by the name of a `<robot>`-level material); `None` when no visual has one.
+    pub colour: Option<[f64; 3]>,
 }
 
 /// A validated URDF: links and joints as one tree, root first.
@@ -227,7 +230,26 @@ fn convert_geometry(
     Ok(primitive)
 }
 
-fn convert_link(link: &urdf_rs::Link, source: &str) -> Result<LinkInfo, KinematicsError> {
+/// The colour of a material, looked up by name among the robot's materials when not inline.
+fn material_colour(material: &urdf_rs::Material, named: &[urdf_rs::Material]) -> Option<[f64; 3]> {
+    let color = material.color.as_ref().or_else(|| {
+        named
+            .iter()
+            .find(|m| m.name == material.name)
+            .and_then(|m| m.color.as_ref())
+    })?;
+    let [r, g, b, _] = color.rgba.0;
+    let rgb = [r, g, b];
+    rgb.iter()
+        .all(|c| c.is_finite())
+        .then(|| rgb.map(|c| c.clamp(0.0, 1.0)))
+}
+
+fn convert_link(
+    link: &urdf_rs::Link,
+    materials: &[urdf_rs::Material],
+    source: &str,
+) -> Result<LinkInfo, KinematicsError> {
     let what = format!("link `{}`", link.name);
     let mut collisions = Vec::with_capacity(link.collision.len());
     for (i, c) in link.collision.iter().enumerate() {
@@ -261,6 +283,11 @@ fn convert_link(link: &urdf_rs::Link, source: &str) -> Result<LinkInfo, Kinemati
         collisions,
         visual_count: link.visual.len(),
         mass,
+        colour: link
+            .visual
+            .iter()
+            .filter_map(|v| v.material.as_ref())
+            .find_map(|m| material_colour(m, materials)),
     })
 }
 
@@ -399,7 +426,7 @@ pub(super) fn build_tree(
                 "is defined twice",
             ));
         }
-        links.push(convert_link(link, source)?);
+        links.push(convert_link(link, &robot.materials, source)?);
     }
     let mut joints = Vec::with_capacity(robot.joints.len());
     let mut joint_names: HashMap<&str, usize> = HashMap::new();
@@ -512,6 +539,27 @@ mod tests {
         assert_eq!(t.joints[0].kind, JointKind::Revolute);
         assert_eq!(t.links[0].collisions.len(), 1);
         assert_eq!(t.joints_to(1), vec![0]);
+    }
+
+    #[test]
+    fn link_colours_come_from_inline_or_named_materials() {
+        let t = UrdfTree::from_str(
+            &urdf(
+                r#"<material name="skin"><color rgba="0.9 0.7 0.5 1"/></material>
+                <link name="a"><visual><geometry><box size="1 1 1"/></geometry><material name="skin"/></visual></link>
+                <link name="b"><visual><geometry><box size="1 1 1"/></geometry><material name="x"><color rgba="0.1 0.2 1.5 1"/></material></visual></link>
+                <link name="c"><visual><geometry><box size="1 1 1"/></geometry><material name="unknown"/></visual></link>
+                <joint name="ab" type="fixed"><parent link="a"/><child link="b"/></joint>
+                <joint name="ac" type="fixed"><parent link="a"/><child link="c"/></joint>"#,
+            ),
+            "test.urdf",
+        )
+        .unwrap();
+        let colour = |name: &str| t.links[t.link_index(name).unwrap()].colour;
+        assert_eq!(colour("a"), Some([0.9, 0.7, 0.5]));
+        // Clamped into [0, 1].
+        assert_eq!(colour("b"), Some([0.1, 0.2, 1.0]));
+        assert_eq!(colour("c"), None);
     }
 
     #[test]

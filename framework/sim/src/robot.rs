@@ -225,12 +225,13 @@ pub fn spawn_robot(
             if link.collisions.is_empty() && !is_finger_parent {
                 continue;
             }
-            let grey = if is_finger {
-                Rgb([0.2, 0.2, 0.22])
-            } else {
-                Rgb([0.85, 0.85, 0.87])
+            // The URDF's material colour, else light grey links and dark fingers.
+            let colour = match link.colour {
+                Some([r, g, b]) => Rgb([r as f32, g as f32, b as f32]),
+                None if is_finger => Rgb([0.2, 0.2, 0.22]),
+                None => Rgb([0.85, 0.85, 0.87]),
             };
-            let id = segments.add(ROBOT, &link.name, grey, SegmentKind::Robot)?;
+            let id = segments.add(ROBOT, &link.name, colour, SegmentKind::Robot)?;
             let builder = if is_finger {
                 RigidBodyBuilder::dynamic()
             } else {

@@ -7,10 +7,12 @@
   Frames: `palm` (the TCP of this model) is the centre of the palm, whose inner face is +x;
   fingers extend along +z of the hand and flex towards +x.
 -->
+<!-- The simulator draws each link in its first visual's material colour: light grey links and dark
+     gripper fingers, one neutral look for every in-tree robot. -->
 <robot name="xarm6_allegro">
-  <material name="white"><color rgba="0.9 0.9 0.9 1"/></material>
+  <material name="white"><color rgba="0.85 0.85 0.87 1"/></material>
   <material name="grey"><color rgba="0.5 0.5 0.5 1"/></material>
-  <material name="dark"><color rgba="0.2 0.2 0.2 1"/></material>
+  <material name="dark"><color rgba="0.2 0.2 0.22 1"/></material>
   <material name="red"><color rgba="0.7 0.1 0.1 1"/></material>
   <link name="link_base">
     <inertial><origin xyz="0 0 0.07"/><mass value="2.7"/><inertia ixx="0.0094725" ixy="0" ixz="0" iyy="0.0094725" iyz="0" izz="0.00882"/></inertial>
@@ -64,29 +66,29 @@
   </link>
   <link name="link6">
     <inertial><origin xyz="0 0 -0.01"/><mass value="0.17"/><inertia ixx="0.000103417" ixy="0" ixz="0" iyy="0.000103417" iyz="0" izz="0.000181333"/></inertial>
-    <visual><origin xyz="0 0 -0.015" rpy="0 0 0"/><geometry><cylinder radius="0.04" length="0.03"/></geometry><material name="dark"/></visual>
+    <visual><origin xyz="0 0 -0.015" rpy="0 0 0"/><geometry><cylinder radius="0.04" length="0.03"/></geometry><material name="white"/></visual>
     <collision><origin xyz="0 0 -0.015" rpy="0 0 0"/><geometry><cylinder radius="0.04" length="0.03"/></geometry></collision>
   </link>
   <link name="allegro_base_link">
     <inertial><origin xyz="-0.0093 0 -0.0475"/><mass value="0.4154"/><inertia ixx="0.000754436" ixy="0" ixz="0" iyy="0.00037004" iyz="0" izz="0.000499645"/></inertial>
-    <visual><origin xyz="-0.0093 0 -0.0475" rpy="0 0 0"/><geometry><box size="0.0408 0.113 0.095"/></geometry><material name="dark"/></visual>
+    <visual><origin xyz="-0.0093 0 -0.0475" rpy="0 0 0"/><geometry><box size="0.0408 0.113 0.095"/></geometry><material name="white"/></visual>
     <collision><origin xyz="-0.0093 0 -0.0475" rpy="0 0 0"/><geometry><box size="0.0408 0.113 0.095"/></geometry></collision>
   </link>
   <link name="palm">
   </link>
   <link name="link_0">
     <inertial><origin xyz="0 0 0.0082"/><mass value="0.0119"/><inertia ixx="6.47677e-07" ixy="0" ixz="0" iyy="6.47677e-07" iyz="0" izz="7.61917e-07"/></inertial>
-    <visual><origin xyz="0 0 0.0082" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.0164"/></geometry><material name="dark"/></visual>
+    <visual><origin xyz="0 0 0.0082" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.0164"/></geometry><material name="white"/></visual>
     <collision><origin xyz="0 0 0.0082" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.0164"/></geometry></collision>
   </link>
   <link name="link_1">
     <inertial><origin xyz="0 0 0.027"/><mass value="0.065"/><inertia ixx="1.78759e-05" ixy="0" ixz="0" iyy="1.78759e-05" iyz="0" izz="4.16173e-06"/></inertial>
-    <visual><origin xyz="0 0 0.027" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.054"/></geometry><material name="dark"/></visual>
+    <visual><origin xyz="0 0 0.027" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.054"/></geometry><material name="white"/></visual>
     <collision><origin xyz="0 0 0.027" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.054"/></geometry></collision>
   </link>
   <link name="link_2">
     <inertial><origin xyz="0 0 0.0192"/><mass value="0.0355"/><inertia ixx="5.49871e-06" ixy="0" ixz="0" iyy="5.49871e-06" iyz="0" izz="2.27295e-06"/></inertial>
-    <visual><origin xyz="0 0 0.0192" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.0384"/></geometry><material name="dark"/></visual>
+    <visual><origin xyz="0 0 0.0192" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.0384"/></geometry><material name="white"/></visual>
     <collision><origin xyz="0 0 0.0192" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.0384"/></geometry></collision>
   </link>
   <link name="link_3">
@@ -128,17 +130,17 @@
   </joint>
   <link name="link_4">
     <inertial><origin xyz="0 0 0.0082"/><mass value="0.0119"/><inertia ixx="6.47677e-07" ixy="0" ixz="0" iyy="6.47677e-07" iyz="0" izz="7.61917e-07"/></inertial>
-    <visual><origin xyz="0 0 0.0082" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.0164"/></geometry><material name="dark"/></visual>
+    <visual><origin xyz="0 0 0.0082" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.0164"/></geometry><material name="white"/></visual>
     <collision><origin xyz="0 0 0.0082" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.0164"/></geometry></collision>
   </link>
   <link name="link_5">
     <inertial><origin xyz="0 0 0.027"/><mass value="0.065"/><inertia ixx="1.78759e-05" ixy="0" ixz="0" iyy="1.78759e-05" iyz="0" izz="4.16173e-06"/></inertial>
-    <visual><origin xyz="0 0 0.027" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.054"/></geometry><material name="dark"/></visual>
+    <visual><origin xyz="0 0 0.027" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.054"/></geometry><material name="white"/></visual>
     <collision><origin xyz="0 0 0.027" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.054"/></geometry></collision>
   </link>
   <link name="link_6">
     <inertial><origin xyz="0 0 0.0192"/><mass value="0.0355"/><inertia ixx="5.49871e-06" ixy="0" ixz="0" iyy="5.49871e-06" iyz="0" izz="2.27295e-06"/></inertial>
-    <visual><origin xyz="0 0 0.0192" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.0384"/></geometry><material name="dark"/></visual>
+    <visual><origin xyz="0 0 0.0192" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.0384"/></geometry><material name="white"/></visual>
     <collision><origin xyz="0 0 0.0192" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.0384"/></geometry></collision>
   </link>
   <link name="link_7">
@@ -180,17 +182,17 @@
   </joint>
   <link name="link_8">
     <inertial><origin xyz="0 0 0.0082"/><mass value="0.0119"/><inertia ixx="6.47677e-07" ixy="0" ixz="0" iyy="6.47677e-07" iyz="0" izz="7.61917e-07"/></inertial>
-    <visual><origin xyz="0 0 0.0082" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.0164"/></geometry><material name="dark"/></visual>
+    <visual><origin xyz="0 0 0.0082" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.0164"/></geometry><material name="white"/></visual>
     <collision><origin xyz="0 0 0.0082" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.0164"/></geometry></collision>
   </link>
   <link name="link_9">
     <inertial><origin xyz="0 0 0.027"/><mass value="0.065"/><inertia ixx="1.78759e-05" ixy="0" ixz="0" iyy="1.78759e-05" iyz="0" izz="4.16173e-06"/></inertial>
-    <visual><origin xyz="0 0 0.027" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.054"/></geometry><material name="dark"/></visual>
+    <visual><origin xyz="0 0 0.027" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.054"/></geometry><material name="white"/></visual>
     <collision><origin xyz="0 0 0.027" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.054"/></geometry></collision>
   </link>
   <link name="link_10">
     <inertial><origin xyz="0 0 0.0192"/><mass value="0.0355"/><inertia ixx="5.49871e-06" ixy="0" ixz="0" iyy="5.49871e-06" iyz="0" izz="2.27295e-06"/></inertial>
-    <visual><origin xyz="0 0 0.0192" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.0384"/></geometry><material name="dark"/></visual>
+    <visual><origin xyz="0 0 0.0192" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.0384"/></geometry><material name="white"/></visual>
     <collision><origin xyz="0 0 0.0192" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.0384"/></geometry></collision>
   </link>
   <link name="link_11">
@@ -232,17 +234,17 @@
   </joint>
   <link name="link_12">
     <inertial><origin xyz="-0.0179 0.009 0.0145"/><mass value="0.0176"/><inertia ixx="4.73183e-06" ixy="0" ixz="0" iyy="4.91611e-06" iyz="0" izz="3.57521e-06"/></inertial>
-    <visual><origin xyz="-0.0179 0.009 0.0145" rpy="0 0 0"/><geometry><box size="0.0358 0.034 0.0455"/></geometry><material name="dark"/></visual>
+    <visual><origin xyz="-0.0179 0.009 0.0145" rpy="0 0 0"/><geometry><box size="0.0358 0.034 0.0455"/></geometry><material name="white"/></visual>
     <collision><origin xyz="-0.0179 0.009 0.0145" rpy="0 0 0"/><geometry><box size="0.0358 0.034 0.0455"/></geometry></collision>
   </link>
   <link name="link_13">
     <inertial><origin xyz="0 0 0.00885"/><mass value="0.0119"/><inertia ixx="6.91638e-07" ixy="0" ixz="0" iyy="6.91638e-07" iyz="0" izz="7.61917e-07"/></inertial>
-    <visual><origin xyz="0 0 0.00885" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.0177"/></geometry><material name="dark"/></visual>
+    <visual><origin xyz="0 0 0.00885" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.0177"/></geometry><material name="white"/></visual>
     <collision><origin xyz="0 0 0.00885" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.0177"/></geometry></collision>
   </link>
   <link name="link_14">
     <inertial><origin xyz="0 0 0.0257"/><mass value="0.038"/><inertia ixx="9.58271e-06" ixy="0" ixz="0" iyy="9.58271e-06" iyz="0" izz="2.43301e-06"/></inertial>
-    <visual><origin xyz="0 0 0.0257" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.0514"/></geometry><material name="dark"/></visual>
+    <visual><origin xyz="0 0 0.0257" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.0514"/></geometry><material name="white"/></visual>
     <collision><origin xyz="0 0 0.0257" rpy="0 0 0"/><geometry><box size="0.0196 0.0196 0.0514"/></geometry></collision>
   </link>
   <link name="link_15">

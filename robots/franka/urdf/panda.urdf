@@ -7,10 +7,12 @@
   Frames: panda_link8 is the flange (0.107 m below joint 7 along its z); panda_hand is rotated
   -pi/4 about z on the flange; panda_hand_tcp lies between the fingertips, 0.1034 m from the flange.
 -->
+<!-- The simulator draws each link in its first visual's material colour: light grey links and dark
+     gripper fingers, one neutral look for every in-tree robot. -->
 <robot name="panda">
-  <material name="white"><color rgba="0.9 0.9 0.9 1"/></material>
+  <material name="white"><color rgba="0.85 0.85 0.87 1"/></material>
   <material name="grey"><color rgba="0.5 0.5 0.5 1"/></material>
-  <material name="dark"><color rgba="0.2 0.2 0.2 1"/></material>
+  <material name="dark"><color rgba="0.2 0.2 0.22 1"/></material>
   <material name="red"><color rgba="0.7 0.1 0.1 1"/></material>
   <link name="panda_link0">
     <inertial><origin xyz="-0.03 0 0.06"/><mass value="0.63"/><inertia ixx="0.00273" ixy="0" ixz="0" iyy="0.003129" iyz="0" izz="0.003801"/></inertial>
@@ -85,9 +87,9 @@
   </link>
   <link name="panda_link7">
     <inertial><origin xyz="0.01 0.01 0.08"/><mass value="0.735"/><inertia ixx="0.00110863" ixy="0" ixz="0" iyy="0.00110863" iyz="0" izz="0.00099225"/></inertial>
-    <visual><origin xyz="0 0 0.025" rpy="0 0 0"/><geometry><cylinder radius="0.045" length="0.05"/></geometry><material name="dark"/></visual>
-    <visual><origin xyz="0 0 0"/><geometry><sphere radius="0.045"/></geometry><material name="dark"/></visual>
-    <visual><origin xyz="0 0 0.05"/><geometry><sphere radius="0.045"/></geometry><material name="dark"/></visual>
+    <visual><origin xyz="0 0 0.025" rpy="0 0 0"/><geometry><cylinder radius="0.045" length="0.05"/></geometry><material name="white"/></visual>
+    <visual><origin xyz="0 0 0"/><geometry><sphere radius="0.045"/></geometry><material name="white"/></visual>
+    <visual><origin xyz="0 0 0.05"/><geometry><sphere radius="0.045"/></geometry><material name="white"/></visual>
     <collision><origin xyz="0 0 0.025" rpy="0 0 0"/><geometry><cylinder radius="0.045" length="0.05"/></geometry></collision>
     <collision><origin xyz="0 0 0"/><geometry><sphere radius="0.045"/></geometry></collision>
     <collision><origin xyz="0 0 0.05"/><geometry><sphere radius="0.045"/></geometry></collision>

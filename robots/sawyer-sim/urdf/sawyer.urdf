@@ -9,68 +9,70 @@
   reaches along +y (MetaWorld's hand works at y 0.5..0.7); the table top is z = 0.
   right_gripper_tcp lies between the fingertips.
 -->
+<!-- The simulator draws each link in its first visual's material colour: light grey links and dark
+     gripper fingers, one neutral look for every in-tree robot. -->
 <robot name="sawyer">
-  <material name="white"><color rgba="0.9 0.9 0.9 1"/></material>
+  <material name="white"><color rgba="0.85 0.85 0.87 1"/></material>
   <material name="grey"><color rgba="0.5 0.5 0.5 1"/></material>
-  <material name="dark"><color rgba="0.2 0.2 0.2 1"/></material>
+  <material name="dark"><color rgba="0.2 0.2 0.22 1"/></material>
   <material name="red"><color rgba="0.7 0.1 0.1 1"/></material>
   <link name="base">
   </link>
   <link name="right_arm_base_link">
     <inertial><origin xyz="0 0 0.1"/><mass value="2.07"/><inertia ixx="0.014352" ixy="0" ixz="0" iyy="0.014352" iyz="0" izz="0.008832"/></inertial>
-    <visual><origin xyz="0 0 0.12" rpy="0 0 0"/><geometry><cylinder radius="0.08" length="0.24"/></geometry><material name="dark"/></visual>
+    <visual><origin xyz="0 0 0.12" rpy="0 0 0"/><geometry><cylinder radius="0.08" length="0.24"/></geometry><material name="white"/></visual>
     <collision><origin xyz="0 0 0.12" rpy="0 0 0"/><geometry><cylinder radius="0.08" length="0.24"/></geometry></collision>
   </link>
   <link name="right_l0">
     <inertial><origin xyz="0.024 0.011 0.191"/><mass value="5.32"/><inertia ixx="0.0512493" ixy="0" ixz="0" iyy="0.0512493" iyz="0" izz="0.0226987"/></inertial>
-    <visual><origin xyz="0.08 0 0.23"/><geometry><sphere radius="0.07"/></geometry><material name="red"/></visual>
+    <visual><origin xyz="0.08 0 0.23"/><geometry><sphere radius="0.07"/></geometry><material name="white"/></visual>
     <collision><origin xyz="0.08 0 0.23"/><geometry><sphere radius="0.07"/></geometry></collision>
   </link>
   <link name="right_l1">
     <inertial><origin xyz="-0.002 -0.062 0.12"/><mass value="4.505"/><inertia ixx="0.0289822" ixy="0" ixz="0" iyy="0.0289822" iyz="0" izz="0.0147163"/></inertial>
-    <visual><origin xyz="0 0 0.1225"/><geometry><sphere radius="0.07"/></geometry><material name="red"/></visual>
+    <visual><origin xyz="0 0 0.1225"/><geometry><sphere radius="0.07"/></geometry><material name="white"/></visual>
     <collision><origin xyz="0 0 0.1225"/><geometry><sphere radius="0.07"/></geometry></collision>
   </link>
   <link name="right_l2">
     <inertial><origin xyz="0 -0.01 0.08"/><mass value="1.745"/><inertia ixx="0.0189042" ixy="0" ixz="0" iyy="0.0189042" iyz="0" izz="0.004188"/></inertial>
-    <visual><origin xyz="0 0 0.08" rpy="0 0 0"/><geometry><cylinder radius="0.06" length="0.34"/></geometry><material name="red"/></visual>
+    <visual><origin xyz="0 0 0.08" rpy="0 0 0"/><geometry><cylinder radius="0.06" length="0.34"/></geometry><material name="white"/></visual>
     <collision><origin xyz="0 0 0.08" rpy="0 0 0"/><geometry><cylinder radius="0.06" length="0.34"/></geometry></collision>
   </link>
   <link name="right_l3">
     <inertial><origin xyz="-0.004 -0.028 -0.117"/><mass value="2.51"/><inertia ixx="0.0113787" ixy="0" ixz="0" iyy="0.0113787" iyz="0" izz="0.006024"/></inertial>
-    <visual><origin xyz="0 -0.01 -0.12"/><geometry><sphere radius="0.06"/></geometry><material name="red"/></visual>
+    <visual><origin xyz="0 -0.01 -0.12"/><geometry><sphere radius="0.06"/></geometry><material name="white"/></visual>
     <collision><origin xyz="0 -0.01 -0.12"/><geometry><sphere radius="0.06"/></geometry></collision>
   </link>
   <link name="right_l4">
     <inertial><origin xyz="0 0.026 0.136"/><mass value="1.117"/><inertia ixx="0.00913147" ixy="0" ixz="0" iyy="0.00913147" iyz="0" izz="0.00150795"/></inertial>
-    <visual><origin xyz="0 0 0.11" rpy="0 0 0"/><geometry><cylinder radius="0.045" length="0.3"/></geometry><material name="red"/></visual>
+    <visual><origin xyz="0 0 0.11" rpy="0 0 0"/><geometry><cylinder radius="0.045" length="0.3"/></geometry><material name="white"/></visual>
     <collision><origin xyz="0 0 0.11" rpy="0 0 0"/><geometry><cylinder radius="0.045" length="0.3"/></geometry></collision>
   </link>
   <link name="right_l5">
     <inertial><origin xyz="0.006 0 0.094"/><mass value="1.562"/><inertia ixx="0.0037488" ixy="0" ixz="0" iyy="0.0037488" iyz="0" izz="0.0037488"/></inertial>
-    <visual><origin xyz="0 0 0.1"/><geometry><sphere radius="0.06"/></geometry><material name="red"/></visual>
+    <visual><origin xyz="0 0 0.1"/><geometry><sphere radius="0.06"/></geometry><material name="white"/></visual>
     <collision><origin xyz="0 0 0.1"/><geometry><sphere radius="0.06"/></geometry></collision>
   </link>
   <link name="right_l6">
     <inertial><origin xyz="-0.008 0.01 0"/><mass value="0.317"/><inertia ixx="0.000385683" ixy="0" ixz="0" iyy="0.000385683" iyz="0" izz="0.000639283"/></inertial>
-    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><cylinder radius="0.055" length="0.05"/></geometry><material name="dark"/></visual>
+    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><cylinder radius="0.055" length="0.05"/></geometry><material name="white"/></visual>
     <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><cylinder radius="0.055" length="0.05"/></geometry></collision>
   </link>
   <link name="right_hand">
   </link>
   <link name="right_gripper_base">
     <inertial><origin xyz="0 0 0.022"/><mass value="0.35"/><inertia ixx="0.000348133" ixy="0" ixz="0" iyy="0.000129383" iyz="0" izz="0.000364583"/></inertial>
-    <visual><origin xyz="0 0 0.022" rpy="0 0 0"/><geometry><box size="0.05 0.1 0.044"/></geometry><material name="dark"/></visual>
+    <visual><origin xyz="0 0 0.022" rpy="0 0 0"/><geometry><box size="0.05 0.1 0.044"/></geometry><material name="white"/></visual>
     <collision><origin xyz="0 0 0.022" rpy="0 0 0"/><geometry><box size="0.05 0.1 0.044"/></geometry></collision>
   </link>
   <link name="right_gripper_r_finger">
     <inertial><origin xyz="0 -0.005 0.025"/><mass value="0.02"/><inertia ixx="4.33333e-06" ixy="0" ixz="0" iyy="4.83333e-06" iyz="0" izz="8.33333e-07"/></inertial>
-    <visual><origin xyz="0 -0.005 0.025" rpy="0 0 0"/><geometry><box size="0.02 0.01 0.05"/></geometry><material name="grey"/></visual>
+    <visual><origin xyz="0 -0.005 0.025" rpy="0 0 0"/><geometry><box size="0.02 0.01 0.05"/></geometry><material name="dark"/></visual>
     <collision><origin xyz="0 -0.005 0.025" rpy="0 0 0"/><geometry><box size="0.02 0.01 0.05"/></geometry></collision>
   </link>
   <link name="right_gripper_l_finger">
     <inertial><origin xyz="0 0.005 0.025"/><mass value="0.02"/><inertia ixx="4.33333e-06" ixy="0" ixz="0" iyy="4.83333e-06" iyz="0" izz="8.33333e-07"/></inertial>
-    <visual><origin xyz="0 0.005 0.025" rpy="0 0 0"/><geometry><box size="0.02 0.01 0.05"/></geometry><material name="grey"/></visual>
+    <visual><origin xyz="0 0.005 0.025" rpy="0 0 0"/><geometry><box size="0.02 0.01 0.05"/></geometry><material name="dark"/></visual>
     <collision><origin xyz="0 0.005 0.025" rpy="0 0 0"/><geometry><box size="0.02 0.01 0.05"/></geometry></collision>
   </link>
   <link name="right_gripper_tcp">

@@ -210,7 +210,7 @@ fn windows_match(source: KeypointSource) {
         width: first.rgb.width(),
         height: first.rgb.height(),
         state_dim: 8,
-        action_dim: 8,
+        action_dim: Some(8),
         segmentation: true,
     }));
     rt.reset_episode(setup).expect("reset");

@@ -157,6 +157,7 @@ fn the_regressor_returns_the_chunk_of_the_nearest_demonstrated_states() {
             .collect();
         TrainableEpisode {
             label: label.into(),
+            index: 0,
             frames: states.len(),
             descriptors: None,
             states,

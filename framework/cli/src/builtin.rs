@@ -8,6 +8,7 @@ use skil_pipeline::TrainableRegistry;
 pub fn registry() -> PluginResult<Registry> {
     let registry = Registry::new();
     skil_robot_franka::register(&registry)?;
+    skil_robot_human::register(&registry)?;
     skil_robot_sawyer_sim::register(&registry)?;
     skil_robot_allegro_sim::register(&registry)?;
     skil_proposers::register(&registry)?;

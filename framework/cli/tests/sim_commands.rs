@@ -214,3 +214,103 @@ fn eval_min_success_fails_below_the_bar_and_keeps_the_report() {
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("outside 0–1"), "{}", text(&o));
 }
+
+/// Human videos join a robot dataset (`--embodiment human --append`); training skips them with
+/// a message, and `skil dataset info` counts them.
+#[test]
+fn human_videos_append_to_a_robot_dataset_and_training_skips_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("mixed");
+    let out_s = out.to_str().unwrap();
+    let spec = "tasks/baselines/button_press_dp.toml";
+    let collect = |extra: &[&str]| {
+        let mut args = vec!["collect", spec, "--episodes", "2", "--out", out_s];
+        args.extend_from_slice(extra);
+        skil(&args)
+    };
+    let o = collect(&[]);
+    assert!(o.status.success(), "{}", text(&o));
+    let o = collect(&["--embodiment", "human", "--seed", "100", "--append"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let data = skil_dataset::Dataset::open(&out).unwrap();
+    let who: Vec<(&str, bool)> = data
+        .meta()
+        .episodes
+        .iter()
+        .map(|e| (e.embodiment.as_str(), e.has_actions))
+        .collect();
+    assert_eq!(
+        who,
+        [
+            ("sawyer-sim", true),
+            ("sawyer-sim", true),
+            ("human", false),
+            ("human", false)
+        ]
+    );
+    let o = skil(&["dataset", "info", out_s]);
+    let info = text(&o);
+    for want in [
+        "embodiment human: 2, sawyer-sim: 2",
+        "state [T, 8] f32 in 2 episode(s)",
+        "action [T, 4] f32 in 2 episode(s)",
+    ] {
+        assert!(info.contains(want), "{want:?} missing from:\n{info}");
+    }
+    // Appending to another task's dataset is refused, naming the difference.
+    let o = skil(&[
+        "collect",
+        "tasks/metaworld/button_press.toml",
+        "--episodes",
+        "1",
+        "--out",
+        out_s,
+        "--append",
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        text(&o).contains("cannot append: the dataset's task"),
+        "{}",
+        text(&o)
+    );
+
+    let policy = dir.path().join("policy");
+    let o = skil(&[
+        "train",
+        spec,
+        "--dataset",
+        out_s,
+        "--out",
+        policy.to_str().unwrap(),
+        "--max-steps",
+        "2",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("skipping 2 of 4 episodes that have no robot state or actions")
+            && text(&o).contains("another embodiment: human"),
+        "{}",
+        text(&o)
+    );
+    assert!(text(&o).contains("1 train, 1 validation"), "{}", text(&o));
+    // `--demos` counts demonstrations: there are two.
+    let o = skil(&[
+        "train",
+        spec,
+        "--dataset",
+        out_s,
+        "--out",
+        policy.to_str().unwrap(),
+        "--max-steps",
+        "2",
+        "--demos",
+        "3",
+        "--overwrite",
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        text(&o).contains("has 2 episodes with actions"),
+        "{}",
+        text(&o)
+    );
+}

@@ -331,8 +331,10 @@ impl EpisodeData {
         file.push("rgb", &[t, h, w, 3], &self.rgb).map_err(layout)?;
         file.push("depth", &[t, h, w], &self.depth)
             .map_err(layout)?;
-        file.push("state", &[t, self.state_dim], &self.state)
-            .map_err(layout)?;
+        if self.state_dim > 0 {
+            file.push("state", &[t, self.state_dim], &self.state)
+                .map_err(layout)?;
+        }
         if self.has_segmentation {
             file.push("seg", &[t, h, w], &self.seg).map_err(layout)?;
         }
@@ -369,9 +371,12 @@ impl EpisodeData {
         let (t, h, w) = (expect.frames, expect.height as usize, expect.width as usize);
         let rgb = file.values::<u8>("rgb", &[t, h, w, 3]).map_err(bad)?;
         let depth = file.values::<f32>("depth", &[t, h, w]).map_err(bad)?;
-        let state = file
-            .values::<f32>("state", &[t, expect.state_dim])
-            .map_err(bad)?;
+        let state = if expect.state_dim > 0 {
+            file.values::<f32>("state", &[t, expect.state_dim])
+                .map_err(bad)?
+        } else {
+            Vec::new()
+        };
         let seg = if expect.segmentation {
             file.values::<u16>("seg", &[t, h, w]).map_err(bad)?
         } else {

@@ -155,6 +155,10 @@ pub struct EpisodeMeta {
     pub has_actions: bool,
     /// Whether the file holds a `seg` tensor.
     pub has_segmentation: bool,
+    /// Whether the file holds a `state` tensor: false for a video of another embodiment (a
+    /// human hand), which has neither robot state nor actions. Absent in `meta.json`: true.
+    #[serde(default = "yes", skip_serializing_if = "is_true")]
+    pub has_state: bool,
     /// Position in the episode list.
     pub index: usize,
     /// Names of the segmentation ids (object and part), when known.
@@ -323,4 +327,12 @@ impl DatasetMeta {
     pub fn total_frames(&self) -> usize {
         self.episodes.iter().map(|e| e.frames).sum()
     }
+}
+
+fn yes() -> bool {
+    true
+}
+
+fn is_true(b: &bool) -> bool {
+    *b
 }

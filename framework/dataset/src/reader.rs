@@ -139,7 +139,7 @@ impl Dataset {
             width: self.meta.camera.width,
             height: self.meta.camera.height,
             frames: e.frames,
-            state_dim: self.meta.dims.state,
+            state_dim: if e.has_state { self.meta.dims.state } else { 0 },
             action_dim: e.has_actions.then_some(self.meta.dims.action),
             segmentation: e.has_segmentation,
         };

@@ -107,6 +107,23 @@ impl RunningStats {
         self.count += other.count;
     }
 
+    /// Running statistics that continue from recorded ones (appending to a dataset). The sum of
+    /// squared deviations is recovered from the standard deviation, so it is exact up to the
+    /// rounding of one square root.
+    pub fn resume(recorded: &FeatureStats) -> Self {
+        Self {
+            count: recorded.count,
+            min: recorded.min.clone(),
+            max: recorded.max.clone(),
+            mean: recorded.mean.clone(),
+            m2: recorded
+                .std
+                .iter()
+                .map(|s| s * s * recorded.count as f64)
+                .collect(),
+        }
+    }
+
     /// Number of rows seen.
     pub fn count(&self) -> u64 {
         self.count

@@ -309,3 +309,93 @@ fn segment_poses_round_trip_and_must_be_given_for_every_frame() {
     assert!(ep.push_frame(&f, &[0.0; 8], Some(&[0.0; 7])).is_err());
     assert_eq!(ep.frames(), 3);
 }
+
+/// A video of another embodiment: frames only, no state, no actions.
+fn video(frames: usize) -> EpisodeData {
+    let mut ep = EpisodeData::new(W, H, 0, None, true);
+    for t in 0..frames {
+        ep.push_frame(&frame(t + 10), &[], None).unwrap();
+    }
+    ep
+}
+
+#[test]
+fn a_video_episode_has_no_state_or_action_tensors_and_fits_a_robot_dataset() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut w = DatasetWriter::create(dir.path(), header(), false).unwrap();
+    w.write_episode(&episode(3, true), EpisodeInfo::demo("franka"))
+        .unwrap();
+    w.write_episode(&video(4), EpisodeInfo::demo("human"))
+        .unwrap();
+    // A state-less episode that claims actions is not a video: its state is the wrong size.
+    let mut bad = EpisodeData::new(W, H, 0, Some(7), true);
+    bad.push_frame(&frame(0), &[], Some(&[0.0; 7])).unwrap();
+    let err = w
+        .write_episode(&bad, EpisodeInfo::demo("franka"))
+        .unwrap_err();
+    assert!(err.to_string().contains("state size"), "{err}");
+    let meta = w.finish();
+    let e = &meta.episodes[1];
+    assert!(!e.has_state && !e.has_actions && e.embodiment == "human");
+    // Robot episodes keep `meta.json` as before: `has_state` is written only when false.
+    let text = std::fs::read_to_string(dir.path().join(META_FILE)).unwrap();
+    assert_eq!(text.matches("has_state").count(), 1, "{text}");
+    // The file holds images only; the state statistics are the robot episode's.
+    let bytes = std::fs::read(dir.path().join(&e.file)).unwrap();
+    let file = skil_tensor_io::TensorFile::parse(&bytes).unwrap();
+    assert!(file.contains("rgb") && !file.contains("state") && !file.contains("action"));
+    assert_eq!(meta.stats["state"].count, 3);
+    let data = Dataset::open(dir.path()).unwrap();
+    let back = data.load_episode(1).unwrap();
+    assert_eq!(back, video(4));
+    assert_eq!((back.state_dim(), back.action_dim()), (0, None));
+    assert!(back.state().is_empty());
+}
+
+#[test]
+fn appending_continues_a_dataset_and_refuses_another_task() {
+    let (one, two) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let mut w = DatasetWriter::create(one.path(), header(), false).unwrap();
+    for frames in [3, 5] {
+        w.write_episode(&episode(frames, true), EpisodeInfo::demo("franka"))
+            .unwrap();
+    }
+    w.write_episode(&video(2), EpisodeInfo::demo("human"))
+        .unwrap();
+    let whole = w.finish();
+    let mut w = DatasetWriter::create(two.path(), header(), false).unwrap();
+    w.write_episode(&episode(3, true), EpisodeInfo::demo("franka"))
+        .unwrap();
+    drop(w);
+    let mut w = DatasetWriter::append(two.path(), header()).unwrap();
+    w.write_episode(&episode(5, true), EpisodeInfo::demo("franka"))
+        .unwrap();
+    w.write_episode(&video(2), EpisodeInfo::demo("human"))
+        .unwrap();
+    let appended = w.finish();
+    assert_eq!(appended.episodes, whole.episodes);
+    // The statistics continue from the recorded ones (exact up to a square root's rounding).
+    for (name, a) in &whole.stats {
+        let b = &appended.stats[name];
+        assert_eq!(
+            (a.count, &a.min, &a.max),
+            (b.count, &b.min, &b.max),
+            "{name}"
+        );
+        for (x, y) in a.mean.iter().zip(&b.mean).chain(a.std.iter().zip(&b.std)) {
+            assert!(
+                (x - y).abs() <= 1e-9 * x.abs().max(1.0),
+                "{name}: {x} vs {y}"
+            );
+        }
+    }
+    let mut other = header();
+    other.task = "place".into();
+    let err = DatasetWriter::append(two.path(), other).unwrap_err();
+    assert!(
+        err.to_string().contains("dataset's task is `pick`"),
+        "{err}"
+    );
+    let empty = tempfile::tempdir().unwrap();
+    assert!(DatasetWriter::append(empty.path(), header()).is_err());
+}

@@ -60,6 +60,59 @@ impl DatasetWriter {
         Ok(writer)
     }
 
+    /// Opens the dataset in `dir` to add episodes after its last (human videos after a robot's
+    /// demonstrations, say). A dataset whose task, spec, robot, camera or sizes differ from
+    /// `header` is refused, naming what differs; the temporaries of killed writers are removed.
+    pub fn append(dir: &Path, header: DatasetHeader) -> Result<Self, DatasetError> {
+        remove_stale_temporaries(dir)?;
+        let meta = crate::Dataset::open(dir)?.meta().clone();
+        let wanted = DatasetMeta::new(header);
+        let differs = [
+            ("task", meta.task != wanted.task, &meta.task, &wanted.task),
+            (
+                "spec hash",
+                meta.spec_hash != wanted.spec_hash,
+                &meta.spec_hash,
+                &wanted.spec_hash,
+            ),
+            (
+                "robot",
+                meta.robot != wanted.robot,
+                &meta.robot,
+                &wanted.robot,
+            ),
+        ];
+        if let Some((what, _, have, want)) = differs.iter().find(|d| d.1) {
+            return Err(DatasetError::format(
+                dir.join(META_FILE),
+                format!(
+                    "cannot append: the dataset's {what} is `{have}`, these episodes' is `{want}` \
+                     (collect them into their own folder)"
+                ),
+            ));
+        }
+        if meta.camera != wanted.camera || meta.dims != wanted.dims {
+            return Err(DatasetError::format(
+                dir.join(META_FILE),
+                format!(
+                    "cannot append: the dataset's camera or state/action sizes ({:?}) differ from \
+                     these episodes' ({:?})",
+                    meta.dims, wanted.dims
+                ),
+            ));
+        }
+        let stats = meta
+            .stats
+            .iter()
+            .map(|(k, s)| (k.clone(), RunningStats::resume(s)))
+            .collect();
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            meta,
+            stats,
+        })
+    }
+
     /// The dataset folder.
     pub fn dir(&self) -> &Path {
         &self.dir
@@ -90,6 +143,7 @@ impl DatasetWriter {
             frames: episode.frames(),
             has_actions: episode.action_dim().is_some(),
             has_segmentation: episode.has_segmentation(),
+            has_state: episode.state_dim() > 0,
             index,
             labels: info.labels,
             seed: info.seed,
@@ -118,7 +172,10 @@ impl DatasetWriter {
                 .or_insert_with(|| FeatureMeta::new("uint16", &[h, w], &["height", "width"]));
         }
         if let Some(k) = ep.segment_count() {
-            self.meta
+            // The most segments of any episode: embodiments differ in their links (a robot's
+            // and a human hand's), and a fixed-shape format pads the others.
+            let feature = self
+                .meta
                 .features
                 .entry("segment_pose".into())
                 .or_insert_with(|| {
@@ -128,6 +185,9 @@ impl DatasetWriter {
                         &["segment", "pose"],
                     )
                 });
+            if feature.shape.first().is_some_and(|&have| have < k) {
+                feature.shape[0] = k;
+            }
         }
         for (name, s) in episode_stats(ep) {
             self.stats
@@ -151,7 +211,9 @@ impl DatasetWriter {
                 format!("{}×{}", ep.width(), ep.height()),
             ));
         }
-        if ep.state_dim() != self.meta.dims.state {
+        // A video of another embodiment (no state, no actions) fits any robot's dataset.
+        let video = ep.state_dim() == 0 && ep.action_dim().is_none();
+        if ep.state_dim() != self.meta.dims.state && !video {
             return Err(DatasetError::shape(
                 format!("{} state", path.display()),
                 format!("{} values (the dataset's state size)", self.meta.dims.state),

@@ -121,14 +121,14 @@ pub fn export(
         let ep = dataset.load_episode(i)?;
         if ep
             .segment_count()
-            .is_some_and(|k| Some(k) != layout.segments)
+            .is_some_and(|k| layout.segments.is_none_or(|most| k > most))
         {
             return Err(LerobotError::schema(
                 dataset.dir().join(&entry.file),
                 "segment_pose",
                 format!(
-                    "poses of {:?} segments where the dataset's feature has {:?}; a LeRobot \
-                     feature has one shape",
+                    "poses of {:?} segments, more than the {:?} of the dataset's feature (a \
+                     LeRobot feature has one shape; fewer are padded)",
                     ep.segment_count(),
                     layout.segments
                 ),
@@ -347,10 +347,18 @@ fn frame_batch(
         columns.push((keys::SEGMENTATION, nested::<UInt16Type>(seg, t, &[h, w])));
     }
     if let Some(k) = layout.segments {
-        let poses = if ep.segment_count().is_some() {
-            ep.segment_pose().to_vec()
-        } else {
-            vec![f32::NAN; t * k * POSE_VALUES]
+        // Episodes with fewer segments (another embodiment's links) are padded with NaN poses:
+        // LeRobot features have one shape.
+        let poses = match ep.segment_count() {
+            Some(n) => {
+                let mut rows = Vec::with_capacity(t * k * POSE_VALUES);
+                for frame in ep.segment_pose().chunks_exact(n * POSE_VALUES) {
+                    rows.extend_from_slice(frame);
+                    rows.resize(rows.len() + (k - n) * POSE_VALUES, f32::NAN);
+                }
+                rows
+            }
+            None => vec![f32::NAN; t * k * POSE_VALUES],
         };
         columns.push((
             keys::SEGMENT_POSE,
@@ -366,10 +374,13 @@ fn frame_batch(
         keys::CAMERA_POSE,
         vector::<Float64Type>(cam.camera_to_base.repeat(t), 7),
     ));
-    columns.push((
-        keys::STATE,
-        vector::<Float32Type>(ep.state().to_vec(), layout.state),
-    ));
+    // A video of another embodiment has no robot state: NaN rows, like its missing actions.
+    let states = if ep.state_dim() > 0 {
+        ep.state().to_vec()
+    } else {
+        vec![f32::NAN; t * layout.state]
+    };
+    columns.push((keys::STATE, vector::<Float32Type>(states, layout.state)));
     let actions = if ep.action_dim().is_some() {
         ep.action().to_vec()
     } else {
@@ -608,6 +619,7 @@ struct EpisodeRows {
     stats: BTreeMap<String, Vec<Value>>,
     embodiment: Vec<String>,
     has_actions: Vec<bool>,
+    has_state: Vec<bool>,
     has_segmentation: Vec<bool>,
     has_segment_poses: Vec<bool>,
     labels: Vec<Option<String>>,
@@ -647,6 +659,7 @@ impl EpisodeRows {
         }
         self.embodiment.push(e.embodiment.clone());
         self.has_actions.push(e.has_actions);
+        self.has_state.push(e.has_state);
         self.has_segmentation.push(e.has_segmentation);
         self.has_segment_poses.push(ep.segment_count().is_some());
         self.labels.push(
@@ -699,6 +712,7 @@ fn write_episodes(root: &Path, rows: &EpisodeRows, task: &str) -> Result<(), Ler
         strings(rows.embodiment.iter().cloned().map(Some).collect()),
     ));
     columns.push(("skil/has_actions".into(), bools(&all(&rows.has_actions))));
+    columns.push(("skil/has_state".into(), bools(&all(&rows.has_state))));
     columns.push((
         "skil/has_segmentation".into(),
         bools(&all(&rows.has_segmentation)),

@@ -217,6 +217,8 @@ struct EpisodeRow {
     task: Option<String>,
     info: EpisodeInfo,
     has_actions: bool,
+    /// False for a video of another embodiment (no robot state either).
+    has_state: bool,
     has_segmentation: bool,
     has_segment_poses: bool,
 }
@@ -368,6 +370,7 @@ fn read_episodes(root: &Path, robot: &str) -> Result<Vec<EpisodeRow>, LerobotErr
                     task,
                     info,
                     has_actions: optional(&batch, "skil/has_actions", r, bool_at).unwrap_or(true),
+                    has_state: optional(&batch, "skil/has_state", r, bool_at).unwrap_or(true),
                     has_segmentation: optional(&batch, "skil/has_segmentation", r, bool_at)
                         .unwrap_or(true),
                     has_segment_poses: optional(&batch, "skil/has_segment_poses", r, bool_at)
@@ -539,7 +542,7 @@ pub fn import(
                     let episode = EpisodeData::new(
                         h.camera.width,
                         h.camera.height,
-                        plan.state,
+                        if row.has_state { plan.state } else { 0 },
                         row.has_actions.then_some(plan.action),
                         plan.segmentation && row.has_segmentation,
                     );
@@ -577,8 +580,8 @@ pub fn import(
             let mut a = a;
             if plan.segments.is_some() && a.row.has_segment_poses {
                 let k = plan.segments.unwrap_or(0);
-                a.episode
-                    .set_segment_poses(k, std::mem::take(&mut a.poses))?;
+                let (k, poses) = without_padding(k, std::mem::take(&mut a.poses));
+                a.episode.set_segment_poses(k, poses)?;
             }
             w.write_episode(&a.episode, a.row.info.clone())?;
             next += 1;
@@ -713,7 +716,11 @@ fn push_row(
         Ok(v)
     };
     let depth = values(&plan.depth, &plan.depth_shape)?;
-    let state = values(keys::STATE, &[plan.state])?;
+    let state = if a.episode.state_dim() > 0 {
+        values(keys::STATE, &[plan.state])?
+    } else {
+        Vec::new()
+    };
     let action = match a.episode.action_dim() {
         Some(n) => Some(values(keys::ACTION, &[n])?),
         None => None,
@@ -744,4 +751,31 @@ fn push_row(
             action.as_deref(),
         )
         .map_err(LerobotError::from)
+}
+
+/// Segment poses `[T, k, 7]` without the trailing segments that are NaN in every frame: the
+/// padding an export adds to episodes of an embodiment with fewer links than the widest.
+fn without_padding(k: usize, rows: Vec<f32>) -> (usize, Vec<f32>) {
+    let row = k * POSE_VALUES;
+    if row == 0 || rows.len() % row != 0 {
+        return (k, rows);
+    }
+    let used = (0..k)
+        .rev()
+        .find(|&s| {
+            rows.chunks_exact(row).any(|frame| {
+                frame[s * POSE_VALUES..(s + 1) * POSE_VALUES]
+                    .iter()
+                    .any(|v| !v.is_nan())
+            })
+        })
+        .map_or(k, |s| s + 1);
+    if used == k {
+        return (k, rows);
+    }
+    let trimmed = rows
+        .chunks_exact(row)
+        .flat_map(|frame| frame[..used * POSE_VALUES].iter().copied())
+        .collect();
+    (used, trimmed)
 }

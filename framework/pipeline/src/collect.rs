@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::Context;
 use skil_core::plugin::Split;
 use skil_core::spec::TaskSpec;
-use skil_sim::{CollectOptions as SimCollectOptions, SimRun, collect as sim_collect};
+use skil_sim::{CollectOptions as SimCollectOptions, Embodiment, SimRun, collect as sim_collect};
 
 use crate::Pipeline;
 use crate::report::{ProgressEvent, Stage, StageReport};
@@ -32,6 +32,11 @@ pub struct CollectOptions {
     pub keep_failures: bool,
     /// Replace the dataset in a non-empty folder.
     pub overwrite: bool,
+    /// Add the episodes after those of the dataset in `out` (same task, spec, robot, camera).
+    pub append: bool,
+    /// Who performs the expert program: the spec's robot, or a human hand whose episodes are
+    /// videos without state or actions (SKIL-H's human demonstrations).
+    pub embodiment: Embodiment,
 }
 
 impl CollectOptions {
@@ -46,7 +51,15 @@ impl CollectOptions {
             out: out.into(),
             keep_failures: false,
             overwrite: false,
+            append: false,
+            embodiment: Embodiment::Robot,
         }
+    }
+
+    /// The same performed by `embodiment`.
+    pub fn embodiment(mut self, embodiment: Embodiment) -> Self {
+        self.embodiment = embodiment;
+        self
     }
 
     /// The same with `episodes` episodes.
@@ -90,9 +103,16 @@ pub fn collect(pipeline: &Pipeline, args: &CollectOptions) -> anyhow::Result<Col
     let registry = pipeline.registry();
     let spec: TaskSpec = load_spec(pipeline, &args.spec)?;
     if crate::remote::is_remote(&spec) {
+        if args.embodiment != Embodiment::Robot || args.append {
+            anyhow::bail!(
+                "{}: a remote environment is performed by its own robot into a new dataset; \
+                 the human embodiment and --append are simulator-only",
+                args.spec.display()
+            );
+        }
         return crate::remote::collect(pipeline, &spec, args);
     }
-    let mut task = SimRun::from_spec(&spec, registry)
+    let mut task = SimRun::for_embodiment(&spec, registry, args.embodiment)
         .map_err(|e| anyhow::anyhow!("{e}"))
         .with_context(|| format!("building the simulator of {}", args.spec.display()))?;
     if !task.has_expert() {
@@ -109,6 +129,7 @@ pub fn collect(pipeline: &Pipeline, args: &CollectOptions) -> anyhow::Result<Col
         seed: args.seed,
         keep_failures: args.keep_failures,
         overwrite: args.overwrite,
+        append: args.append,
         max_attempts: 0,
     };
     let reporter = pipeline.reporter();

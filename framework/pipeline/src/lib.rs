@@ -70,6 +70,7 @@ pub use reference::{ReferenceOptions, ReferenceReport, reference};
 pub use replay::{ReplayOptions, ReplayReport, replay};
 pub use report::{NoReport, ProgressEvent, Reporter, Stage, StageReport};
 pub use run::{RunOptions, RunReport, run};
+pub use skil_sim::Embodiment;
 pub use spec::load_spec;
 pub use sweep::{SweepAxis, SweepOptions, SweepPoint, SweepReport, sweep};
 pub use track::{TrackAccuracy, TrackOptions, TrackReport, track};

@@ -96,7 +96,7 @@ pub fn recording_header(
         width: k.width,
         height: k.height,
         state_dim: info.state_dim,
-        action_dim: info.action_dim,
+        action_dim: Some(info.action_dim),
         segmentation,
     };
     Ok((header, layout))

@@ -218,11 +218,21 @@ pub fn replay(pipeline: &Pipeline, args: &ReplayOptions) -> anyhow::Result<Repla
     let horizon = policy.info().obs_horizon;
     let camera = reads_camera(pipeline, &plugin);
     let step = dt(&spec);
-    let count = args.episodes.unwrap_or(data.len()).min(data.len());
+    // Demonstrations only: a video of another embodiment has no actions to compare with.
+    let demonstrations: Vec<usize> = (0..data.len())
+        .filter(|&i| {
+            let e = &data.meta().episodes[i];
+            e.has_actions && e.has_state
+        })
+        .collect();
+    let count = args
+        .episodes
+        .unwrap_or(demonstrations.len())
+        .min(demonstrations.len());
     let mut samples: Vec<Sample> = Vec::new();
     let mut per_episode = Vec::with_capacity(count);
     let mut starts = Vec::with_capacity(count);
-    for index in 0..count {
+    for &index in &demonstrations[..count] {
         let episode = data.load_episode(index)?;
         let frames = episode.frames();
         let replayed = args.frames.unwrap_or(frames).min(frames);

@@ -159,15 +159,39 @@ fn train_from_dataset(
     demos: Option<usize>,
 ) -> anyhow::Result<TrainReport> {
     let data = Dataset::open(dataset)?;
-    let used = match demos {
-        None => data.len(),
-        Some(n) if n >= 1 && n <= data.len() => n,
-        Some(n) => anyhow::bail!(
-            "demos = {n}: the dataset {} has {len} episodes (use 1 to {len})",
+    // A policy learns actions from the episodes that have them; videos of another embodiment
+    // (human demonstrations, no state or actions) are left out.
+    let acted: Vec<usize> = (0..data.len())
+        .filter(|&i| {
+            let e = &data.meta().episodes[i];
+            e.has_actions && e.has_state
+        })
+        .collect();
+    let videos = data.len() - acted.len();
+    if videos > 0 {
+        pipeline.reporter().note(&format!(
+            "{}: skipping {videos} of {} episodes that have no robot state or actions (videos \
+             of another embodiment: {})",
             dataset.display(),
-            len = data.len()
+            data.len(),
+            embodiments_without_actions(&data)
+        ));
+    }
+    let used = match demos {
+        None => acted.len(),
+        Some(n) if n >= 1 && n <= acted.len() => n,
+        Some(n) => anyhow::bail!(
+            "demos = {n}: the dataset {} has {len} episodes with actions (use 1 to {len})",
+            dataset.display(),
+            len = acted.len()
         ),
     };
+    if used == 0 {
+        anyhow::bail!(
+            "the dataset {} has no episodes with robot state and actions to train on",
+            dataset.display()
+        );
+    }
     let needs = trainable.needs();
     let mut cache = None;
     let mut keypoints = None;
@@ -206,10 +230,11 @@ fn train_from_dataset(
         max_steps,
     })?;
     let mut episodes = Vec::with_capacity(used);
-    for i in 0..used {
+    for &i in &acted[..used] {
         let ep = data.load_episode(i)?;
         episodes.push(TrainableEpisode {
             label: format!("episode_{i:05}"),
+            index: i,
             frames: ep.frames(),
             descriptors: cache.as_ref().map(|c| c.episodes()[i].as_slice().to_vec()),
             states: ep.state().to_vec(),
@@ -263,4 +288,18 @@ fn train_from_dataset(
         summary: summary?,
         seconds: t0.elapsed().as_secs_f64(),
     })
+}
+
+/// The embodiments of `data`'s episodes without actions, e.g. `human`.
+fn embodiments_without_actions(data: &Dataset) -> String {
+    let mut names: Vec<&str> = data
+        .meta()
+        .episodes
+        .iter()
+        .filter(|e| !(e.has_actions && e.has_state))
+        .map(|e| e.embodiment.as_str())
+        .collect();
+    names.sort_unstable();
+    names.dedup();
+    names.join(", ")
 }

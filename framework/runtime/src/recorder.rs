@@ -18,10 +18,11 @@ pub struct RecordLayout {
     pub width: u32,
     /// Image height, pixels.
     pub height: u32,
-    /// Length of the robot state vector.
+    /// Length of the robot state vector; 0 records no state.
     pub state_dim: usize,
-    /// Length of an action.
-    pub action_dim: usize,
+    /// Length of an action; `None` records no actions. With `state_dim` 0 the recording is a
+    /// video of another embodiment (a human hand doing the task), as SKIL-H learns from.
+    pub action_dim: Option<usize>,
     /// Whether frames carry a segmentation image to record.
     pub segmentation: bool,
 }
@@ -42,13 +43,7 @@ impl EpisodeRecorder {
     /// Starts an empty recording for a new episode (when recording is on).
     pub fn begin(&mut self) {
         self.data = self.layout.map(|l| {
-            EpisodeData::new(
-                l.width,
-                l.height,
-                l.state_dim,
-                Some(l.action_dim),
-                l.segmentation,
-            )
+            EpisodeData::new(l.width, l.height, l.state_dim, l.action_dim, l.segmentation)
         });
     }
 
@@ -81,7 +76,13 @@ pub(super) fn record(
         });
         return;
     };
-    if let Err(e) = data.push_frame(frame, &state.0.vector(), Some(action)) {
+    let state = if data.state_dim() > 0 {
+        state.0.vector()
+    } else {
+        Vec::new()
+    };
+    let action = data.action_dim().map(|_| action.as_slice());
+    if let Err(e) = data.push_frame(frame, &state, action) {
         faults.0.push(Fault {
             set: SkilSet::Evaluate,
             message: format!("recorder: {e}"),

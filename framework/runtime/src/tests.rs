@@ -335,7 +335,7 @@ fn the_recorder_appends_each_tick_frame_state_and_action() {
         width: 4,
         height: 4,
         state_dim: 7,
-        action_dim: 2,
+        action_dim: Some(2),
         segmentation: false,
     }));
     let s = rt.run_episode(setup()).unwrap();

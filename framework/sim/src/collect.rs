@@ -12,6 +12,7 @@ use skil_dataset::{
 };
 use skil_runtime::{EpisodeEnd, RecordLayout, Runtime};
 
+use crate::embodiment::Embodiment;
 use crate::expert::ExpertStatus;
 use crate::run::SimRun;
 
@@ -38,14 +39,16 @@ pub struct ExpertEpisode {
     pub last_rejection: Option<String>,
 }
 
-/// The sizes of the frames `run` records: its camera's image, its robot's state and action.
+/// The sizes of the frames `run` records: its camera's image, its robot's state and action
+/// (none for a human embodiment, whose episodes are videos).
 pub fn record_layout(run: &SimRun) -> RecordLayout {
     let k = *run.env().camera().intrinsics();
+    let robot = run.embodiment() == Embodiment::Robot;
     RecordLayout {
         width: k.width,
         height: k.height,
-        state_dim: run.robot_info().state_dim,
-        action_dim: run.robot_info().action_dim,
+        state_dim: if robot { run.robot_info().state_dim } else { 0 },
+        action_dim: robot.then_some(run.robot_info().action_dim),
         segmentation: true,
     }
 }
@@ -173,6 +176,9 @@ pub struct CollectOptions {
     pub keep_failures: bool,
     /// Replace the dataset files in a non-empty folder.
     pub overwrite: bool,
+    /// Add the episodes after those of the dataset already in the folder (same task, spec,
+    /// robot and camera), e.g. human videos after robot demonstrations.
+    pub append: bool,
     /// Give up after this many attempts in total.
     pub max_attempts: usize,
 }
@@ -186,6 +192,7 @@ impl Default for CollectOptions {
             seed: 0,
             keep_failures: false,
             overwrite: false,
+            append: false,
             max_attempts: 0,
         }
     }
@@ -221,7 +228,11 @@ pub fn collect(
     mut progress: impl FnMut(usize, usize, &ExpertEpisode),
 ) -> Result<CollectSummary, CollectError> {
     let header = dataset_header(spec, task.robot_plugin(), task.robot_info())?;
-    let mut writer = DatasetWriter::create(out, header, options.overwrite)?;
+    let mut writer = if options.append && out.join(skil_dataset::META_FILE).is_file() {
+        DatasetWriter::append(out, header)?
+    } else {
+        DatasetWriter::create(out, header, options.overwrite)?
+    };
     let max_attempts = if options.max_attempts == 0 {
         options.episodes * 3 + 10
     } else {
@@ -255,7 +266,8 @@ pub fn collect(
             && let Some(data) = &ep.data
         {
             let labels = task.env().segments().labels();
-            let info = episode_info(task.robot_plugin(), &setup, ep.success, Some(labels));
+            let who = task.embodiment().recorded_name(task.robot_plugin());
+            let info = episode_info(&who, &setup, ep.success, Some(labels));
             let entry = writer.write_episode(data, info)?;
             summary.frames += entry.frames;
             summary.bytes += std::fs::metadata(out.join(&entry.file))

@@ -18,6 +18,7 @@ use skil_core::types::{RobotState, TcpTarget};
 
 use crate::contact::is_held;
 use crate::error::{SimError, SimResult};
+use crate::style::{HOVER_HEIGHT, MotionStyle};
 use crate::view::SceneView;
 
 /// TCP speed of a move without `speed`, m/s.
@@ -88,6 +89,10 @@ pub struct Expert {
     move_by_goal: Option<Isometry3<f64>>,
     last_width: Option<f64>,
     failure: Option<String>,
+    /// How the demonstrator moves (the robot's: the phases as written).
+    style: MotionStyle,
+    /// Ticks left of the pause after the last completed phase.
+    pause_left: u32,
 }
 
 impl Expert {
@@ -108,7 +113,19 @@ impl Expert {
             move_by_goal: None,
             last_width: None,
             failure: None,
+            style: MotionStyle::default(),
+            pause_left: 0,
         }
+    }
+
+    /// Performs the program in `style` from now on (until [`Expert::reset`]).
+    pub fn set_style(&mut self, style: MotionStyle) {
+        self.style = style;
+    }
+
+    /// The style in use.
+    pub fn style(&self) -> &MotionStyle {
+        &self.style
     }
 
     /// Back to the first phase for a new episode.
@@ -136,12 +153,18 @@ impl Expert {
             return self.output(command, ExpertStatus::Failed(reason.clone()));
         }
         loop {
+            if self.pause_left > 0 {
+                self.pause_left -= 1;
+                let c = self.command.unwrap_or(command);
+                return self.output(c, ExpertStatus::Running { index: self.index });
+            }
             if self.index >= self.phases.len() {
                 let c = self.command.unwrap_or(command);
                 return self.output(c, ExpertStatus::Done);
             }
             match self.tick_phase(world, state) {
                 Ok(true) => {
+                    self.pause_left = self.style.pause_after(self.index);
                     self.index += 1;
                     self.ticks = 0;
                     self.settled_ticks = 0;
@@ -190,7 +213,7 @@ impl Expert {
             .map_err(|e| format!("phase `{name}`: {e}"))?;
         let mut moved = true;
         if let Some(goal) = goal {
-            let speed = phase.speed.unwrap_or(DEFAULT_SPEED);
+            let speed = phase.speed.unwrap_or(DEFAULT_SPEED) * self.style.speed_scale;
             let tolerance = phase.tolerance.unwrap_or(DEFAULT_TOLERANCE);
             let command = self.command.unwrap_or(state.ee_pose);
             let (next, velocity) = step_towards(
@@ -318,6 +341,11 @@ impl Expert {
                     UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw) * home
                 }
             };
+            // A hover before an approach, taken with the hand open: where the style comes from.
+            if self.grip <= 0.5 && m.carried.is_none() && m.offset[2] >= HOVER_HEIGHT {
+                position += rotation * Vector3::x() * self.style.approach_side
+                    + Vector3::z() * self.style.approach_up;
+            }
             return Ok(Some(Isometry3::from_parts(
                 Translation3::from(position.coords),
                 rotation,

@@ -19,7 +19,9 @@ use skil_core::plugin::{PluginError, PluginResult, Policy, PolicyInfo, Robot};
 use skil_core::types::{ActionChunk, ObsWindow};
 
 use crate::expert::{Expert, ExpertStatus};
+use crate::objects::mix;
 use crate::shared::SimHandle;
+use crate::style::MotionStyle;
 
 /// Name the expert policy reports in its errors.
 const NAME: &str = "expert";
@@ -57,6 +59,11 @@ pub struct ExpertPolicy {
     progress: ExpertProgress,
     /// Standard deviation (m) of the target offset and the stream it is drawn from.
     noise: Option<(f64, ChaCha8Rng)>,
+    /// Seed of the human styles, when the demonstrator is a human (a style per episode).
+    human: Option<u64>,
+    /// Whether the episode's style is still to be drawn (at its first tick, when the scene of
+    /// the episode, and so its seed, is known).
+    style_pending: bool,
 }
 
 /// A standard normal draw (Box–Muller).
@@ -88,7 +95,17 @@ impl ExpertPolicy {
             action_dim,
             progress: ExpertProgress::new(),
             noise: None,
+            human: None,
+            style_pending: false,
         }
+    }
+
+    /// The same program performed the way a human does it: each episode draws a
+    /// [`MotionStyle::human`] from `seed` and the episode's own seed.
+    pub fn with_human_style(mut self, seed: u64) -> Self {
+        self.human = Some(seed);
+        self.style_pending = true;
+        self
     }
 
     /// The same expert executing targets moved by Gaussian offsets of `std` metres per axis,
@@ -116,6 +133,7 @@ impl Policy for ExpertPolicy {
 
     fn reset(&mut self) {
         self.expert.reset();
+        self.style_pending = self.human.is_some();
         self.progress.set(ExpertStatus::Running { index: 0 });
     }
 
@@ -128,6 +146,12 @@ impl Policy for ExpertPolicy {
         })?;
         let step = {
             let env = self.scene.lock();
+            if let (true, Some(seed)) = (self.style_pending, self.human) {
+                let phases = self.expert.phases().len();
+                let style = MotionStyle::human(phases, mix(seed, env.setup().seed));
+                self.expert.set_style(style);
+                self.style_pending = false;
+            }
             self.expert.step(env.world(), state)
         };
         self.progress.set(step.status);

@@ -7,6 +7,7 @@ pub mod camera;
 pub mod collect;
 pub mod colour;
 pub mod contact;
+pub mod embodiment;
 pub mod env;
 pub mod error;
 pub mod expert;
@@ -21,6 +22,7 @@ pub mod shape;
 pub mod shared;
 pub mod spec;
 pub mod step;
+pub mod style;
 pub mod success;
 pub mod view;
 
@@ -29,6 +31,7 @@ pub use collect::{
     CollectError, CollectOptions, CollectSummary, ExpertEpisode, collect, record_layout,
     run_expert_episode, run_expert_episode_with,
 };
+pub use embodiment::{Embodiment, HUMAN_HAND_PLUGIN, human_spec};
 pub use env::{PLUGIN_NAME, SimEnvironment, add_sim_systems, register};
 pub use error::{SimError, SimResult};
 pub use expert::{Expert, ExpertStatus, ExpertStep};
@@ -39,5 +42,6 @@ pub use scene::{BuiltScene, SceneConfig};
 pub use segment::{Segment, SegmentKind, SegmentTable};
 pub use shared::SimHandle;
 pub use spec::SimSpec;
+pub use style::MotionStyle;
 pub use success::SuccessCheck;
 pub use view::SceneView;

@@ -11,6 +11,9 @@ use skil_core::spec::{SpecErrors, TaskSpec};
 use skil_core::types::CameraFrame;
 use skil_runtime::{Runtime, RuntimeError, Supplied};
 
+use skil_kinematics::RobotModel;
+
+use crate::embodiment::{Embodiment, HUMAN_HAND_PLUGIN, human_spec};
 use crate::env::SimEnvironment;
 use crate::expert::Expert;
 use crate::expert_policy::{ExpertPolicy, ExpertProgress};
@@ -24,6 +27,7 @@ pub struct SimRun {
     expert: Option<ExpertProgress>,
     robot_plugin: String,
     robot_info: RobotInfo,
+    embodiment: Embodiment,
     dt: f64,
     max_steps: u32,
 }
@@ -43,7 +47,19 @@ impl SimRun {
     /// safety guard of `[safety]`, and the scripted expert as policy when the spec has one.
     /// Errors are located in the spec's files.
     pub fn from_spec(spec: &TaskSpec, registry: &Registry) -> Result<Self, SpecErrors> {
-        Self::build(spec, registry, None)
+        Self::build(spec, registry, None, Embodiment::Robot)
+    }
+
+    /// The simulator of `spec` with its expert performed by `embodiment`: for
+    /// [`Embodiment::Human`] the `human-hand` plugin (which `registry` must hold) stands in for
+    /// the spec's robot and moves in a human style, and [`SimRun::robot_info`] stays the spec
+    /// robot's, whose dataset its videos join.
+    pub fn for_embodiment(
+        spec: &TaskSpec,
+        registry: &Registry,
+        embodiment: Embodiment,
+    ) -> Result<Self, SpecErrors> {
+        Self::build(spec, registry, None, embodiment)
     }
 
     /// The simulator of `spec` with its robot and guard, driven by `policy` instead of the
@@ -53,25 +69,57 @@ impl SimRun {
         registry: &Registry,
         policy: Box<dyn Policy>,
     ) -> Result<Self, SpecErrors> {
-        Self::build(spec, registry, Some(policy))
+        Self::build(spec, registry, Some(policy), Embodiment::Robot)
     }
 
     fn build(
-        spec: &TaskSpec,
+        task: &TaskSpec,
         registry: &Registry,
         policy: Option<Box<dyn Policy>>,
+        embodiment: Embodiment,
     ) -> Result<Self, SpecErrors> {
+        // The spec's robot: its name and dimensions are what the run's datasets record.
+        let robot_plugin = task.plugin_name(&task.robot.plugin);
+        let spec_robot = registry
+            .create::<kind::RobotKind>(&robot_plugin, &task.robot.params)
+            .map_err(|e| task.error_at("robot.plugin", e.to_string()))?;
+        check_robot(task, &robot_plugin, spec_robot.as_ref())?;
+        let robot_info = spec_robot.info();
+        let performer = match embodiment {
+            Embodiment::Robot => None,
+            Embodiment::Human => {
+                let description = spec_robot.description();
+                let start = RobotModel::from_description(&description)
+                    .and_then(|m| m.tcp_pose(&description.home.arm))
+                    .map_err(|e| task.error_at("robot.plugin", e.to_string()))?;
+                Some(human_spec(task, &start, description.home.gripper_width))
+            }
+        };
+        let spec = performer.as_ref().unwrap_or(task);
         let sim = SimSpec::from_task(spec)?;
         let env = SimEnvironment::from_sim_spec(spec, &sim)?;
-        let robot_plugin = spec.plugin_name(&spec.robot.plugin);
-        // An instance of the robot plugin for its action space (the expert's TCP targets become
-        // actions through it) and to check, with errors at `robot.plugin`, what the simulator
-        // needs of a robot before the runtime creates the one it commands.
-        let actions = registry
-            .create::<kind::RobotKind>(&robot_plugin, &spec.robot.params)
-            .map_err(|e| spec.error_at("robot.plugin", e.to_string()))?;
-        check_robot(spec, &robot_plugin, actions.as_ref())?;
-        let robot_info = actions.info();
+        // An instance of the performing robot plugin for its action space (the expert's TCP
+        // targets become actions through it), checked for what the simulator needs of a robot
+        // before the runtime creates the one it commands.
+        let actions = match embodiment {
+            Embodiment::Robot => spec_robot,
+            Embodiment::Human => {
+                let hand = registry
+                    .create::<kind::RobotKind>(HUMAN_HAND_PLUGIN, &spec.robot.params)
+                    .map_err(|e| {
+                        task.error_at(
+                            "robot.plugin",
+                            format!(
+                                "the human embodiment needs the `{HUMAN_HAND_PLUGIN}` robot \
+                                 plugin (crate skil-robot-human) to start where `{robot_plugin}` \
+                                 starts: {e}"
+                            ),
+                        )
+                    })?;
+                check_robot(spec, HUMAN_HAND_PLUGIN, hand.as_ref())?;
+                hand
+            }
+        };
         let scene = SimHandle::new(env);
         let dt = 1.0 / spec.task.control_hz;
         let mut expert = None;
@@ -83,8 +131,11 @@ impl SimRun {
                 .filter(|e| !e.phase.is_empty())
                 .map(|e| {
                     let noise = e.noise.map_or(0.0, |n| n.position);
-                    let p = ExpertPolicy::new(Expert::new(e, dt), scene.clone(), actions)
+                    let mut p = ExpertPolicy::new(Expert::new(e, dt), scene.clone(), actions)
                         .with_noise(noise, spec.task.seed);
+                    if embodiment == Embodiment::Human {
+                        p = p.with_human_style(spec.task.seed);
+                    }
                     expert = Some(p.progress());
                     Box::new(p) as Box<dyn Policy>
                 }),
@@ -103,6 +154,7 @@ impl SimRun {
             expert,
             robot_plugin,
             robot_info,
+            embodiment,
             dt,
             max_steps: spec.task.max_steps,
         })
@@ -133,7 +185,7 @@ impl SimRun {
         &self.scene
     }
 
-    /// The robot's names and dimensions.
+    /// The spec robot's names and dimensions (also for a human embodiment: the dataset's).
     pub fn robot_info(&self) -> &RobotInfo {
         &self.robot_info
     }
@@ -141,6 +193,11 @@ impl SimRun {
     /// The robot plugin's name in the spec.
     pub fn robot_plugin(&self) -> &str {
         &self.robot_plugin
+    }
+
+    /// Who performs the task.
+    pub fn embodiment(&self) -> Embodiment {
+        self.embodiment
     }
 
     /// Seconds per control tick.

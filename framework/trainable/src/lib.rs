@@ -85,6 +85,8 @@ pub struct TrainerSetup<'a> {
 pub struct TrainableEpisode {
     /// A stable label, `episode_00000`, …
     pub label: String,
+    /// Its index in the dataset (for reading its images).
+    pub index: usize,
     /// Frames T.
     pub frames: usize,
     /// Descriptors `[T, N, N + 3]`, when the policy reads them.
@@ -99,7 +101,8 @@ pub struct TrainableEpisode {
 pub struct TrainingData<'a> {
     /// The dataset folder (images, depth and camera models are read from here).
     pub dataset: &'a Dataset,
-    /// Every episode, in dataset order.
+    /// The episodes with states and actions, in dataset order (action-free videos of another
+    /// embodiment are left out).
     pub episodes: Vec<TrainableEpisode>,
 }
 

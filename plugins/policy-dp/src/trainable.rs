@@ -192,8 +192,8 @@ struct DpTrainer {
 impl PolicyTrainer for DpTrainer {
     fn train(&mut self, data: TrainingData<'_>, run: TrainRun<'_>) -> anyhow::Result<TrainSummary> {
         let mut episodes = Vec::with_capacity(data.episodes.len());
-        // `data.episodes[i]` is the dataset's episode i.
-        for (i, e) in data.episodes.into_iter().enumerate() {
+        for e in data.episodes {
+            let i = e.index;
             let raw = data.dataset.load_episode(i)?;
             let episode = match self.config.observation {
                 Observation::Image => {

@@ -4,6 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use skil_pipeline::{CollectOptions, Pipeline};
+use skil_sim::Embodiment;
 
 use super::sim_args::SplitArg;
 
@@ -32,12 +33,38 @@ pub struct Args {
     #[arg(long)]
     keep_failures: bool,
     /// Replace the dataset in a non-empty folder.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "append")]
     overwrite: bool,
+    /// Add the episodes after those of the dataset in the folder (same task, spec, robot and
+    /// camera): human videos after robot demonstrations.
+    #[arg(long)]
+    append: bool,
+    /// Who performs the task: the spec's robot, or a human hand (videos without robot state or
+    /// actions, SKIL-H's human demonstrations).
+    #[arg(long, value_enum, default_value_t = EmbodimentArg::Robot)]
+    embodiment: EmbodimentArg,
     #[command(flatten)]
     pub overrides: super::spec_args::SpecOverrides,
     #[command(flatten)]
     pub rerun: super::rerun_args::RerunArgs,
+}
+
+/// `--embodiment`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EmbodimentArg {
+    /// The spec's robot.
+    Robot,
+    /// A human hand in place of the robot.
+    Human,
+}
+
+impl From<EmbodimentArg> for Embodiment {
+    fn from(e: EmbodimentArg) -> Self {
+        match e {
+            EmbodimentArg::Robot => Embodiment::Robot,
+            EmbodimentArg::Human => Embodiment::Human,
+        }
+    }
 }
 
 /// Runs `skil collect` (the pipeline's reporter prints the summary).
@@ -53,6 +80,8 @@ pub fn run(args: &Args, pipeline: &Pipeline) -> anyhow::Result<ExitCode> {
             out: args.out.clone(),
             keep_failures: args.keep_failures,
             overwrite: args.overwrite,
+            append: args.append,
+            embodiment: args.embodiment.into(),
         },
     )?;
     Ok(ExitCode::SUCCESS)

@@ -258,9 +258,15 @@ fn summary(dataset: &Dataset, list: bool, out: &mut String) -> anyhow::Result<()
     let (s, a) = (meta.dims.state, meta.dims.action);
     let seg = meta.episodes.iter().filter(|e| e.has_segmentation).count();
     let acted = meta.episodes.iter().filter(|e| e.has_actions).count();
+    let stated = meta.episodes.iter().filter(|e| e.has_state).count();
+    let state_in = if stated == meta.episodes.len() {
+        String::new()
+    } else {
+        format!(" in {stated} episode(s)")
+    };
     outln!(
         out,
-        "features  rgb [T, {h}, {w}, 3] u8 · depth [T, {h}, {w}] f32 (m) · state [T, {s}] f32"
+        "features  rgb [T, {h}, {w}, 3] u8 · depth [T, {h}, {w}] f32 (m) · state [T, {s}] f32{state_in}"
     );
     outln!(
         out,

@@ -35,7 +35,7 @@ pub struct Args {
     /// end), and `--resume` needs the same value.
     #[arg(long, value_name = "STEPS", value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     max_steps: Option<usize>,
-    /// Train on the first N episodes of the dataset only (default: all), e.g. the 10- and
+    /// Train on the first N episodes with actions only (default: all; action-free videos of another embodiment are always left out), e.g. the 10- and
     /// 20-demonstration points of a study on one dataset of 30.
     #[arg(long, value_name = "N", value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     demos: Option<usize>,

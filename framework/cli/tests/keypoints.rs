@@ -614,6 +614,97 @@ fn track_follows_the_first_frames_keypoints_through_an_expert_episode() {
     let meta: serde_json::Value = serde_json::from_str(file.metadata("skil").unwrap()).unwrap();
     assert_eq!(meta["tracker"], "lucas-kanade", "{meta}");
 
+    // A human video appended to the dataset is labelled like a demonstration; a trainer reads
+    // the labels back only while they match the reference and the episodes.
+    let reference = meta["reference"].as_str().unwrap().to_string();
+    for args in [
+        &[
+            "collect",
+            CUP,
+            "--embodiment",
+            "human",
+            "--episodes",
+            "1",
+            "--seed",
+            "50",
+            "--append",
+            "--out",
+            d,
+        ][..],
+        &["track", CUP, "--dataset", d, "--tracker", "ground-truth"],
+    ] {
+        let out = skil(args);
+        assert!(out.status.success(), "{}", text(&out));
+    }
+    // SKIL itself learns from demonstrations only: it skips the video and says so.
+    let policy = tmp.path().join("policy");
+    let out = skil(&[
+        "train",
+        CUP,
+        "--dataset",
+        d,
+        "--out",
+        policy.to_str().unwrap(),
+        "--max-steps",
+        "1",
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(
+        text(&out).contains("skipping 1 of 2 episodes that have no robot state or actions"),
+        "{}",
+        text(&out)
+    );
+    let dataset = Dataset::open(&data).unwrap();
+    let labels =
+        skil_pipeline::read_tracks(&dataset, &data, "ground-truth", &reference, 2).unwrap();
+    let human = &labels.episodes[1];
+    assert_eq!(human.frames, dataset.meta().episodes[1].frames);
+    // The cup travels with the hand: its keypoints end elsewhere than they start.
+    let moved = (0..human.points)
+        .filter(|&n| (human.position(human.frames - 1, n) - human.position(0, n)).norm() > 0.05)
+        .count();
+    assert!(
+        moved * 2 > human.points,
+        "{moved} of {} keypoints moved",
+        human.points
+    );
+    let err = |r: anyhow::Result<skil_pipeline::TrackLabels>| format!("{:#}", r.unwrap_err());
+    let e = err(skil_pipeline::read_tracks(
+        &dataset,
+        &data,
+        "ground-truth",
+        "other",
+        2,
+    ));
+    assert!(
+        e.contains("another reference") && e.contains("skil track"),
+        "{e}"
+    );
+    let e = err(skil_pipeline::read_tracks(
+        &dataset,
+        &data,
+        "lucas-kanade",
+        &reference,
+        2,
+    ));
+    assert!(e.contains("covers 1 episodes, 2 are needed"), "{e}");
+    let meta_path = data.join("meta.json");
+    let changed = std::fs::read_to_string(&meta_path)
+        .unwrap()
+        .replace(&dataset.meta().episodes[1].sha256, &"0".repeat(64));
+    std::fs::write(&meta_path, changed).unwrap();
+    let e = err(skil_pipeline::read_tracks(
+        &Dataset::open(&data).unwrap(),
+        &data,
+        "ground-truth",
+        &reference,
+        2,
+    ));
+    assert!(
+        e.contains("episode 1 (episode_00001.safetensors) changed"),
+        "{e}"
+    );
+
     // A tracker that is not registered is named with the ones that are.
     let out = skil(&["track", CUP, "--dataset", d, "--tracker", "cotracker"]);
     assert!(!out.status.success());

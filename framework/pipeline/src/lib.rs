@@ -48,6 +48,7 @@ pub mod spec;
 pub mod sweep;
 mod sweep_plot;
 pub mod track;
+pub mod track_file;
 pub mod train;
 /// The trainable-policy interface (the `skil-trainable` crate, which a policy plugin depends on
 /// without depending on the pipeline).
@@ -74,6 +75,7 @@ pub use skil_sim::Embodiment;
 pub use spec::load_spec;
 pub use sweep::{SweepAxis, SweepOptions, SweepPoint, SweepReport, sweep};
 pub use track::{TrackAccuracy, TrackOptions, TrackReport, track};
+pub use track_file::{EpisodeTracks, TrackLabels, read_tracks};
 pub use train::{TrainOptions, TrainReport, train};
 pub use trainable::{
     DatasetNeeds, InferenceVariant, PolicyTrainer, TrainProgress, TrainRun, TrainSummary,

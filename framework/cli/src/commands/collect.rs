@@ -4,9 +4,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use skil_pipeline::{CollectOptions, Pipeline};
-use skil_sim::Embodiment;
 
-use super::sim_args::SplitArg;
+use super::sim_args::{EmbodimentArg, SplitArg};
 
 /// Arguments of `skil collect`.
 #[derive(clap::Args, Debug)]
@@ -47,24 +46,6 @@ pub struct Args {
     pub overrides: super::spec_args::SpecOverrides,
     #[command(flatten)]
     pub rerun: super::rerun_args::RerunArgs,
-}
-
-/// `--embodiment`.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum EmbodimentArg {
-    /// The spec's robot.
-    Robot,
-    /// A human hand in place of the robot.
-    Human,
-}
-
-impl From<EmbodimentArg> for Embodiment {
-    fn from(e: EmbodimentArg) -> Self {
-        match e {
-            EmbodimentArg::Robot => Embodiment::Robot,
-            EmbodimentArg::Human => Embodiment::Human,
-        }
-    }
 }
 
 /// Runs `skil collect` (the pipeline's reporter prints the summary).

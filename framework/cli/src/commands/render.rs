@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use super::sim_args::SplitArg;
+use super::sim_args::{EmbodimentArg, SplitArg};
 use anyhow::Context;
 use skil_core::plugin::EpisodeSetup;
 use skil_core::types::RgbImage;
@@ -31,6 +31,9 @@ pub struct Args {
     /// Also write `episode.gif`: the expert's episode from this seed.
     #[arg(long)]
     episode: bool,
+    /// Who performs the task: the spec's robot, or a human hand (as `skil collect`).
+    #[arg(long, value_enum, default_value_t = EmbodimentArg::Robot)]
+    embodiment: EmbodimentArg,
     /// Output folder.
     #[arg(long, value_name = "DIR", default_value = "render")]
     out: PathBuf,
@@ -42,7 +45,8 @@ pub struct Args {
 pub fn run(args: &Args, pipeline: &Pipeline) -> anyhow::Result<ExitCode> {
     let registry = pipeline.registry();
     let spec = load_spec(pipeline, &args.spec)?;
-    let mut task = SimRun::from_spec(&spec, registry).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut task = SimRun::for_embodiment(&spec, registry, args.embodiment.into())
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
     let setup = EpisodeSetup {
         seed: args.seed,
         split: args.split.into(),

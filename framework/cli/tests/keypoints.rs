@@ -689,9 +689,8 @@ fn track_follows_the_first_frames_keypoints_through_an_expert_episode() {
     ));
     assert!(e.contains("covers 1 episodes, 2 are needed"), "{e}");
     let meta_path = data.join("meta.json");
-    let changed = std::fs::read_to_string(&meta_path)
-        .unwrap()
-        .replace(&dataset.meta().episodes[1].sha256, &"0".repeat(64));
+    let original = std::fs::read_to_string(&meta_path).unwrap();
+    let changed = original.replace(&dataset.meta().episodes[1].sha256, &"0".repeat(64));
     std::fs::write(&meta_path, changed).unwrap();
     let e = err(skil_pipeline::read_tracks(
         &Dataset::open(&data).unwrap(),
@@ -704,6 +703,7 @@ fn track_follows_the_first_frames_keypoints_through_an_expert_episode() {
         e.contains("episode 1 (episode_00001.safetensors) changed"),
         "{e}"
     );
+    std::fs::write(&meta_path, original).unwrap();
 
     // A tracker that is not registered is named with the ones that are.
     let out = skil(&["track", CUP, "--dataset", d, "--tracker", "cotracker"]);

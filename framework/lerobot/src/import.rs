@@ -757,7 +757,7 @@ fn push_row(
 /// padding an export adds to episodes of an embodiment with fewer links than the widest.
 fn without_padding(k: usize, rows: Vec<f32>) -> (usize, Vec<f32>) {
     let row = k * POSE_VALUES;
-    if row == 0 || rows.len() % row != 0 {
+    if row == 0 || !rows.len().is_multiple_of(row) {
         return (k, rows);
     }
     let used = (0..k)

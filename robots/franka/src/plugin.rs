@@ -1,13 +1,16 @@
 //! The `franka` action space: absolute or delta TCP poses mapped to joint targets through IK.
 
-use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use skil_core::plugin::{
     ParamDoc, ParamReader, PluginError, PluginResult, Registry, Robot, RobotInfo, kind,
 };
 use skil_core::types::{
     Command, GripperCommand, RobotDescription, RobotHome, RobotState, TcpTarget,
 };
-use skil_hal::{LIMIT_SLACK, backend_param, common_param_docs, joint_vector_param, positive_param};
+use skil_hal::{
+    LIMIT_SLACK, POSE_ACTION_DIM, backend_param, common_param_docs, joint_vector_param,
+    pose_action, positive_param, read_pose_action,
+};
 use skil_kinematics::{IkOptions, RobotModel};
 
 use super::{HOME, MAX_WIDTH, NAME, URDF, URDF_PATH};
@@ -203,7 +206,7 @@ impl Franka {
 
     fn action_dim(&self) -> usize {
         match self.config.mode {
-            ActionMode::Absolute => 8,
+            ActionMode::Absolute => POSE_ACTION_DIM,
             ActionMode::Delta => 7,
         }
     }
@@ -217,22 +220,8 @@ impl Franka {
         let a: Vec<f64> = action.iter().map(|x| f64::from(*x)).collect();
         match self.config.mode {
             ActionMode::Absolute => {
-                check_action(action, 8, "[x, y, z, qx, qy, qz, qw, width]", None)?;
-                let q = Quaternion::new(a[6], a[3], a[4], a[5]);
-                if q.norm() < 1e-6 {
-                    return Err(fail("action quaternion (action[3..7]) is zero"));
-                }
-                if a[7] < -LIMIT_SLACK || a[7] > MAX_WIDTH + LIMIT_SLACK {
-                    return Err(fail(format!(
-                        "action[7] = gripper width {} m is outside [0, {MAX_WIDTH}]",
-                        a[7]
-                    )));
-                }
-                let pose = Isometry3::from_parts(
-                    Translation3::new(a[0], a[1], a[2]),
-                    UnitQuaternion::from_quaternion(q),
-                );
-                Ok((pose, GripperCommand::Width(a[7].clamp(0.0, MAX_WIDTH))))
+                let (pose, width) = read_pose_action(NAME, action, MAX_WIDTH)?;
+                Ok((pose, GripperCommand::Width(width)))
             }
             ActionMode::Delta => {
                 check_action(
@@ -311,14 +300,7 @@ impl Robot for Franka {
         let grip = target.grip.clamp(0.0, 1.0);
         let p = target.pose.translation.vector;
         match self.config.mode {
-            ActionMode::Absolute => {
-                let q = target.pose.rotation.coords; // [i, j, k, w]
-                let width = (1.0 - grip) * MAX_WIDTH;
-                Ok([p.x, p.y, p.z, q[0], q[1], q[2], q[3], width]
-                    .iter()
-                    .map(|x| *x as f32)
-                    .collect())
-            }
+            ActionMode::Absolute => Ok(pose_action(target, MAX_WIDTH)),
             ActionMode::Delta => {
                 let dp = (p - state.ee_pose.translation.vector) / self.config.delta_translation;
                 let dr = (target.pose.rotation * state.ee_pose.rotation.inverse()).scaled_axis()

@@ -10,7 +10,10 @@ use skil_core::plugin::{
 use skil_core::types::{
     Command, GripperCommand, RobotDescription, RobotHome, RobotState, TcpTarget,
 };
-use skil_hal::{LIMIT_SLACK, backend_param, common_param_docs, joint_vector_param, positive_param};
+use skil_hal::{
+    POSE_ACTION_DIM, backend_param, common_param_docs, joint_vector_param, pose_action,
+    positive_param, read_pose_action,
+};
 use skil_kinematics::RobotModel;
 
 use super::{HOME, MAX_WIDTH, NAME, URDF, URDF_PATH};
@@ -180,7 +183,7 @@ impl Robot for HumanHand {
             name: NAME.into(),
             // Pinch point position (3) + quaternion (4) + opening (1).
             state_dim: 8,
-            action_dim: 8,
+            action_dim: POSE_ACTION_DIM,
         }
     }
 
@@ -206,56 +209,18 @@ impl Robot for HumanHand {
                 state.joint_positions.len()
             )));
         }
-        if action.len() != 8 {
-            return Err(fail(format!(
-                "action has {} values, expected 8 ([x, y, z, qx, qy, qz, qw, width])",
-                action.len()
-            )));
-        }
-        if let Some((i, a)) = action.iter().enumerate().find(|(_, a)| !a.is_finite()) {
-            return Err(fail(format!("action[{i}] is {a}")));
-        }
-        let a: Vec<f64> = action.iter().map(|x| f64::from(*x)).collect();
-        let q = Quaternion::new(a[6], a[3], a[4], a[5]);
-        if q.norm() < 1e-6 {
-            return Err(fail("action quaternion (action[3..7]) is zero"));
-        }
-        if a[7] < -LIMIT_SLACK || a[7] > MAX_WIDTH + LIMIT_SLACK {
-            return Err(fail(format!(
-                "action[7] = pinch width {} m is outside [0, {MAX_WIDTH}]",
-                a[7]
-            )));
-        }
-        let target = Isometry3::from_parts(
-            Translation3::new(a[0], a[1], a[2]),
-            UnitQuaternion::from_quaternion(q),
-        );
+        let (target, width) = read_pose_action(NAME, action, MAX_WIDTH)?;
         Ok(Command {
             joint_targets: joints_for(&target, state.joint_positions[3]).to_vec(),
             hand_targets: Vec::new(),
             ee_target: Some(target),
-            gripper: Some(GripperCommand::Width(a[7].clamp(0.0, MAX_WIDTH))),
+            gripper: Some(GripperCommand::Width(width)),
         })
     }
 
     /// The target pose and `width = (1 − grip) × 0.09 m`.
     fn action_towards(&self, _state: &RobotState, target: &TcpTarget) -> PluginResult<Vec<f32>> {
-        let grip = target.grip.clamp(0.0, 1.0);
-        let p = target.pose.translation.vector;
-        let q = target.pose.rotation.coords; // [i, j, k, w]
-        Ok([
-            p.x,
-            p.y,
-            p.z,
-            q[0],
-            q[1],
-            q[2],
-            q[3],
-            (1.0 - grip) * MAX_WIDTH,
-        ]
-        .iter()
-        .map(|x| *x as f32)
-        .collect())
+        Ok(pose_action(target, MAX_WIDTH))
     }
 }
 

@@ -110,7 +110,7 @@ fn bad_actions_and_params_are_errors_that_name_them() {
     assert!(err(&a, &mut h).contains("action[2] is NaN"));
     let mut a = pose_action(&s.ee_pose, 0.05);
     a[7] = 0.2;
-    assert!(err(&a, &mut h).contains("pinch width"));
+    assert!(err(&a, &mut h).contains("gripper width"));
     let registry = Registry::new();
     register(&registry).unwrap();
     let params: toml::Table = toml::from_str("home = [0, 0, 2.5, 0, 0, 0]").unwrap();

@@ -133,6 +133,46 @@ fn export_then_import_is_bit_exact() {
     assert_eq!(names.len(), 3, "{names:?}");
 }
 
+/// A simulated human video: no state, no actions, and poses of fewer segments (the hand's
+/// links) than the robot's demonstration, which the export pads and the import trims again.
+#[test]
+fn a_human_video_without_state_and_with_fewer_segments_comes_back_bit_exact() {
+    let tmp = tempfile::tempdir().unwrap();
+    let src = tmp.path().join("skil");
+    let mut noise = Noise(11);
+    let mut w = DatasetWriter::create(&src, header(), false).unwrap();
+    w.write_episode(
+        &episode(&mut noise, 4, true, true, true),
+        EpisodeInfo::demo("franka"),
+    )
+    .unwrap();
+    let n = (W * H) as usize;
+    let mut video = EpisodeData::new(W, H, 0, None, true);
+    for _ in 0..3 {
+        let rgb: Vec<u8> = (0..3 * n).map(|_| noise.next() as u8).collect();
+        let depth: Vec<f32> = (0..n).map(|_| 0.3 + noise.f32()).collect();
+        let ids: Vec<u16> = (0..n).map(|_| (noise.next() % 2) as u16).collect();
+        video
+            .push_raw(&rgb, &depth, Some(&ids[..]), &[], None)
+            .unwrap();
+    }
+    let rows: Vec<f32> = (0..3 * 7).map(|_| noise.f32()).collect();
+    video.set_segment_poses(1, rows).unwrap();
+    w.write_episode(&video, EpisodeInfo::demo("human")).unwrap();
+    let data = Dataset::open(&src).unwrap();
+    assert_eq!(data.meta().features["segment_pose"].shape, [2, 7]);
+    let lerobot = tmp.path().join("lerobot");
+    export(&data, &lerobot, &ExportOptions::default()).unwrap();
+    let back = tmp.path().join("back");
+    import(&lerobot, &back, &ImportOptions::default()).unwrap();
+    files_equal(&src, &back, META_FILE);
+    for i in 0..data.len() {
+        files_equal(&src, &back, &episode_file_name(i));
+    }
+    let video = Dataset::open(&back).unwrap().load_episode(1).unwrap();
+    assert_eq!((video.state_dim(), video.segment_count()), (0, Some(1)));
+}
+
 #[test]
 fn large_exports_split_into_data_files_and_still_come_back() {
     let tmp = tempfile::tempdir().unwrap();

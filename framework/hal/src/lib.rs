@@ -13,7 +13,9 @@ mod params;
 mod pose_action;
 
 pub use backend::KinematicBackend;
-pub use params::{backend_param, common_param_docs, joint_vector_param, positive_param};
+pub use params::{
+    backend_param, check_home, common_param_docs, joint_vector_param, positive_param,
+};
 pub use pose_action::{POSE_ACTION_DIM, POSE_ACTION_LAYOUT, pose_action, read_pose_action};
 
 use skil_core::plugin::{JointBackend, Lifecycle, PluginError, PluginResult, Robot, RobotInfo};

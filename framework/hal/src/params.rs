@@ -1,7 +1,7 @@
 //! Parameter readers the robot plugins share: positive numbers, joint vectors within limits,
 //! and the `control_period` / `backend` keys every robot accepts.
 
-use skil_core::plugin::{ParamDoc, ParamReader, PluginResult};
+use skil_core::plugin::{ParamDoc, ParamReader, PluginError, PluginResult};
 use skil_kinematics::JointLimits;
 
 /// Reads float parameter `key` (default `default`), which must be finite and > 0.
@@ -16,6 +16,20 @@ pub fn positive_param<'a>(
     } else {
         Err(p.invalid(key, format!("must be a number > 0, got {x}")))
     }
+}
+
+/// Checks an arm home configuration built in code (not read from `[robot.params]`) against
+/// `limits`; the error names the element as `robot.params.home[i]`, where a user would set it.
+pub fn check_home(home: &[f64], limits: &[JointLimits]) -> PluginResult<()> {
+    for (i, (q, l)) in home.iter().zip(limits).enumerate() {
+        if !l.contains(*q) {
+            return Err(PluginError::Param {
+                key: format!("robot.params.home[{i}]"),
+                message: format!("{q} is outside the joint limits [{}, {}]", l.lower, l.upper),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// Reads joint-vector parameter `key`: one value per entry of `limits`, each within its limits

@@ -8,7 +8,7 @@ use skil_core::types::{
     Command, GripperCommand, RobotDescription, RobotHome, RobotState, TcpTarget,
 };
 use skil_hal::{
-    LIMIT_SLACK, POSE_ACTION_DIM, backend_param, common_param_docs, joint_vector_param,
+    LIMIT_SLACK, POSE_ACTION_DIM, backend_param, check_home, common_param_docs, joint_vector_param,
     pose_action, positive_param, read_pose_action,
 };
 use skil_kinematics::{IkOptions, RobotModel};
@@ -184,14 +184,7 @@ impl Franka {
 
     /// A Panda of `model` (its URDF, already loaded) with `config`.
     pub fn with_model(model: RobotModel, config: FrankaConfig) -> PluginResult<Self> {
-        for (i, (q, l)) in config.home.iter().zip(model.arm_limits()).enumerate() {
-            if !l.contains(*q) {
-                return Err(PluginError::Param {
-                    key: format!("robot.params.home[{i}]"),
-                    message: format!("{q} is outside the joint limits [{}, {}]", l.lower, l.upper),
-                });
-            }
-        }
+        check_home(&config.home, &model.arm_limits())?;
         Ok(Self {
             model,
             config,

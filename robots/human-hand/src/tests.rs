@@ -111,6 +111,18 @@ fn bad_actions_and_params_are_errors_that_name_them() {
     let mut a = pose_action(&s.ee_pose, 0.05);
     a[7] = 0.2;
     assert!(err(&a, &mut h).contains("gripper width"));
+    // A home built in code is checked as one read from the spec.
+    let e = HumanHand::new(HumanHandConfig {
+        home: [0.3, 0.0, 3.0, 0.0, 0.0, 0.0],
+        ..HumanHandConfig::default()
+    })
+    .err()
+    .unwrap()
+    .to_string();
+    assert!(
+        e.contains("robot.params.home[2]") && e.contains("joint limits"),
+        "{e}"
+    );
     let registry = Registry::new();
     register(&registry).unwrap();
     let params: toml::Table = toml::from_str("home = [0, 0, 2.5, 0, 0, 0]").unwrap();

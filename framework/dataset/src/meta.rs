@@ -180,6 +180,14 @@ pub struct EpisodeMeta {
     pub success: Option<bool>,
 }
 
+impl EpisodeMeta {
+    /// Whether the episode is a demonstration a policy can learn actions from: it has the robot
+    /// state and the actions (a video of another embodiment has neither).
+    pub fn is_demonstration(&self) -> bool {
+        self.has_actions && self.has_state
+    }
+}
+
 /// What every episode of a dataset shares.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DatasetHeader {

@@ -220,10 +220,7 @@ pub fn replay(pipeline: &Pipeline, args: &ReplayOptions) -> anyhow::Result<Repla
     let step = dt(&spec);
     // Demonstrations only: a video of another embodiment has no actions to compare with.
     let demonstrations: Vec<usize> = (0..data.len())
-        .filter(|&i| {
-            let e = &data.meta().episodes[i];
-            e.has_actions && e.has_state
-        })
+        .filter(|&i| data.meta().episodes[i].is_demonstration())
         .collect();
     let count = args
         .episodes

@@ -162,10 +162,7 @@ fn train_from_dataset(
     // A policy learns actions from the episodes that have them; videos of another embodiment
     // (human demonstrations, no state or actions) are left out.
     let acted: Vec<usize> = (0..data.len())
-        .filter(|&i| {
-            let e = &data.meta().episodes[i];
-            e.has_actions && e.has_state
-        })
+        .filter(|&i| data.meta().episodes[i].is_demonstration())
         .collect();
     let videos = data.len() - acted.len();
     if videos > 0 {
@@ -296,7 +293,7 @@ fn embodiments_without_actions(data: &Dataset) -> String {
         .meta()
         .episodes
         .iter()
-        .filter(|e| !(e.has_actions && e.has_state))
+        .filter(|e| !e.is_demonstration())
         .map(|e| e.embodiment.as_str())
         .collect();
     names.sort_unstable();

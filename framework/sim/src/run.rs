@@ -6,12 +6,11 @@
 
 use std::sync::MutexGuard;
 
-use skil_core::plugin::{EpisodeSetup, Policy, Registry, Robot, RobotInfo, kind};
+use skil_core::plugin::{EpisodeSetup, Policy, Registry, RobotInfo, kind};
 use skil_core::spec::{SpecErrors, TaskSpec};
-use skil_core::types::CameraFrame;
-use skil_runtime::{Runtime, RuntimeError, Supplied};
-
+use skil_core::types::{CameraFrame, RobotDescription};
 use skil_kinematics::RobotModel;
+use skil_runtime::{Runtime, RuntimeError, Supplied};
 
 use crate::embodiment::{Embodiment, HUMAN_HAND_PLUGIN, human_spec};
 use crate::env::SimEnvironment;
@@ -83,14 +82,14 @@ impl SimRun {
         let spec_robot = registry
             .create::<kind::RobotKind>(&robot_plugin, &task.robot.params)
             .map_err(|e| task.error_at("robot.plugin", e.to_string()))?;
-        check_robot(task, &robot_plugin, spec_robot.as_ref())?;
+        let description = spec_robot.description();
+        let model = check_robot(task, &robot_plugin, &description)?;
         let robot_info = spec_robot.info();
         let performer = match embodiment {
             Embodiment::Robot => None,
             Embodiment::Human => {
-                let description = spec_robot.description();
-                let start = RobotModel::from_description(&description)
-                    .and_then(|m| m.tcp_pose(&description.home.arm))
+                let start = model
+                    .tcp_pose(&description.home.arm)
                     .map_err(|e| task.error_at("robot.plugin", e.to_string()))?;
                 Some(human_spec(task, &start, description.home.gripper_width))
             }
@@ -116,7 +115,7 @@ impl SimRun {
                             ),
                         )
                     })?;
-                check_robot(spec, HUMAN_HAND_PLUGIN, hand.as_ref())?;
+                check_robot(spec, HUMAN_HAND_PLUGIN, &hand.description())?;
                 hand
             }
         };
@@ -234,9 +233,13 @@ impl SimRun {
 
 /// What the simulator needs of a robot plugin: a description whose URDF builds a kinematic
 /// model (the simulated links and the guard) with a home configuration.
-fn check_robot(spec: &TaskSpec, name: &str, robot: &dyn Robot) -> Result<(), SpecErrors> {
-    crate::robot::described_robot(&robot.description())
-        .map(|_| ())
+fn check_robot(
+    spec: &TaskSpec,
+    name: &str,
+    description: &RobotDescription,
+) -> Result<RobotModel, SpecErrors> {
+    crate::robot::described_robot(description)
+        .map(|(model, _)| model)
         .map_err(|e| {
             spec.error_at("robot.plugin", format!("`{name}` cannot be simulated: {e}"))
                 .into()

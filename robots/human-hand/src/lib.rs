@@ -30,9 +30,6 @@ pub const URDF_PATH: &str = "robots/human-hand/urdf/human_hand.urdf";
 /// The registered plugin name.
 pub const NAME: &str = "human-hand";
 
-/// The embodiment a dataset records for this hand's episodes.
-pub const EMBODIMENT: &str = "human";
-
 /// Widest pinch, metres (thumb and index finger 0–0.045 m each).
 pub const MAX_WIDTH: f64 = 0.09;
 

@@ -162,6 +162,8 @@ fn the_regressor_returns_the_chunk_of_the_nearest_demonstrated_states() {
             descriptors: None,
             states,
             actions,
+            tracks: None,
+            embodiment: "robot".into(),
         }
     };
     let episodes = [

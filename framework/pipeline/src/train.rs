@@ -13,6 +13,7 @@ use crate::Pipeline;
 use crate::describe::descriptors;
 use crate::report::{ProgressEvent, Stage, StageReport};
 use crate::spec::{extractor, load_reference, load_spec, reference_path};
+use crate::track_file::read_tracks;
 use crate::trainable::{
     DatasetNeeds, TrainProgress, TrainRun, TrainSummary, TrainableEpisode, TrainablePolicy,
     TrainerSetup, TrainingData,
@@ -40,6 +41,9 @@ pub struct TrainOptions {
     /// Train on the first this many episodes of the dataset only (default: all of them), so
     /// runs with 10, 20 and 30 demonstrations can share one dataset of 30.
     pub demos: Option<usize>,
+    /// The tracker whose trajectory labels a policy that reads them trains on (default: the
+    /// spec's `[tracker] plugin`).
+    pub tracker: Option<String>,
 }
 
 impl TrainOptions {
@@ -54,6 +58,7 @@ impl TrainOptions {
             overwrite: false,
             max_steps: None,
             demos: None,
+            tracker: None,
         }
     }
 
@@ -127,17 +132,7 @@ pub fn train(pipeline: &Pipeline, args: &TrainOptions) -> anyhow::Result<TrainRe
             ),
         )?;
     }
-    let report = train_from_dataset(
-        pipeline,
-        &spec,
-        trainable,
-        &args.dataset,
-        args.reference.as_deref(),
-        &out,
-        args.resume,
-        args.max_steps,
-        args.demos,
-    )?;
+    let report = train_from_dataset(pipeline, &spec, trainable, args, &out)?;
     pipeline.reporter().stage_done(StageReport::Train(&report));
     Ok(report)
 }
@@ -146,55 +141,62 @@ pub fn train(pipeline: &Pipeline, args: &TrainOptions) -> anyhow::Result<TrainRe
 /// `out`. Without `resume`, the files of an earlier run in `out` are replaced: they are removed
 /// once the descriptors are ready, just before training starts, so that a run killed early
 /// never leaves them beside its own ([`train()`] refuses them first unless `overwrite`).
-#[allow(clippy::too_many_arguments)]
 fn train_from_dataset(
     pipeline: &Pipeline,
     spec: &TaskSpec,
     trainable: &dyn TrainablePolicy,
-    dataset: &Path,
-    reference: Option<&Path>,
+    args: &TrainOptions,
     out: &Path,
-    resume: bool,
-    max_steps: Option<usize>,
-    demos: Option<usize>,
 ) -> anyhow::Result<TrainReport> {
+    let (dataset, resume) = (args.dataset.as_path(), args.resume);
     let data = Dataset::open(dataset)?;
+    let needs = trainable.needs();
     // A policy learns actions from the episodes that have them; videos of another embodiment
-    // (human demonstrations, no state or actions) are left out.
-    let acted: Vec<usize> = (0..data.len())
-        .filter(|&i| data.meta().episodes[i].is_demonstration())
-        .collect();
-    let videos = data.len() - acted.len();
-    if videos > 0 {
+    // (human demonstrations, no state or actions) go only to a policy that learns from
+    // trajectory labels.
+    let reads_videos = needs.contains(DatasetNeeds::TRACKS);
+    let (acted, videos): (Vec<usize>, Vec<usize>) =
+        (0..data.len()).partition(|&i| data.meta().episodes[i].is_demonstration());
+    if !videos.is_empty() && !reads_videos {
         pipeline.reporter().note(&format!(
-            "{}: skipping {videos} of {} episodes that have no robot state or actions (videos \
+            "{}: skipping {} of {} episodes that have no robot state or actions (videos \
              of another embodiment: {})",
             dataset.display(),
+            videos.len(),
             data.len(),
             embodiments_without_actions(&data)
         ));
     }
-    let used = match demos {
-        None => acted.len(),
-        Some(n) if n >= 1 && n <= acted.len() => n,
-        Some(n) => anyhow::bail!(
-            "demos = {n}: the dataset {} has {len} episodes with actions (use 1 to {len})",
-            dataset.display(),
-            len = acted.len()
-        ),
+    let train_spec = spec.policy.as_ref().and_then(|p| p.train.as_ref());
+    let (key, requested) = match (args.demos, train_spec.and_then(|t| t.robot_demos)) {
+        (Some(n), _) => ("demos", Some(n)),
+        (None, n) => ("policy.train.robot_demos", n),
     };
-    if used == 0 {
+    let used = first_episodes(&acted, requested, key, "episodes with actions", dataset, 1)?;
+    if used.is_empty() {
         anyhow::bail!(
             "the dataset {} has no episodes with robot state and actions to train on",
             dataset.display()
         );
     }
-    let needs = trainable.needs();
+    let used_videos = if reads_videos {
+        first_episodes(
+            &videos,
+            train_spec.and_then(|t| t.human_demos),
+            "policy.train.human_demos",
+            "videos without actions",
+            dataset,
+            0,
+        )?
+    } else {
+        &[]
+    };
     let mut cache = None;
     let mut keypoints = None;
-    if needs.contains(DatasetNeeds::DESCRIPTORS) {
+    let mut fingerprint = None;
+    if needs.contains(DatasetNeeds::DESCRIPTORS) || reads_videos {
         let mut features = extractor(spec, pipeline.registry())?;
-        let ref_path = reference_path(spec, reference, Some(dataset));
+        let ref_path = reference_path(spec, args.reference.as_deref(), Some(dataset));
         let reference = load_reference(spec, &ref_path, features.as_ref()).with_context(|| {
             format!(
                 "no usable reference; build it with `skil reference {} --dataset {}`",
@@ -202,16 +204,38 @@ fn train_from_dataset(
                 dataset.display()
             )
         })?;
-        let (c, _) = descriptors(
-            spec,
-            &data,
-            features.as_mut(),
-            &reference,
-            pipeline.reporter(),
-        )?;
+        fingerprint = Some(reference.fingerprint());
         keypoints = Some(reference.count());
-        cache = Some(c);
+        if needs.contains(DatasetNeeds::DESCRIPTORS) {
+            let (c, _) = descriptors(
+                spec,
+                &data,
+                features.as_mut(),
+                &reference,
+                pipeline.reporter(),
+            )?;
+            cache = Some(c);
+        }
     }
+    let tracks = match fingerprint.filter(|_| reads_videos) {
+        None => None,
+        Some(fingerprint) => {
+            let tracker = args
+                .tracker
+                .clone()
+                .or_else(|| spec.tracker.as_ref().map(|t| t.plugin.clone()))
+                .with_context(|| {
+                    format!(
+                        "the `{}` policy trains on trajectory labels: name their tracker in the \
+                         spec's [tracker] plugin or with --tracker, and make them with `skil \
+                         track`",
+                        trainable.plugin()
+                    )
+                })?;
+            let last = used.iter().chain(used_videos).max().map_or(0, |i| i + 1);
+            Some(read_tracks(&data, dataset, &tracker, &fingerprint, last)?)
+        }
+    };
 
     let dims = data.meta().dims;
     let policy = spec
@@ -224,20 +248,32 @@ fn train_from_dataset(
         keypoints,
         state_dim: dims.state,
         action_dim: dims.action,
-        max_steps,
+        max_steps: args.max_steps,
     })?;
-    let mut episodes = Vec::with_capacity(used);
-    for &i in &acted[..used] {
-        let ep = data.load_episode(i)?;
-        episodes.push(TrainableEpisode {
+    let episode = |i: usize| -> anyhow::Result<TrainableEpisode> {
+        let meta = &data.meta().episodes[i];
+        let (states, actions) = if meta.is_demonstration() {
+            let ep = data.load_episode(i)?;
+            (ep.state().to_vec(), ep.action().to_vec())
+        } else {
+            (Vec::new(), Vec::new())
+        };
+        Ok(TrainableEpisode {
             label: format!("episode_{i:05}"),
             index: i,
-            frames: ep.frames(),
+            frames: meta.frames,
             descriptors: cache.as_ref().map(|c| c.episodes()[i].as_slice().to_vec()),
-            states: ep.state().to_vec(),
-            actions: ep.action().to_vec(),
-        });
-    }
+            states,
+            actions,
+            tracks: tracks.as_ref().map(|t| t.episodes[i].positions.clone()),
+            embodiment: meta.embodiment.clone(),
+        })
+    };
+    let episodes = used.iter().map(|&i| episode(i)).collect::<Result<_, _>>()?;
+    let videos = used_videos
+        .iter()
+        .map(|&i| episode(i))
+        .collect::<Result<_, _>>()?;
 
     let reporter = pipeline.reporter();
     let t0 = Instant::now();
@@ -270,6 +306,7 @@ fn train_from_dataset(
         TrainingData {
             dataset: &data,
             episodes,
+            videos,
         },
         TrainRun {
             out,
@@ -285,6 +322,27 @@ fn train_from_dataset(
         summary: summary?,
         seconds: t0.elapsed().as_secs_f64(),
     })
+}
+
+/// The first `requested` of `available` (all of them when `None`), failing at `key` when the
+/// dataset has fewer or fewer than `min` are asked for.
+fn first_episodes<'a>(
+    available: &'a [usize],
+    requested: Option<usize>,
+    key: &str,
+    what: &str,
+    dataset: &Path,
+    min: usize,
+) -> anyhow::Result<&'a [usize]> {
+    match requested {
+        None => Ok(available),
+        Some(n) if n >= min && n <= available.len() => Ok(&available[..n]),
+        Some(n) => anyhow::bail!(
+            "{key} = {n}: the dataset {} has {len} {what} (use {min} to {len})",
+            dataset.display(),
+            len = available.len()
+        ),
+    }
 }
 
 /// The embodiments of `data`'s episodes without actions, e.g. `human`.

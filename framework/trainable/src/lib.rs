@@ -43,6 +43,11 @@ impl DatasetNeeds {
     /// Point clouds (depth with the camera model): the trainer reads them from
     /// [`TrainingData::dataset`].
     pub const POINT_CLOUDS: Self = Self(1 << 3);
+    /// 3-D keypoint trajectories per frame ([`TrainableEpisode::tracks`], made by `skil track`
+    /// with the spec's `[tracker]` or `skil train --tracker`), for the demonstrations and for
+    /// the action-free videos of another embodiment, which such a policy also receives
+    /// ([`TrainingData::videos`]).
+    pub const TRACKS: Self = Self(1 << 4);
 
     /// Whether every part of `other` is in `self`.
     pub const fn contains(self, other: Self) -> bool {
@@ -91,10 +96,16 @@ pub struct TrainableEpisode {
     pub frames: usize,
     /// Descriptors `[T, N, N + 3]`, when the policy reads them.
     pub descriptors: Option<Vec<f32>>,
-    /// Robot states `[T, S]`.
+    /// Robot states `[T, S]` (empty for a video without them).
     pub states: Vec<f32>,
-    /// Actions `[T, A]`.
+    /// Actions `[T, A]` (empty for a video without them).
     pub actions: Vec<f32>,
+    /// Base-frame positions of the reference's N keypoints `[T, N, 3]` in metres, from the
+    /// dataset's trajectory labels, when the policy reads them; NaN where a point never had a
+    /// depth reading up to that frame.
+    pub tracks: Option<Vec<f32>>,
+    /// The embodiment that performed it (`robot`, `human`, …).
+    pub embodiment: String,
 }
 
 /// The dataset a trainer trains on.
@@ -104,6 +115,10 @@ pub struct TrainingData<'a> {
     /// The episodes with states and actions, in dataset order (action-free videos of another
     /// embodiment are left out).
     pub episodes: Vec<TrainableEpisode>,
+    /// The action-free videos of another embodiment, in dataset order, for a policy that reads
+    /// [`DatasetNeeds::TRACKS`] (empty for every other policy); their `states` and `actions`
+    /// are empty.
+    pub videos: Vec<TrainableEpisode>,
 }
 
 /// Progress after an optimiser step (or a fitting pass).

@@ -35,10 +35,16 @@ pub struct Args {
     /// end), and `--resume` needs the same value.
     #[arg(long, value_name = "STEPS", value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     max_steps: Option<usize>,
-    /// Train on the first N episodes with actions only (default: all; action-free videos of another embodiment are always left out), e.g. the 10- and
-    /// 20-demonstration points of a study on one dataset of 30.
+    /// Train on the first N episodes with actions only (default: `[policy.train] robot_demos`,
+    /// else all), e.g. the 10- and 20-demonstration points of a study on one dataset of 30.
+    /// Action-free videos of another embodiment go only to a policy that learns from them
+    /// (SKIL-H: the first `[policy.train] human_demos`).
     #[arg(long, value_name = "N", value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     demos: Option<usize>,
+    /// The tracker whose trajectory labels (`skil track`) a policy that reads them trains on
+    /// (default: the spec's `[tracker] plugin`).
+    #[arg(long, value_name = "NAME")]
+    tracker: Option<String>,
     #[command(flatten)]
     pub overrides: super::spec_args::SpecOverrides,
     #[command(flatten)]
@@ -58,6 +64,7 @@ pub fn run(args: &Args, pipeline: &Pipeline) -> anyhow::Result<ExitCode> {
             overwrite: args.overwrite,
             max_steps: args.max_steps,
             demos: args.demos,
+            tracker: args.tracker.clone(),
         },
     )?;
     Ok(ExitCode::SUCCESS)

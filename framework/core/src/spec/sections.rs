@@ -223,6 +223,15 @@ pub struct TrainSpec {
     /// Demonstrations to collect / use.
     #[serde(default = "defaults::demos")]
     pub demos: usize,
+    /// Robot demonstrations a policy that also learns from videos (SKIL-H) trains on: the
+    /// first this many of the dataset (default: all; `skil train --demos` overrides it).
+    #[serde(default)]
+    pub robot_demos: Option<usize>,
+    /// Action-free videos of another embodiment (human demonstrations) such a policy trains
+    /// on: the first this many of the dataset (default: all). Policies that read only robot
+    /// demonstrations ignore it.
+    #[serde(default)]
+    pub human_demos: Option<usize>,
     /// Passes over the training windows.
     #[serde(default = "defaults::epochs")]
     pub epochs: usize,

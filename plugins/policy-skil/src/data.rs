@@ -506,15 +506,15 @@ pub(crate) struct HostBatch {
     pub timesteps: Vec<usize>,
 }
 
-/// A standard normal draw (Box–Muller).
-pub(crate) fn gaussian(rng: &mut ChaCha8Rng) -> f32 {
+/// A standard normal draw (Box–Muller), the noise of training batches and of sampling.
+pub fn gaussian(rng: &mut ChaCha8Rng) -> f32 {
     let u1: f64 = rng.random::<f64>().max(f64::MIN_POSITIVE);
     let u2: f64 = rng.random::<f64>();
     ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()) as f32
 }
 
 /// `frames × N` keep flags with exactly `drop` tokens dropped per frame, chosen at random.
-pub(crate) fn keep_masks(rng: &mut ChaCha8Rng, frames: usize, n: usize, drop: usize) -> Vec<bool> {
+pub fn keep_masks(rng: &mut ChaCha8Rng, frames: usize, n: usize, drop: usize) -> Vec<bool> {
     let mut keep = vec![true; frames * n];
     let mut idx: Vec<usize> = (0..n).collect();
     for f in 0..frames {

@@ -98,7 +98,8 @@ pub enum PolicyError {
 }
 
 impl PolicyError {
-    pub(crate) fn shape(
+    /// A [`Shape`](Self::Shape) error: `what` should be `expected` but is `actual`.
+    pub fn shape(
         what: impl Into<String>,
         expected: impl std::fmt::Display,
         actual: impl std::fmt::Display,
@@ -110,7 +111,8 @@ impl PolicyError {
         }
     }
 
-    pub(crate) fn io(path: &std::path::Path, e: impl std::fmt::Display) -> Self {
+    /// An [`Io`](Self::Io) error at `path`.
+    pub fn io(path: &std::path::Path, e: impl std::fmt::Display) -> Self {
         Self::Io {
             path: path.to_path_buf(),
             message: e.to_string(),

@@ -31,12 +31,14 @@ mod trainable;
 
 pub use checkpoint::{CHECKPOINT_FORMAT, CHECKPOINT_VERSION, Checkpoint, CheckpointMeta};
 pub use config::{DIMENSIONS, EVAL_OVERRIDES, SkilPolicyConfig};
-pub use data::{PolicyNormalizer, TrainEpisode};
+pub use data::{PolicyNormalizer, TrainEpisode, gaussian, keep_masks};
 pub use error::PolicyError;
 pub use metrics::{METRICS, MetricsLog, read_metrics};
 pub use model::SkilModel;
 pub use plot::{render_loss_curve, write_loss_curve};
-pub use policy::{PLUGIN_NAME, SkilPolicy, median_over_samples, register};
+pub use policy::{
+    PLUGIN_NAME, SkilPolicy, WIDTH_KEYS, median_over_samples, observation_arrays, register,
+};
 pub use train::{
     BEST_CHECKPOINT, LAST_CHECKPOINT, LOSS_CURVE, Progress, TrainOptions, TrainReport,
     first_difference, mix, split, train,

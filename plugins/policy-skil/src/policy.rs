@@ -201,47 +201,7 @@ impl SkilPolicy {
         let c = &self.config;
         let (t_o, t_p) = (c.obs_horizon, c.prediction_horizon);
         let (n, w, s, a) = (c.num_keypoints, c.token_dim(), c.state_dim, c.action_dim);
-        if frames.len() != t_o {
-            return Err(PolicyError::shape(
-                "observation window",
-                format!("{t_o} frames (T_o)"),
-                format!("{} frames", frames.len()),
-            ));
-        }
-        let mut desc = Vec::with_capacity(t_o * n * w);
-        let mut state = Vec::with_capacity(t_o * s);
-        for (i, f) in frames.iter().enumerate() {
-            let d = f.descriptors.as_ref().ok_or_else(|| {
-                PolicyError::shape(
-                    format!("observation frame {i} descriptors"),
-                    format!("[{n}, {w}]"),
-                    "none",
-                )
-            })?;
-            if d.count() != n {
-                return Err(PolicyError::shape(
-                    format!("observation frame {i} descriptors"),
-                    format!("[{n}, {w}]"),
-                    format!("[{}, {}]", d.count(), d.token_dim()),
-                ));
-            }
-            if f.robot_state.len() != s {
-                return Err(PolicyError::shape(
-                    format!("observation frame {i} robot state"),
-                    format!("[{s}]"),
-                    format!("[{}]", f.robot_state.len()),
-                ));
-            }
-            desc.extend_from_slice(d.as_slice());
-            state.extend_from_slice(&f.robot_state);
-        }
-        if let Some(v) = desc.iter().chain(&state).find(|v| !v.is_finite()) {
-            return Err(PolicyError::shape(
-                "observation window",
-                "finite values",
-                format!("a value {v}"),
-            ));
-        }
+        let (mut desc, mut state) = observation_arrays(frames, c)?;
         let origin = frame::window_origin(c, &state);
         frame::to_relative(c, origin, &mut desc, &mut state, None);
         self.normalizer.normalize_descriptors(w, &mut desc);
@@ -325,6 +285,59 @@ impl SkilPolicy {
     }
 }
 
+/// The descriptors `[T_o, N, N+3]` and robot states `[T_o, S]` of exactly T_o frames, oldest
+/// first, as flat arrays; fails naming the frame and field on a wrong count, a missing
+/// descriptor set, wrong dimensions or a non-finite value.
+pub fn observation_arrays(
+    frames: &[&ObsFrame],
+    c: &SkilPolicyConfig,
+) -> Result<(Vec<f32>, Vec<f32>), PolicyError> {
+    let t_o = c.obs_horizon;
+    let (n, w, s) = (c.num_keypoints, c.token_dim(), c.state_dim);
+    if frames.len() != t_o {
+        return Err(PolicyError::shape(
+            "observation window",
+            format!("{t_o} frames (T_o)"),
+            format!("{} frames", frames.len()),
+        ));
+    }
+    let mut desc = Vec::with_capacity(t_o * n * w);
+    let mut state = Vec::with_capacity(t_o * s);
+    for (i, f) in frames.iter().enumerate() {
+        let d = f.descriptors.as_ref().ok_or_else(|| {
+            PolicyError::shape(
+                format!("observation frame {i} descriptors"),
+                format!("[{n}, {w}]"),
+                "none",
+            )
+        })?;
+        if d.count() != n {
+            return Err(PolicyError::shape(
+                format!("observation frame {i} descriptors"),
+                format!("[{n}, {w}]"),
+                format!("[{}, {}]", d.count(), d.token_dim()),
+            ));
+        }
+        if f.robot_state.len() != s {
+            return Err(PolicyError::shape(
+                format!("observation frame {i} robot state"),
+                format!("[{s}]"),
+                format!("[{}]", f.robot_state.len()),
+            ));
+        }
+        desc.extend_from_slice(d.as_slice());
+        state.extend_from_slice(&f.robot_state);
+    }
+    if let Some(v) = desc.iter().chain(&state).find(|v| !v.is_finite()) {
+        return Err(PolicyError::shape(
+            "observation window",
+            "finite values",
+            format!("a value {v}"),
+        ));
+    }
+    Ok((desc, state))
+}
+
 /// The element-wise median of `samples` rows of `len` values (the mean of the two middle values
 /// for an even count, as NumPy's median).
 pub fn median_over_samples(values: &[f32], samples: usize, len: usize) -> Vec<f32> {
@@ -378,7 +391,7 @@ impl Policy for SkilPolicy {
 
 /// Model-size keys of `[policy.params]` that training reads; the plugin checks them against
 /// the checkpoint.
-const WIDTH_KEYS: [&str; 18] = [
+pub const WIDTH_KEYS: [&str; 18] = [
     "d_model",
     "n_heads",
     "d_ff",

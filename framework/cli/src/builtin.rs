@@ -19,6 +19,7 @@ pub fn registry() -> PluginResult<Registry> {
     skil_bridge::register(&registry)?;
     skil_policy_skil::register(&registry)?;
     skil_policy_dp::register(&registry)?;
+    skil_policy_skil_h::register(&registry)?;
     Ok(registry)
 }
 
@@ -27,5 +28,6 @@ pub fn trainables() -> anyhow::Result<TrainableRegistry> {
     let mut trainables = TrainableRegistry::new();
     skil_policy_skil::register_trainable(&mut trainables)?;
     skil_policy_dp::register_trainable(&mut trainables)?;
+    skil_policy_skil_h::register_trainable(&mut trainables)?;
     Ok(trainables)
 }

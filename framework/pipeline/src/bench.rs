@@ -72,6 +72,8 @@ pub struct InferenceLatency {
     pub ddim_steps: usize,
     /// Per-call latency.
     pub latency: StageLatency,
+    /// Per-call latency of the policy's own stages (e.g. SKIL-H's two modules), if it has any.
+    pub stages: Vec<StageLatency>,
 }
 
 /// What `skil bench` measured.
@@ -193,7 +195,10 @@ fn measure(
         .iter()
         .map(|s| StageLatency::new(s.name(), m.set(*s)))
         .collect();
-    let stages = stage_latency(m, &STAGES);
+    let mut stages = stage_latency(m, &STAGES);
+    // The policy's own stages (`Policy::stage_seconds`), after its total.
+    let own: Vec<&str> = m.stages().filter(|s| s.starts_with("policy/")).collect();
+    stages.extend(stage_latency(m, &own));
 
     // Each variant (e.g. one sample, the ensemble) is its own policy (and generator).
     let variants = trainable.inference_variants(&checkpoint.path)?;
@@ -205,6 +210,7 @@ fn measure(
     } in variants
     {
         let mut stats = LatencyStats::default();
+        let mut own: Vec<(&str, LatencyStats)> = Vec::new();
         for i in 0..args.iters + 2 {
             policy.reset();
             let t0 = Instant::now();
@@ -213,12 +219,27 @@ fn measure(
                 .map_err(|e| anyhow::anyhow!("policy inference: {e}"))?;
             if i >= 2 {
                 stats.record(t0.elapsed().as_secs_f64());
+                for (stage, seconds) in policy.stage_seconds() {
+                    match own.iter_mut().find(|(s, _)| *s == stage) {
+                        Some((_, st)) => st.record(seconds),
+                        None => {
+                            let mut st = LatencyStats::default();
+                            st.record(seconds);
+                            own.push((stage, st));
+                        }
+                    }
+                }
             }
         }
+        let name = format!("policy ×{samples}");
         inference.push(InferenceLatency {
             samples,
             ddim_steps,
-            latency: StageLatency::new(&format!("policy ×{samples}"), stats.summary()),
+            latency: StageLatency::new(&name, stats.summary()),
+            stages: own
+                .iter()
+                .map(|(stage, st)| StageLatency::new(&format!("{name}: {stage}"), st.summary()))
+                .collect(),
         });
     }
     let mut async_control = Vec::new();
@@ -323,7 +344,10 @@ pub fn markdown(r: &BenchReport) -> String {
     }
     rows(
         &mut s,
-        &r.inference.iter().map(|i| &i.latency).collect::<Vec<_>>(),
+        &r.inference
+            .iter()
+            .flat_map(|i| std::iter::once(&i.latency).chain(&i.stages))
+            .collect::<Vec<_>>(),
     );
     for a in &r.async_control {
         s.push_str(&format!(

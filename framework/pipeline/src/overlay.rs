@@ -6,7 +6,7 @@ use std::path::Path;
 use anyhow::Context;
 use image::codecs::gif::{GifEncoder, Repeat};
 use image::{Delay, Frame, ImageEncoder, Rgb, RgbImage as Canvas, RgbaImage};
-use skil_core::types::{Mask, Pixel, RgbImage};
+use skil_core::types::{CameraFrame, Mask, Pixel, RgbImage};
 
 /// Distinct colours for keypoints 0, 1, …; they repeat after 20.
 const PALETTE: [[u8; 3]; 20] = [
@@ -310,6 +310,34 @@ pub fn strip(frames: &[Canvas], gap: u32) -> Canvas {
     out
 }
 
+/// `frame`'s image with `paths` (base-frame points, e.g. a policy's predicted keypoint
+/// trajectories) projected into it: each path a line in its keypoint's colour ending in a dot.
+/// Points behind the camera are left out.
+pub fn draw_paths(frame: &CameraFrame, paths: &[Vec<[f64; 3]>]) -> RgbImage {
+    let (w, h) = (frame.rgb.width(), frame.rgb.height());
+    let view = View::full(w, h, w);
+    let mut c = canvas(&frame.rgb, view);
+    let to_camera = frame.extrinsics.camera_to_base.inverse();
+    for (k, path) in paths.iter().enumerate() {
+        let pixels: Vec<(i64, i64)> = path
+            .iter()
+            .filter_map(|p| {
+                let q = to_camera.transform_point(&nalgebra::Point3::new(p[0], p[1], p[2]));
+                frame.intrinsics.project(&q).filter(|_| q.z > 0.0)
+            })
+            .map(|(u, v)| (u.round() as i64, v.round() as i64))
+            .collect();
+        let rgb = colour(k);
+        for pair in pixels.windows(2) {
+            line(&mut c, pair[0], pair[1], 1, rgb);
+        }
+        if let Some(&(x, y)) = pixels.last() {
+            disc(&mut c, x, y, 2, rgb);
+        }
+    }
+    RgbImage::from_raw(w, h, c.into_raw()).unwrap_or_else(|_| frame.rgb.clone())
+}
+
 /// An animated GIF of camera `frames`, `dt` seconds apart (at most 50 frames/s, which GIF
 /// players honour), written to `path`.
 pub fn write_gif(frames: &[RgbImage], dt: f64, path: &Path) -> anyhow::Result<()> {
@@ -338,6 +366,35 @@ pub fn write_gif(frames: &[RgbImage], dt: f64, path: &Path) -> anyhow::Result<()
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn predicted_paths_are_drawn_where_they_project() {
+        use nalgebra::{Point3, Vector3};
+        use skil_core::types::{CameraExtrinsics, CameraIntrinsics, DepthImage};
+        let target = Point3::new(0.5, 0.0, 0.0);
+        let frame = CameraFrame {
+            rgb: RgbImage::filled(32, 24, 0),
+            depth: DepthImage::filled(32, 24, 1.0),
+            segmentation: None,
+            labels: None,
+            segment_poses: None,
+            intrinsics: CameraIntrinsics::from_fov_y(32, 24, 60.0),
+            extrinsics: CameraExtrinsics::look_at(
+                Point3::new(0.5, -0.5, 1.0),
+                target,
+                Vector3::z(),
+            )
+            .unwrap(),
+            stamp: 0.0,
+        };
+        // A path ending at the point the camera looks at: its dot is at the image centre.
+        let drawn = draw_paths(&frame, &[vec![[0.45, 0.0, 0.0], [0.5, 0.0, 0.0]]]);
+        assert_eq!(drawn.rgb(Pixel::new(16, 12)), colour(0));
+        assert_eq!(drawn.rgb(Pixel::new(0, 0)), [0, 0, 0]);
+        // A point behind the camera draws nothing.
+        let behind = draw_paths(&frame, &[vec![[0.5, -2.0, 3.0]]]);
+        assert_eq!(behind, frame.rgb);
+    }
 
     #[test]
     fn keypoints_outlines_and_views_land_where_asked() {

@@ -153,6 +153,9 @@ pub(super) fn decide(
             Err(e) => fault(&mut faults, SkilSet::Decide, format!("policy: {e}")),
         }
         metrics.record_stage("policy", t0.elapsed().as_secs_f64());
+        for (stage, seconds) in policy.get().stage_seconds() {
+            metrics.record_stage(&format!("policy/{stage}"), seconds);
+        }
     }
     let Some((action, action_label)) = queue.0.pop_front() else {
         return;

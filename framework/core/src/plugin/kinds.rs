@@ -83,6 +83,18 @@ pub trait Policy: Send {
     fn reset(&mut self);
     /// The actions to execute next, `action_horizon × action_dim`, oldest first.
     fn act(&mut self, obs: &ObsWindow) -> PluginResult<ActionChunk>;
+    /// Seconds the last [`act`](Self::act) spent in the policy's own named stages (e.g. the
+    /// two diffusion models of SKIL-H), for latency reports: the runtime records each as stage
+    /// `policy/<name>`. None by default.
+    fn stage_seconds(&self) -> Vec<(&'static str, f64)> {
+        Vec::new()
+    }
+    /// Paths of base-frame 3-D points (metres) that the last [`act`](Self::act) predicted, e.g.
+    /// SKIL-H's keypoint trajectories (one path per keypoint, oldest point first), for drawing
+    /// onto evaluation videos. None by default.
+    fn predicted_paths(&self) -> Vec<Vec<[f64; 3]>> {
+        Vec::new()
+    }
 }
 
 /// Lifecycle states of a robot's HAL, after ros2_control's hardware components.

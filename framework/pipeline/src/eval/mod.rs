@@ -15,7 +15,7 @@ use skil_core::spec::TaskSpec;
 use skil_core::types::RgbImage;
 use skil_dataset::DatasetWriter;
 use skil_keypoints::{DepthConfig, KeypointPerception};
-use skil_runtime::{EpisodeEnd, LatestFrame, Runtime, Supplied};
+use skil_runtime::{EpisodeEnd, LatestFrame, PolicyPlugin, Runtime, Supplied};
 use skil_sim::SimSpec;
 
 pub use report::{
@@ -25,7 +25,7 @@ pub use report::{
 
 use crate::Pipeline;
 use crate::checkpoint_compat::CheckedCheckpoint;
-use crate::overlay::write_gif;
+use crate::overlay::{draw_paths, write_gif};
 use crate::report::{ProgressEvent, Stage, StageReport};
 use crate::spec::{extractor, load_reference, load_spec, reference_path};
 use crate::trainable::DatasetNeeds;
@@ -350,13 +350,24 @@ pub fn evaluate(
                 Err(e) => (EpisodeEnd::Fault(e.to_string()), 0),
                 Ok(()) => loop {
                     let end = rt.tick();
-                    if gifs.is_some()
-                        && let Some(f) = rt
+                    if gifs.is_some() {
+                        // What the policy predicted (SKIL-H: keypoint trajectories), drawn in.
+                        let paths = rt
+                            .world_mut()
+                            .get_resource_mut::<PolicyPlugin>()
+                            .map(|mut p| p.get().predicted_paths())
+                            .unwrap_or_default();
+                        if let Some(f) = rt
                             .world()
                             .get::<LatestFrame>(rt.camera_entity())
                             .and_then(|f| f.0.as_ref())
-                    {
-                        frames.push(f.rgb.clone());
+                        {
+                            frames.push(if paths.is_empty() {
+                                f.rgb.clone()
+                            } else {
+                                draw_paths(f, &paths)
+                            });
+                        }
                     }
                     if let Some(end) = end {
                         break (end, rt.world().resource::<skil_runtime::Clock>().tick);

@@ -15,10 +15,12 @@ const MAX_TRAJECTORY_HORIZON: usize = 256;
 /// The configuration of both SKIL-H modules.
 ///
 /// - Trajectory prediction: SKIL's keypoint encoder over the descriptors of T_o frames, the
-///   fusion MLP (without the robot state) and a 1D U-Net over `[H_p, 3N]` keypoint positions.
+///   fusion MLP (without the robot state) and a 1D U-Net over `[H_p, 3N]`: each keypoint's
+///   displacement from where it is at the newest frame.
 /// - Trajectory-to-action: a keypoint encoder whose N tokens are the keypoints' predicted
-///   trajectories (3·H_p values each), the fusion MLP with the T_o robot states, and SKIL's
-///   action head over `[T_p, A]`.
+///   trajectories (position at the newest frame, then the H_p displacements: 3 + 3·H_p
+///   values), the fusion MLP with the T_o robot states, and SKIL's action head over
+///   `[T_p, A]`.
 ///
 /// Both use `skil`'s widths (`d_model`, `down_dims`, …), DDPM schedule, inference steps,
 /// ensemble and token dropout.
@@ -101,9 +103,10 @@ impl SkilHConfig {
         Ok(())
     }
 
-    /// Width of a trajectory token: 3·H_p.
+    /// Width of a trajectory token: the keypoint's position, then its H_p displacements,
+    /// 3 + 3·H_p.
     pub fn trajectory_token_dim(&self) -> usize {
-        3 * self.trajectory_horizon
+        3 + 3 * self.trajectory_horizon
     }
 
     /// Values of one predicted trajectory chunk: H_p · N · 3.

@@ -171,20 +171,21 @@ fn fill_unlifted(tracks: &mut [f32], descriptors: &[f32], frames: usize, n: usiz
     }
 }
 
-/// The normalisers saved with a SKIL-H checkpoint: SKIL's (descriptor positions, state,
-/// action; fitted on the training demonstrations) and the trajectory positions per axis
-/// (fitted on every training episode's tracks, robot and human).
+/// The normalisers saved with a SKIL-H checkpoint: SKIL's (state and action fitted on the
+/// training demonstrations, descriptor positions on every training episode) and the keypoints'
+/// displacements per axis (fitted on every training window's, robot and human).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SkilHNormalizer {
     /// SKIL's normaliser.
     pub policy: PolicyNormalizer,
-    /// Keypoint trajectory positions, 3 axes shared by all keypoints.
-    pub trajectory: MinMaxNormalizer,
+    /// Displacements of keypoints from their position at the newest observation frame, 3 axes
+    /// shared by all keypoints.
+    pub displacement: MinMaxNormalizer,
 }
 
 impl SkilHNormalizer {
-    /// Fits on the training split: `demonstrations` for SKIL's part, `all` (demonstrations and
-    /// videos) for the trajectories.
+    /// Fits on the training split: `demonstrations` for SKIL's part, the windows of `all`
+    /// (demonstrations and videos) for the displacements.
     pub fn fit(
         demonstrations: &[&SkilHEpisode],
         all: &[&SkilHEpisode],
@@ -195,19 +196,75 @@ impl SkilHNormalizer {
             .filter_map(|e| e.as_skil(config))
             .collect::<Result<_, _>>()?;
         let refs: Vec<&TrainEpisode> = skil.iter().collect();
-        let positions: Vec<f32> = all.iter().flat_map(|e| e.tracks.iter().copied()).collect();
+        let mut displacements = Vec::new();
+        for e in all {
+            for start in window_starts(e.frames, config) {
+                displacements.extend(displacements_of(&e.tracks, e.frames, start, config));
+            }
+        }
+        let mut policy = PolicyNormalizer::fit(&refs, &config.skil);
+        // The trajectory module reads every episode's descriptors: their positions are
+        // normalised by the range of all of them, videos included (a range of the
+        // demonstrations alone would put other scenes' objects far outside [−1, 1]).
+        if policy.position.is_some() {
+            let w = config.skil.token_dim();
+            let positions: Vec<f32> = all
+                .iter()
+                .flat_map(|e| {
+                    e.descriptors
+                        .chunks_exact(w)
+                        .flat_map(|t| t[w - 3..].iter().copied())
+                })
+                .collect();
+            policy.position = Some(MinMaxNormalizer::fit_flat(&positions, 3)?);
+        }
         Ok(Self {
-            policy: PolicyNormalizer::fit(&refs, &config.skil),
-            trajectory: MinMaxNormalizer::fit_flat(&positions, 3)?,
+            policy,
+            displacement: MinMaxNormalizer::fit_flat(&displacements, 3)?,
         })
     }
+}
+
+/// The window starts of an episode of `frames` frames: SKIL's, from −(T_o − 1) to
+/// T − T_p + T_a − 1, as Diffusion Policy pads.
+fn window_starts(frames: usize, config: &SkilHConfig) -> std::ops::RangeInclusive<i64> {
+    let c = &config.skil;
+    -(c.obs_horizon as i64 - 1)
+        ..=frames as i64 - c.prediction_horizon as i64 + c.action_horizon as i64 - 1
+}
+
+/// Frame `start + i` of an episode of `frames` frames, clamped into it (padding repeats the
+/// first or last frame).
+fn clamp_frame(frames: usize, start: i64, i: usize) -> usize {
+    (start + i as i64).clamp(0, frames as i64 - 1) as usize
+}
+
+/// The keypoints' displacements `[H_p, N, 3]` over the H_p frames after the window's newest
+/// observation frame t, from their tracked positions at t: `p(t + q) − p(t)`.
+fn displacements_of(tracks: &[f32], frames: usize, start: i64, config: &SkilHConfig) -> Vec<f32> {
+    let nv = config.skil.num_keypoints * 3;
+    let newest = clamp_frame(frames, start, config.skil.obs_horizon - 1);
+    let origin = &tracks[newest * nv..(newest + 1) * nv];
+    let mut out = Vec::with_capacity(config.trajectory_len());
+    for q in 1..=config.trajectory_horizon {
+        let f = clamp_frame(frames, newest as i64, q);
+        out.extend(
+            tracks[f * nv..(f + 1) * nv]
+                .iter()
+                .zip(origin)
+                .map(|(p, o)| p - o),
+        );
+    }
+    out
 }
 
 /// An episode's arrays normalised for training.
 pub(crate) struct NormEpisode {
     pub label: String,
     pub frames: usize,
+    /// Normalised descriptors.
     pub descriptors: Vec<f32>,
+    /// Tracked positions in metres (displacements are normalised per window).
     pub tracks: Vec<f32>,
     /// Empty for a video.
     pub states: Vec<f32>,
@@ -224,7 +281,7 @@ impl NormEpisode {
         let mut descriptors = e.descriptors.clone();
         norm.policy
             .normalize_descriptors(config.skil.token_dim(), &mut descriptors);
-        let tracks = norm.trajectory.normalize(&e.tracks)?;
+        let tracks = e.tracks.clone();
         let (states, actions) = match &e.demonstration {
             Some(d) => (
                 norm.policy.state.normalize(&d.states)?,
@@ -244,7 +301,7 @@ impl NormEpisode {
 
     /// Frame `start + i`, clamped into the episode (padding repeats the first or last frame).
     fn frame(&self, start: i64, i: usize) -> usize {
-        (start + i as i64).clamp(0, self.frames as i64 - 1) as usize
+        clamp_frame(self.frames, start, i)
     }
 }
 
@@ -255,34 +312,40 @@ pub(crate) struct Window {
     pub start: i64,
 }
 
-/// SKIL's windows of `episodes` (indices into `all`): starts from −(T_o − 1) to
-/// T − T_p + T_a − 1, as Diffusion Policy pads.
+/// SKIL's windows of `episodes` (indices into `all`; see `window_starts`).
 pub(crate) fn windows(
     all: &[NormEpisode],
     episodes: &[usize],
     config: &SkilHConfig,
 ) -> Vec<Window> {
-    let c = &config.skil;
-    let mut out = Vec::new();
-    for &e in episodes {
-        let first = -(c.obs_horizon as i64 - 1);
-        let last = all[e].frames as i64 - c.prediction_horizon as i64 + c.action_horizon as i64 - 1;
-        out.extend((first..=last).map(|start| Window { episode: e, start }));
-    }
-    out
+    episodes
+        .iter()
+        .flat_map(|&e| {
+            window_starts(all[e].frames, config).map(move |start| Window { episode: e, start })
+        })
+        .collect()
 }
 
-/// The normalised positions `[H_p, N, 3]` of the H_p frames after the window's newest
-/// observation frame (the trajectory module's target, the action module's input).
-pub(crate) fn future_positions(e: &NormEpisode, start: i64, config: &SkilHConfig) -> Vec<f32> {
-    let nv = config.skil.num_keypoints * 3;
-    let newest = start + config.skil.obs_horizon as i64 - 1;
-    let mut out = Vec::with_capacity(config.trajectory_len());
-    for q in 1..=config.trajectory_horizon {
-        let f = e.frame(newest, q);
-        out.extend_from_slice(&e.tracks[f * nv..(f + 1) * nv]);
-    }
-    out
+/// The normalised displacements `[H_p, N, 3]` of a window (the trajectory module's target).
+pub(crate) fn future_displacements(
+    e: &NormEpisode,
+    start: i64,
+    norm: &SkilHNormalizer,
+    config: &SkilHConfig,
+) -> Result<Vec<f32>, PolicyError> {
+    let d = displacements_of(&e.tracks, e.frames, start, config);
+    Ok(norm.displacement.normalize(&d)?)
+}
+
+/// The normalised descriptor positions `[N, 3]` of the window's newest observation frame, where
+/// the trajectory-to-action module's trajectories start.
+pub(crate) fn newest_positions(e: &NormEpisode, start: i64, config: &SkilHConfig) -> Vec<f32> {
+    let (n, w) = (config.skil.num_keypoints, config.skil.token_dim());
+    let f = e.frame(start, config.skil.obs_horizon - 1);
+    e.descriptors[f * n * w..(f + 1) * n * w]
+        .chunks_exact(w)
+        .flat_map(|t| t[w - 3..].iter().copied())
+        .collect()
 }
 
 /// The normalised descriptors `[T_o, N, N+3]` of a window.
@@ -324,10 +387,11 @@ pub(crate) struct TrajectoryBatch {
 pub(crate) fn trajectory_batch(
     episodes: &[NormEpisode],
     windows: &[Window],
+    norm: &SkilHNormalizer,
     config: &SkilHConfig,
     rng: &mut ChaCha8Rng,
     training: bool,
-) -> TrajectoryBatch {
+) -> Result<TrajectoryBatch, PolicyError> {
     let c = &config.skil;
     let size = windows.len();
     let mut descriptors = Vec::new();
@@ -335,20 +399,20 @@ pub(crate) fn trajectory_batch(
     for w in windows {
         let e = &episodes[w.episode];
         descriptors.extend(window_descriptors(e, w.start, config));
-        targets.extend(future_positions(e, w.start, config));
+        targets.extend(future_displacements(e, w.start, norm, config)?);
     }
     let drop = c.dropped_tokens();
     let keep = (training && drop > 0)
         .then(|| keep_masks(rng, size * c.obs_horizon, c.num_keypoints, drop));
     let (noise, timesteps) = noise_and_steps(rng, size, config.trajectory_len(), config);
-    TrajectoryBatch {
+    Ok(TrajectoryBatch {
         size,
         descriptors,
         keep,
         targets,
         noise,
         timesteps,
-    }
+    })
 }
 
 /// A batch of the trajectory-to-action module on the host.
@@ -361,8 +425,8 @@ pub(crate) struct ActionBatch {
     pub timesteps: Vec<usize>,
 }
 
-/// The action module's batch of `windows`, each window's input trajectory `[H_p, N, 3]` from
-/// `trajectory` (arranged into the N tokens here).
+/// The action module's batch of `windows`, each window's input displacements `[H_p, N, 3]`
+/// from `trajectory` (arranged into the N tokens here, after the newest positions).
 pub(crate) fn action_batch(
     episodes: &[NormEpisode],
     windows: &[Window],
@@ -376,7 +440,11 @@ pub(crate) fn action_batch(
     let (mut tokens, mut states, mut actions) = (Vec::new(), Vec::new(), Vec::new());
     for w in windows {
         let e = &episodes[w.episode];
-        tokens.extend(tokens_of(&trajectory(w), config));
+        tokens.extend(tokens_of(
+            &newest_positions(e, w.start, config),
+            &trajectory(w),
+            config,
+        ));
         for i in 0..c.obs_horizon {
             let f = e.frame(w.start, i);
             states.extend_from_slice(&e.states[f * s..(f + 1) * s]);
@@ -397,15 +465,21 @@ pub(crate) fn action_batch(
     }
 }
 
-/// The N trajectory tokens `[N, 3·H_p]` of positions `[H_p, N, 3]` (as
+/// The N trajectory tokens `[N, 3 + 3·H_p]` of keypoint positions `[N, 3]` and displacements
+/// `[H_p, N, 3]`: keypoint i's token is its position, then its H_p displacements (as
 /// [`crate::trajectory_tokens`] on tensors).
-pub(crate) fn tokens_of(positions: &[f32], config: &SkilHConfig) -> Vec<f32> {
+pub(crate) fn tokens_of(
+    positions: &[f32],
+    displacements: &[f32],
+    config: &SkilHConfig,
+) -> Vec<f32> {
     let (n, h) = (config.skil.num_keypoints, config.trajectory_horizon);
-    let mut out = Vec::with_capacity(positions.len());
+    let mut out = Vec::with_capacity(positions.len() + displacements.len());
     for k in 0..n {
+        out.extend_from_slice(&positions[k * 3..k * 3 + 3]);
         for q in 0..h {
             let i = (q * n + k) * 3;
-            out.extend_from_slice(&positions[i..i + 3]);
+            out.extend_from_slice(&displacements[i..i + 3]);
         }
     }
     out
@@ -452,34 +526,36 @@ mod tests {
     fn tokens_are_each_keypoints_trajectory_and_targets_follow_the_newest_frame() {
         let c = config();
         // [H_p = 2, N = 2, 3]: value = 10·q + 3·k + axis.
-        let positions: Vec<f32> = (0..2)
+        let d: Vec<f32> = (0..2)
             .flat_map(|q| {
                 (0..2).flat_map(move |k| (0..3).map(move |a| (10 * q + 3 * k + a) as f32))
             })
             .collect();
+        let p = [-1.0, -2.0, -3.0, -4.0, -5.0, -6.0];
         assert_eq!(
-            tokens_of(&positions, &c),
+            tokens_of(&p, &d, &c),
             [
-                0.0, 1.0, 2.0, 10.0, 11.0, 12.0, 3.0, 4.0, 5.0, 13.0, 14.0, 15.0
+                -1.0, -2.0, -3.0, 0.0, 1.0, 2.0, 10.0, 11.0, 12.0, //
+                -4.0, -5.0, -6.0, 3.0, 4.0, 5.0, 13.0, 14.0, 15.0
             ]
         );
-        let e = NormEpisode {
-            label: "e".into(),
-            frames: 3,
-            descriptors: vec![0.0; 3 * 2 * c.skil.token_dim()],
-            tracks: (0..18).map(|v| v as f32).collect(),
-            states: Vec::new(),
-            actions: Vec::new(),
-        };
-        // Window start −1: the newest observation is frame 0, the targets frames 1 and 2.
-        assert_eq!(
-            future_positions(&e, -1, &c),
-            (6..18).map(|v| v as f32).collect::<Vec<_>>()
+        // 3 frames of 2 points; frame t holds t + 0.1·value.
+        let tracks: Vec<f32> = (0..18)
+            .map(|v| (v / 6) as f32 + 0.1 * (v % 6) as f32)
+            .collect();
+        // Window start −1: the newest observation is frame 0, the targets frames 1 and 2, each
+        // minus frame 0.
+        let expected: Vec<f32> = (0..12).map(|v| 1.0 + (v / 6) as f32).collect();
+        let got = displacements_of(&tracks, 3, -1, &c);
+        assert!(
+            got.iter().zip(&expected).all(|(a, b)| (a - b).abs() < 1e-6),
+            "{got:?}"
         );
-        // At the end the last frame repeats.
-        assert_eq!(
-            future_positions(&e, 1, &c)[..6],
-            future_positions(&e, 1, &c)[6..]
+        // At the end the last frame repeats: no motion.
+        assert!(
+            displacements_of(&tracks, 3, 1, &c)
+                .iter()
+                .all(|v| v.abs() < 1e-6)
         );
     }
 }

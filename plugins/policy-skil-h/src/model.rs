@@ -16,8 +16,9 @@ use crate::SkilHConfig;
 /// Each of the T_o frames' N descriptor tokens goes through SKIL's [`KeypointEncoder`] (W_t,
 /// the mean of the kept output tokens); `[W_1 … W_To]` is fused by `Linear → Mish → Linear`
 /// into the condition of a U-Net that denoises the keypoints' positions over the next H_p
-/// frames, `[H_p, 3N]` (frame-major, then keypoint, then x y z). No robot state enters: the
-/// module learns from robot and human videos alike.
+/// frames as displacements from their positions at the newest frame, `[H_p, 3N]` (frame-major,
+/// then keypoint, then x y z): a motion, the same wherever the object stands. No robot state
+/// enters: the module learns from robot and human videos alike.
 #[derive(Module, Debug)]
 pub struct TrajectoryPredictor {
     /// The keypoint transformer encoder over descriptor tokens.
@@ -35,9 +36,9 @@ pub struct TrajectoryPredictor {
 /// The trajectory-to-action module, as module paths in checkpoints: `encoder.*`,
 /// `fusion_1.*`, `fusion_2.*`, `unet.*`.
 ///
-/// Its N tokens are the keypoints' trajectories, keypoint i's token its H_p positions
-/// (3·H_p values); the encoder's pooled output and the T_o robot states are fused into the
-/// condition of SKIL's action head over `[T_p, A]`.
+/// Its N tokens are the keypoints' trajectories, keypoint i's token its position at the newest
+/// frame and its H_p predicted displacements (3 + 3·H_p values); the encoder's pooled output and
+/// the T_o robot states are fused into the condition of SKIL's action head over `[T_p, A]`.
 #[derive(Module, Debug)]
 pub struct TrajectoryActionModel {
     /// The transformer encoder over trajectory tokens.
@@ -137,7 +138,7 @@ impl TrajectoryPredictor {
         Ok(self.fusion_2.forward(mish(self.fusion_1.forward(x))))
     }
 
-    /// The sample-prediction loss of future positions `trajectories` `[B, H_p, 3N]` (normalised)
+    /// The sample-prediction loss of displacements `trajectories` `[B, H_p, 3N]` (normalised)
     /// with noise ε and steps k, as SKIL's.
     #[allow(clippy::too_many_arguments)]
     pub fn loss(
@@ -154,7 +155,7 @@ impl TrajectoryPredictor {
         sample_loss(&self.unet, schedule, cond, trajectories, noise, timesteps)
     }
 
-    /// DDIM sampling from `noise` `[B, H_p, 3N]` under `cond` → normalised positions.
+    /// DDIM sampling from `noise` `[B, H_p, 3N]` under `cond` → normalised displacements.
     pub fn sample(
         &self,
         sampler: &DdimSampler,
@@ -165,14 +166,16 @@ impl TrajectoryPredictor {
     }
 }
 
-/// Trajectory tokens `[B, N, 3·H_p]` (keypoint i's token: its H_p positions) of predicted
-/// positions `[B, H_p, 3N]`.
-pub fn trajectory_tokens(trajectories: Tensor<3>, num_keypoints: usize) -> Tensor<3> {
-    let [b, h, _] = trajectories.dims();
-    trajectories
-        .reshape([b, h, num_keypoints, 3])
+/// Trajectory tokens `[B, N, 3 + 3·H_p]` (keypoint i's token: its position `[B, N, 3]` at the
+/// newest frame, then its H_p displacements) of predicted displacements `[B, H_p, 3N]`.
+pub fn trajectory_tokens(positions: Tensor<3>, displacements: Tensor<3>) -> Tensor<3> {
+    let [b, h, n3] = displacements.dims();
+    let n = n3 / 3;
+    let per_keypoint = displacements
+        .reshape([b, h, n, 3])
         .swap_dims(1, 2)
-        .reshape([b, num_keypoints, h * 3])
+        .reshape([b, n, h * 3]);
+    Tensor::cat(vec![positions, per_keypoint], 2)
 }
 
 impl TrajectoryActionModel {
@@ -193,7 +196,7 @@ impl TrajectoryActionModel {
         })
     }
 
-    /// The condition `[B, cond_dim]` of trajectory tokens `[B, N, 3·H_p]` and robot states
+    /// The condition `[B, cond_dim]` of trajectory tokens `[B, N, 3 + 3·H_p]` and robot states
     /// `[B, T_o, S]`.
     pub fn condition(
         &self,

@@ -170,6 +170,8 @@ impl SkilHPolicy {
         let h = self.config.trajectory_horizon;
         let (mut desc, mut state) = observation_arrays(frames, c)?;
         self.normalizer.policy.normalize_descriptors(w, &mut desc);
+        // The newest frame's normalised descriptors: where the keypoints' trajectories start.
+        let newest = desc[(t_o - 1) * n * w..].to_vec();
         self.normalizer.policy.normalize_states(&mut state)?;
         let e = self.ensemble;
         let dev = &self.device;
@@ -189,9 +191,15 @@ impl SkilHPolicy {
         let mid = Instant::now();
         let state =
             Tensor::<3>::from_data(TensorData::new(state, [1, t_o, s]), dev).repeat_dim(0, e);
+        let newest: Vec<f32> = newest
+            .chunks_exact(w)
+            .flat_map(|t| t[w - 3..].iter().copied())
+            .collect();
+        let positions =
+            Tensor::<3>::from_data(TensorData::new(newest, [1, n, 3]), dev).repeat_dim(0, e);
         let cond = self
             .actor
-            .condition(trajectory_tokens(trajectories, n), state, None)?;
+            .condition(trajectory_tokens(positions, trajectories), state, None)?;
         let noise: Vec<f32> = (0..e * t_p * a).map(|_| gaussian(&mut self.rng)).collect();
         let noise = Tensor::<3>::from_data(TensorData::new(noise, [e, t_p, a]), dev);
         let values = to_vec(self.actor.sample(&self.sampler, cond, noise)?)?;
@@ -199,8 +207,22 @@ impl SkilHPolicy {
         self.normalizer.policy.unnormalize_actions(&mut actions)?;
         let mut trajectory = median_over_samples(&trajectory_values, e, h * 3 * n);
         self.normalizer
-            .trajectory
+            .displacement
             .unnormalize_in_place(&mut trajectory)?;
+        // Displacements from the newest frame's keypoints → positions.
+        let origin: Vec<f32> = frames[t_o - 1]
+            .descriptors
+            .as_ref()
+            .map(|d| {
+                d.as_slice()
+                    .chunks_exact(w)
+                    .flat_map(|t| t[w - 3..].iter().copied())
+                    .collect()
+            })
+            .unwrap_or_default();
+        for (v, o) in trajectory.iter_mut().zip(origin.iter().cycle()) {
+            *v += o;
+        }
         let prediction = Prediction {
             actions,
             trajectory,

@@ -157,6 +157,7 @@ trait Stage {
 
 struct TrajectoryStage<'a> {
     config: &'a SkilHConfig,
+    normalizer: &'a SkilHNormalizer,
     schedule: &'a DdpmSchedule,
     episodes: &'a [NormEpisode],
 }
@@ -184,7 +185,14 @@ impl Stage for TrajectoryStage<'_> {
             c.token_dim(),
             self.config.trajectory_horizon,
         );
-        let b = trajectory_batch(self.episodes, batch, self.config, rng, dropout.is_some());
+        let b = trajectory_batch(
+            self.episodes,
+            batch,
+            self.normalizer,
+            self.config,
+            rng,
+            dropout.is_some(),
+        )?;
         let desc = Tensor::<4>::from_data(
             TensorData::new(b.descriptors, [b.size, c.obs_horizon, n, w]),
             device,
@@ -211,7 +219,7 @@ struct ActionStage<'a> {
     config: &'a SkilHConfig,
     schedule: &'a DdpmSchedule,
     episodes: &'a [NormEpisode],
-    /// The first module's prediction `[H_p, N, 3]` for each window.
+    /// The first module's predicted displacements `[H_p, N, 3]` (normalised) for each window.
     predicted: &'a HashMap<Window, Vec<f32>>,
 }
 
@@ -603,8 +611,8 @@ impl Context<'_> {
     }
 }
 
-/// The first module's prediction `[H_p, N, 3]` (normalised) for every window: DDIM from noise
-/// seeded by the window, no token dropout.
+/// The first module's predicted displacements `[H_p, N, 3]` (normalised) for every window:
+/// DDIM from noise seeded by the window, no token dropout.
 fn predict_windows(
     model: &TrajectoryPredictor,
     episodes: &[NormEpisode],
@@ -736,6 +744,7 @@ pub fn train(
 
     let trajectory_stage = TrajectoryStage {
         config,
+        normalizer: &normalizer,
         schedule: &schedule,
         episodes: &episodes,
     };

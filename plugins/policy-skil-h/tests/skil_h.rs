@@ -264,3 +264,62 @@ fn resume_matches_an_uninterrupted_run_in_either_module() {
         train(&config(), &settings(20), &demos, &videos, options).expect_err("nothing to resume");
     assert!(e.to_string().contains(TRAJECTORY_LAST), "{e}");
 }
+
+#[test]
+fn the_trajectory_module_learns_the_motion_from_videos() {
+    // One robot demonstration, forty human videos: the object's motion is learnt from the
+    // videos. On unseen scenes the predicted path of the carried object must beat "it stays".
+    let dir = tempfile::tempdir().expect("dir");
+    let demos = vec![demonstration(0)];
+    let videos: Vec<SkilHEpisode> = (1..41).map(video).collect();
+    let mut s = settings(1000);
+    s.batch_size = 32;
+    s.validation_fraction = 0.0;
+    let mut c = config();
+    c.skil = c
+        .skil
+        .with_d_model(32)
+        .with_fusion_hidden(64)
+        .with_cond_dim(32)
+        .with_down_dims(vec![32, 64])
+        // With 3 keypoints SKIL's 20 % dropout hides the object or the target in most frames.
+        .with_token_dropout(0.0)
+        .with_ensemble(1);
+    train(&c, &s, &demos, &videos, TrainOptions::new(dir.path())).expect("train");
+    let mut policy = SkilHPolicy::load(dir.path().join(BEST_CHECKPOINT)).expect("policy");
+    let (mut predicted, mut stays) = (0.0f32, 0.0f32);
+    for scene in 0..5 {
+        let (tracks, hands) = motion(900 + scene);
+        let desc = descriptors(&tracks);
+        let w = N * (N + 3);
+        let frames: Vec<ObsFrame> = (0..2)
+            .map(|t| ObsFrame {
+                descriptors: Some(
+                    DescriptorFrame::from_raw(N, desc[t * w..(t + 1) * w].to_vec()).expect("d"),
+                ),
+                robot_state: hands[t].to_vec(),
+                stamp: t as f64,
+                camera: None,
+            })
+            .collect();
+        let refs: Vec<&ObsFrame> = frames.iter().collect();
+        let p = policy.predict(&refs).expect("predict");
+        // Keypoint 0 over the next 4 frames (after frame 1), x and y.
+        for q in 0..4 {
+            let truth = &tracks[(2 + q) * N * 3..(2 + q) * N * 3 + 2];
+            let guess = &p.trajectory[q * N * 3..q * N * 3 + 2];
+            let now = &tracks[N * 3..N * 3 + 2];
+            for a in 0..2 {
+                predicted += (guess[a] - truth[a]).abs();
+                stays += (now[a] - truth[a]).abs();
+            }
+        }
+    }
+    // Measured: 2.56 against 3.31 (the motion is learnt, its size is underestimated by about a
+    // quarter at this data size; with 8 videos the same network reaches only 3.24).
+    eprintln!("keypoint 0 path error: predicted {predicted}, staying {stays}");
+    assert!(
+        predicted < 0.85 * stays,
+        "predicted {predicted} vs staying {stays}"
+    );
+}

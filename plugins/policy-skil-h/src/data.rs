@@ -342,7 +342,13 @@ pub(crate) fn future_displacements(
 pub(crate) fn newest_positions(e: &NormEpisode, start: i64, config: &SkilHConfig) -> Vec<f32> {
     let (n, w) = (config.skil.num_keypoints, config.skil.token_dim());
     let f = e.frame(start, config.skil.obs_horizon - 1);
-    e.descriptors[f * n * w..(f + 1) * n * w]
+    token_positions(&e.descriptors[f * n * w..(f + 1) * n * w], w)
+}
+
+/// The 3-D positions `[N, 3]` (the last three values of each token) of one frame's descriptor
+/// tokens `[N, w]`.
+pub(crate) fn token_positions(tokens: &[f32], w: usize) -> Vec<f32> {
+    tokens
         .chunks_exact(w)
         .flat_map(|t| t[w - 3..].iter().copied())
         .collect()
@@ -426,11 +432,12 @@ pub(crate) struct ActionBatch {
 }
 
 /// The action module's batch of `windows`, each window's input displacements `[H_p, N, 3]`
-/// from `trajectory` (arranged into the N tokens here, after the newest positions).
+/// from `predicted`, which holds every one of them (arranged into the N tokens here, after the
+/// newest positions).
 pub(crate) fn action_batch(
     episodes: &[NormEpisode],
     windows: &[Window],
-    trajectory: &dyn Fn(&Window) -> Vec<f32>,
+    predicted: &std::collections::HashMap<Window, Vec<f32>>,
     config: &SkilHConfig,
     rng: &mut ChaCha8Rng,
 ) -> ActionBatch {
@@ -442,7 +449,7 @@ pub(crate) fn action_batch(
         let e = &episodes[w.episode];
         tokens.extend(tokens_of(
             &newest_positions(e, w.start, config),
-            &trajectory(w),
+            &predicted[w],
             config,
         ));
         for i in 0..c.obs_horizon {

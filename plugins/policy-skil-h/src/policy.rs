@@ -15,6 +15,7 @@ use skil_policy_skil::{
     PolicyError, WIDTH_KEYS, gaussian, keep_masks, median_over_samples, observation_arrays,
 };
 
+use crate::data::token_positions;
 use crate::{
     SkilHCheckpoint, SkilHConfig, SkilHNormalizer, TrajectoryActionModel, TrajectoryPredictor,
     trajectory_tokens,
@@ -169,9 +170,12 @@ impl SkilHPolicy {
         let (n, w, s, a) = (c.num_keypoints, c.token_dim(), c.state_dim, c.action_dim);
         let h = self.config.trajectory_horizon;
         let (mut desc, mut state) = observation_arrays(frames, c)?;
+        // The newest frame's keypoint positions, where the trajectories start: in metres (for
+        // the predicted paths) and normalised (for the action module's tokens).
+        let newest = (t_o - 1) * n * w;
+        let origin = token_positions(&desc[newest..], w);
         self.normalizer.policy.normalize_descriptors(w, &mut desc);
-        // The newest frame's normalised descriptors: where the keypoints' trajectories start.
-        let newest = desc[(t_o - 1) * n * w..].to_vec();
+        let newest = token_positions(&desc[newest..], w);
         self.normalizer.policy.normalize_states(&mut state)?;
         let e = self.ensemble;
         let dev = &self.device;
@@ -191,10 +195,6 @@ impl SkilHPolicy {
         let mid = Instant::now();
         let state =
             Tensor::<3>::from_data(TensorData::new(state, [1, t_o, s]), dev).repeat_dim(0, e);
-        let newest: Vec<f32> = newest
-            .chunks_exact(w)
-            .flat_map(|t| t[w - 3..].iter().copied())
-            .collect();
         let positions =
             Tensor::<3>::from_data(TensorData::new(newest, [1, n, 3]), dev).repeat_dim(0, e);
         let cond = self
@@ -210,16 +210,6 @@ impl SkilHPolicy {
             .displacement
             .unnormalize_in_place(&mut trajectory)?;
         // Displacements from the newest frame's keypoints → positions.
-        let origin: Vec<f32> = frames[t_o - 1]
-            .descriptors
-            .as_ref()
-            .map(|d| {
-                d.as_slice()
-                    .chunks_exact(w)
-                    .flat_map(|t| t[w - 3..].iter().copied())
-                    .collect()
-            })
-            .unwrap_or_default();
         for (v, o) in trajectory.iter_mut().zip(origin.iter().cycle()) {
             *v += o;
         }

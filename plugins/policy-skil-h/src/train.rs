@@ -241,8 +241,7 @@ impl Stage for ActionStage<'_> {
         device: &Device,
     ) -> Result<Tensor<1>, PolicyError> {
         let c = &self.config.skil;
-        let lookup = |w: &Window| self.predicted.get(w).cloned().unwrap_or_default();
-        let b = action_batch(self.episodes, batch, &lookup, self.config, rng);
+        let b = action_batch(self.episodes, batch, self.predicted, self.config, rng);
         let (n, t) = (c.num_keypoints, self.config.trajectory_token_dim());
         let tokens = Tensor::<3>::from_data(TensorData::new(b.tokens, [b.size, n, t]), device);
         let states = Tensor::<3>::from_data(

@@ -32,7 +32,7 @@ pub use metrics::{LatencyStats, LatencySummary, Metrics};
 pub use recorder::{EpisodeRecorder, RecordLayout};
 pub use sets::{SkilSet, TickBookkeeping, configure_sets};
 pub use state::*;
-pub use systems::{ASYNC_STALE_ACTIONS, GUARD_REJECT_PREFIX};
+pub use systems::{ASYNC_STALE_ACTIONS, GUARD_GRIPPER_APPLIED, GUARD_REJECT_PREFIX};
 
 use skil_core::plugin::{
     Environment, EnvironmentCamera, EpisodeSetup, Lifecycle, PluginContext, PluginError, Policy,

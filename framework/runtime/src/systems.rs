@@ -9,8 +9,8 @@ use bevy_ecs::prelude::*;
 use super::inference::{InferenceWorker, RawObservation};
 use super::state::*;
 use super::{Metrics, SkilSet};
-use skil_core::types::{Command, ObsFrame};
-use skil_safety::Verdict;
+use skil_core::types::{Command, ObsFrame, RobotState};
+use skil_safety::{CommandGuard, Verdict};
 
 fn fault(faults: &mut Faults, set: SkilSet, message: impl std::fmt::Display) {
     faults.0.push(Fault {
@@ -113,6 +113,10 @@ type DecideRobot<'a> = (
 /// Prefix of the metrics counters of rejections by kind (`guard_reject.collision`, …); their sum
 /// is `guard_reject`.
 pub const GUARD_REJECT_PREFIX: &str = "guard_reject.";
+
+/// Metrics counter of rejected commands whose gripper part was still applied on the held arm
+/// target (see [`guard`]).
+pub const GUARD_GRIPPER_APPLIED: &str = "guard_reject_gripper_applied";
 
 /// `Decide`: append the observation, refill the action queue from the policy when it is empty,
 /// and map the next action to a [`ProposedCommand`].
@@ -299,7 +303,10 @@ type GuardRobot<'a> = (
 );
 
 /// `Guard`: the safety check. Accepted or clamped commands go to [`ActuatorCommand`]; a rejected
-/// command holds the last safe one. An accepted command's action goes to [`GuardedAction`].
+/// command holds the last safe one — with the rejected command's gripper part when the guard
+/// accepts that on the held arm target, because arm and gripper are separate command interfaces
+/// (as in ros2_control) and a grasp whose arm target breaks a margin by a millimetre must still
+/// close the fingers. An accepted command's action goes to [`GuardedAction`].
 pub(super) fn guard(
     mut guard: ResMut<GuardStage>,
     mut robots: Query<GuardRobot<'_>, With<RobotEntity>>,
@@ -338,17 +345,44 @@ pub(super) fn guard(
             metrics.count(&format!("{GUARD_REJECT_PREFIX}{}", reason.kind()));
             tracing::warn!(%reason, "guard rejected a command; holding the last safe one");
             last_rejection.0 = Some(reason.to_string());
-            out.0 = Some(
-                last_safe
-                    .0
-                    .clone()
-                    .unwrap_or_else(|| Command::hold(&state.0)),
-            );
-            return;
+            let held = last_safe
+                .0
+                .clone()
+                .unwrap_or_else(|| Command::hold(&state.0));
+            match with_proposed_gripper(guard.get(), &state.0, &held, cmd) {
+                Some(gripped) => {
+                    metrics.count(GUARD_GRIPPER_APPLIED);
+                    gripped
+                }
+                None => {
+                    out.0 = Some(held);
+                    return;
+                }
+            }
         }
     };
     last_safe.0 = Some(safe.clone());
     out.0 = Some(safe);
+}
+
+/// The held command with `proposed`'s gripper part, when that differs from the held one and the
+/// guard lets it through; `None` when there is nothing to apply or the guard refuses it too.
+pub(super) fn with_proposed_gripper(
+    guard: &mut dyn CommandGuard,
+    state: &RobotState,
+    held: &Command,
+    proposed: &Command,
+) -> Option<Command> {
+    if proposed.gripper.is_none() || proposed.gripper == held.gripper {
+        return None;
+    }
+    let mut candidate = held.clone();
+    candidate.gripper = proposed.gripper;
+    match guard.check(state, &candidate) {
+        Verdict::Accept => Some(candidate),
+        Verdict::Clamp { command, .. } => Some(command),
+        Verdict::Reject { .. } => None,
+    }
 }
 
 /// What `Act` reads on the robot entity.

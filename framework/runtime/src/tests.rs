@@ -323,6 +323,62 @@ fn rejected_commands_hold_the_last_safe_one() {
     assert_eq!(rt.metrics().counter("guard_reject.other"), 3);
 }
 
+/// Refuses joint targets beyond ±0.25 rad and gripper widths under `min_width`.
+struct ArmAndGripperGuard {
+    min_width: f64,
+}
+impl CommandGuard for ArmAndGripperGuard {
+    fn check(&mut self, s: &RobotState, c: &Command) -> skil_safety::Verdict {
+        let narrow = matches!(c.gripper, Some(skil_core::types::GripperCommand::Width(w)) if w < self.min_width);
+        if narrow {
+            return skil_safety::Verdict::Reject {
+                reason: skil_safety::Rejection::Other("too narrow".into()),
+            };
+        }
+        LimitGuard.check(s, c)
+    }
+}
+
+#[test]
+fn a_refused_arm_motion_still_applies_an_acceptable_gripper_command() {
+    use skil_core::types::GripperCommand::Width;
+    let state = RobotState::zeros(2);
+    let mut held = Command::hold(&state);
+    held.joint_targets = vec![0.2, 0.0];
+    held.gripper = Some(Width(0.08));
+    let mut closing = held.clone();
+    closing.joint_targets = vec![0.3, 0.0];
+    closing.gripper = Some(Width(0.02));
+    let mut guard = ArmAndGripperGuard { min_width: 0.0 };
+    assert!(matches!(
+        guard.check(&state, &closing),
+        skil_safety::Verdict::Reject { .. }
+    ));
+    // The arm holds its safe target; the fingers close.
+    let applied = crate::systems::with_proposed_gripper(&mut guard, &state, &held, &closing)
+        .expect("the gripper part is safe");
+    assert_eq!(applied.joint_targets, [0.2, 0.0]);
+    assert_eq!(applied.gripper, Some(Width(0.02)));
+    // A gripper command the guard refuses on its own is not applied.
+    let mut strict = ArmAndGripperGuard { min_width: 0.05 };
+    assert_eq!(
+        crate::systems::with_proposed_gripper(&mut strict, &state, &held, &closing),
+        None
+    );
+    // Nothing to apply when the gripper command is the held one's, or absent.
+    let mut same = closing.clone();
+    same.gripper = held.gripper;
+    assert_eq!(
+        crate::systems::with_proposed_gripper(&mut guard, &state, &held, &same),
+        None
+    );
+    same.gripper = None;
+    assert_eq!(
+        crate::systems::with_proposed_gripper(&mut guard, &state, &held, &same),
+        None
+    );
+}
+
 #[test]
 fn the_recorder_appends_each_tick_frame_state_and_action() {
     let (rt, log, _) = runtime(None);

@@ -440,6 +440,7 @@ pub fn evaluate(
         guard_clamps: m.counter("guard_clamp"),
         guard_rejections: m.counter("guard_reject"),
         guard_rejections_by_reason: rejections_by_reason(m),
+        guard_gripper_applied: m.counter(skil_runtime::GUARD_GRIPPER_APPLIED),
         latency,
         files: Vec::new(),
     })

@@ -101,6 +101,9 @@ pub struct EvalReport {
     pub guard_rejections: u64,
     /// Of them, how many for each kind of reason (`collision`, `workspace`, …), most first.
     pub guard_rejections_by_reason: Vec<(String, u64)>,
+    /// Of the refused commands, those whose gripper part was still applied on the held arm
+    /// target (a grasp closing while the arm's motion was refused).
+    pub guard_gripper_applied: u64,
     /// Per-stage latency.
     pub latency: Vec<StageLatency>,
     /// The report files written (Markdown, JSON); empty before they are.
@@ -223,8 +226,12 @@ pub fn markdown(r: &EvalReport) -> String {
             .collect();
         format!(" ({})", parts.join(", "))
     };
+    let gripper = match r.guard_gripper_applied {
+        0 => String::new(),
+        n => format!("; the gripper part of {n} of them still went through"),
+    };
     s += &format!(
-        "\nGuard: {} clamped, {} rejected commands{reasons}.\n\n| stage | mean ms | p50 ms | p99 ms | samples |\n|---|---|---|---|---|\n",
+        "\nGuard: {} clamped, {} rejected commands{reasons}{gripper}.\n\n| stage | mean ms | p50 ms | p99 ms | samples |\n|---|---|---|---|---|\n",
         r.guard_clamps, r.guard_rejections
     );
     for l in &r.latency {
@@ -311,13 +318,14 @@ mod tests {
         let report = |by_reason: Vec<(String, u64)>| EvalReport {
             task: "laptop".into(),
             checkpoint: "c".into(),
-            overrides: vec!["policy.eval.ensemble=4".into()],
+            overrides: vec!["policy.params.ensemble=4".into()],
             cells: Vec::new(),
             per_instance: Vec::new(),
             episodes: Vec::new(),
             guard_clamps: 7,
             guard_rejections: 5,
             guard_rejections_by_reason: by_reason,
+            guard_gripper_applied: 0,
             latency: Vec::new(),
             files: Vec::new(),
         };
@@ -331,13 +339,22 @@ mod tests {
         );
         assert!(
             md.starts_with(
-                "# laptop — evaluation of c\n\nSpec overrides: `--set policy.eval.ensemble=4`.\n\n| split |"
+                "# laptop — evaluation of c\n\nSpec overrides: `--set policy.params.ensemble=4`.\n\n| split |"
             ),
             "{md}"
         );
         let md = markdown(&report(Vec::new()));
         assert!(
             md.contains("Guard: 7 clamped, 5 rejected commands.\n"),
+            "{md}"
+        );
+        let mut gripped = report(vec![("collision".into(), 5)]);
+        gripped.guard_gripper_applied = 2;
+        let md = markdown(&gripped);
+        assert!(
+            md.contains(
+                "Guard: 7 clamped, 5 rejected commands (5 collision); the gripper part of 2 of them still went through."
+            ),
             "{md}"
         );
     }

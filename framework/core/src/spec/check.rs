@@ -217,7 +217,14 @@ pub(super) fn structure(spec: &TaskSpec) -> Vec<SpecError> {
                 "policy.eval.episodes_per_instance",
                 "must be ≥ 1",
             );
-            e.require(ev.ensemble >= 1, "policy.eval.ensemble", "must be ≥ 1");
+            e.require(
+                ev.ensemble.is_none(),
+                "policy.eval.ensemble",
+                "is not read by any policy: the test-time ensemble is the policy's own \
+                 `[policy.params] ensemble` (skil, skil-h; a checkpoint evaluated with another \
+                 value than it was trained with needs `--allow-spec-change`); move the value \
+                 there or remove it",
+            );
         }
     }
     if let Some(s) = &spec.safety {

@@ -262,16 +262,18 @@ pub struct EvalSpec {
     /// Trials per object instance.
     #[serde(default = "defaults::episodes_per_instance")]
     pub episodes_per_instance: usize,
-    /// Samples of the batched action ensemble.
-    #[serde(default = "defaults::ensemble")]
-    pub ensemble: usize,
+    /// Not read: a test-time ensemble belongs to the policy that has one (`[policy.params]
+    /// ensemble` of `skil` and `skil-h`). Parsed only so that a spec setting it gets an error
+    /// naming that key, where it was once accepted and silently ignored.
+    #[serde(default)]
+    pub ensemble: Option<toml::Value>,
 }
 
 impl Default for EvalSpec {
     fn default() -> Self {
         Self {
             episodes_per_instance: defaults::episodes_per_instance(),
-            ensemble: defaults::ensemble(),
+            ensemble: None,
         }
     }
 }
@@ -403,9 +405,6 @@ mod defaults {
     }
     pub fn episodes_per_instance() -> usize {
         5
-    }
-    pub fn ensemble() -> usize {
-        20
     }
     pub fn margin() -> f64 {
         0.01

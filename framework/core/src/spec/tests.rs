@@ -54,6 +54,35 @@ fn semantic_errors_are_all_reported() {
 }
 
 #[test]
+fn the_unread_eval_ensemble_key_is_refused_naming_the_policys_own() {
+    // Lines 5–10: [policy] and its horizons, then [policy.eval] and its two keys.
+    let text = format!(
+        "{MINIMAL}[policy]\nplugin = \"skil\"\nobs_horizon = 2\nprediction_horizon = 4\naction_horizon = 2\n[policy.eval]\nepisodes_per_instance = 5\nensemble = 20\n"
+    );
+    let errs = located(&text);
+    assert_eq!(errs.len(), 1, "{errs:?}");
+    assert_eq!(errs[0].0, "policy.eval.ensemble");
+    assert_eq!(errs[0].1, Some(12));
+    assert!(
+        errs[0].2.contains("`[policy.params] ensemble`"),
+        "{}",
+        errs[0].2
+    );
+    // Without it the section parses.
+    let text = text.replace("ensemble = 20\n", "");
+    assert_eq!(
+        parse(&text)
+            .unwrap()
+            .policy
+            .unwrap()
+            .eval
+            .unwrap()
+            .episodes_per_instance,
+        5
+    );
+}
+
+#[test]
 fn extends_merges_tables_and_child_wins() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(

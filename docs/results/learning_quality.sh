@@ -92,3 +92,47 @@ $SKIL train $G/grasp_cup_wall_tcp.toml --dataset $W/data --out $W/policy_tcp --m
 $SKIL eval $G/grasp_cup_wall_tcp.toml --checkpoint $W/policy_tcp/best.safetensors \
     --reference $W/ref_tcp/reference.safetensors --split test --episodes 10 --episodes-per-instance 1 \
     --out $W/eval_tcp_test
+
+# 8. A dataset collected after experiment 7's simulator fix; the TCP-relative policy on it, the
+# closing positions of its recorded episodes, mouse-only keypoints, a 448² camera, 1000 epochs.
+# (The runtime comparison before/after the gripper change needs a build from before it.)
+E=$OUT/pick_mouse_8
+RE="--reference $E/data/reference.safetensors"
+TCP=$G/pick_mouse_tcp.toml
+$SKIL collect $T --episodes 20 --out $E/data
+$SKIL reference $T --dataset $E/data
+$SKIL train $TCP --dataset $E/data --out $E/tcp --max-steps 3000
+$SKIL eval $TCP --checkpoint $E/tcp/best.safetensors $RE --split train --episodes 10 --max-steps 150 \
+    --record $E/tcp/rec_train --out $E/tcp/eval_train
+$SKIL eval $TCP --checkpoint $E/tcp/best.safetensors $RE --split test --episodes 10 \
+    --episodes-per-instance 1 --max-steps 150 --out $E/tcp/eval_test
+python3 docs/results/learning_quality_closing.py $E/tcp/rec_train
+# The failure picture and its keypoint accuracy: train seed 10000, recorded alone.
+$SKIL eval $TCP --checkpoint $E/tcp/best.safetensors $RE --split train --episodes 1 --seed 10000 \
+    --max-steps 150 --record $E/rec10000 --out $E/rec10000_eval
+$SKIL keypoints $T --dataset $E/rec10000 $RE --episode 0 --out $E/rec10000/keypoints.gif
+$SKIL keypoints $T --dataset $E/rec10000 $RE --accuracy --out $E/rec10000/accuracy.md
+# Every keypoint on the mouse.
+M=$G/pick_mouse_tcp_mouse_mask.toml
+$SKIL reference $M --dataset $E/data --out $E/mouse_mask/ref
+RM="--reference $E/mouse_mask/ref/reference.safetensors"
+$SKIL train $M --dataset $E/data $RM --out $E/mouse_mask/policy --max-steps 3000
+$SKIL eval $M --checkpoint $E/mouse_mask/policy/best.safetensors $RM --split train --episodes 10 \
+    --max-steps 150 --record $E/mouse_mask/rec_train --out $E/mouse_mask/eval_train
+$SKIL eval $M --checkpoint $E/mouse_mask/policy/best.safetensors $RM --split test --episodes 10 \
+    --episodes-per-instance 1 --max-steps 150 --out $E/mouse_mask/eval_test
+python3 docs/results/learning_quality_closing.py $E/mouse_mask/rec_train
+# The camera at 448².
+C=$G/pick_mouse_camera448.toml
+$SKIL collect $C --episodes 20 --out $OUT/pick_mouse_448/data
+$SKIL reference $C --dataset $OUT/pick_mouse_448/data
+$SKIL keypoints $C --dataset $OUT/pick_mouse_448/data --accuracy --out $OUT/pick_mouse_448/accuracy.md
+# 1000 epochs at the paper's learning rate; its best and last checkpoints.
+L="--set policy.train.lr=1e-4 --set policy.train.epochs=1000"
+$SKIL train $TCP $L --dataset $E/data --out $E/tcp1000
+for c in best last; do
+    $SKIL eval $TCP $L --checkpoint $E/tcp1000/$c.safetensors $RE --split train --episodes 10 \
+        --max-steps 150 --out $E/tcp1000/eval_train_$c
+    $SKIL eval $TCP $L --checkpoint $E/tcp1000/$c.safetensors $RE --split test --episodes 10 \
+        --episodes-per-instance 1 --max-steps 150 --out $E/tcp1000/eval_test_$c
+done

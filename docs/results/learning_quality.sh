@@ -122,6 +122,16 @@ $SKIL eval $M --checkpoint $E/mouse_mask/policy/best.safetensors $RM --split tra
 $SKIL eval $M --checkpoint $E/mouse_mask/policy/best.safetensors $RM --split test --episodes 10 \
     --episodes-per-instance 1 --max-steps 150 --out $E/mouse_mask/eval_test
 python3 docs/results/learning_quality_closing.py $E/mouse_mask/rec_train
+# 16 keypoints on the mouse and 4 on the mat, given by hand.
+K=$G/pick_mouse_tcp_mouse16_mat4.toml
+$SKIL reference $K --dataset $E/data --out $E/m16/ref
+RK="--reference $E/m16/ref/reference.safetensors"
+$SKIL train $K --dataset $E/data $RK --out $E/m16/policy --max-steps 3000
+$SKIL eval $K --checkpoint $E/m16/policy/best.safetensors $RK --split train --episodes 10 \
+    --max-steps 150 --record $E/m16/rec_train --out $E/m16/eval_train
+$SKIL eval $K --checkpoint $E/m16/policy/best.safetensors $RK --split test --episodes 10 \
+    --episodes-per-instance 1 --max-steps 150 --out $E/m16/eval_test
+python3 docs/results/learning_quality_closing.py $E/m16/rec_train
 # The camera at 448².
 C=$G/pick_mouse_camera448.toml
 $SKIL collect $C --episodes 20 --out $OUT/pick_mouse_448/data

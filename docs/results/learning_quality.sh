@@ -112,26 +112,20 @@ $SKIL eval $TCP --checkpoint $E/tcp/best.safetensors $RE --split train --episode
     --max-steps 150 --record $E/rec10000 --out $E/rec10000_eval
 $SKIL keypoints $T --dataset $E/rec10000 $RE --episode 0 --out $E/rec10000/keypoints.gif
 $SKIL keypoints $T --dataset $E/rec10000 $RE --accuracy --out $E/rec10000/accuracy.md
-# Every keypoint on the mouse.
-M=$G/pick_mouse_tcp_mouse_mask.toml
-$SKIL reference $M --dataset $E/data --out $E/mouse_mask/ref
-RM="--reference $E/mouse_mask/ref/reference.safetensors"
-$SKIL train $M --dataset $E/data $RM --out $E/mouse_mask/policy --max-steps 3000
-$SKIL eval $M --checkpoint $E/mouse_mask/policy/best.safetensors $RM --split train --episodes 10 \
-    --max-steps 150 --record $E/mouse_mask/rec_train --out $E/mouse_mask/eval_train
-$SKIL eval $M --checkpoint $E/mouse_mask/policy/best.safetensors $RM --split test --episodes 10 \
-    --episodes-per-instance 1 --max-steps 150 --out $E/mouse_mask/eval_test
-python3 docs/results/learning_quality_closing.py $E/mouse_mask/rec_train
-# 16 keypoints on the mouse and 4 on the mat, given by hand.
-K=$G/pick_mouse_tcp_mouse16_mat4.toml
-$SKIL reference $K --dataset $E/data --out $E/m16/ref
-RK="--reference $E/m16/ref/reference.safetensors"
-$SKIL train $K --dataset $E/data $RK --out $E/m16/policy --max-steps 3000
-$SKIL eval $K --checkpoint $E/m16/policy/best.safetensors $RK --split train --episodes 10 \
-    --max-steps 150 --record $E/m16/rec_train --out $E/m16/eval_train
-$SKIL eval $K --checkpoint $E/m16/policy/best.safetensors $RK --split test --episodes 10 \
-    --episodes-per-instance 1 --max-steps 150 --out $E/m16/eval_test
-python3 docs/results/learning_quality_closing.py $E/m16/rec_train
+# Keypoints of their own (a reference on the same image), trained and evaluated as above, the
+# train episodes recorded: every keypoint on the mouse; 16 on the mouse and 4 on the mat by hand.
+own_keypoints() { # SPEC NAME
+    local ref="--reference $E/$2/ref/reference.safetensors"
+    $SKIL reference $1 --dataset $E/data --out $E/$2/ref
+    $SKIL train $1 --dataset $E/data $ref --out $E/$2/policy --max-steps 3000
+    $SKIL eval $1 --checkpoint $E/$2/policy/best.safetensors $ref --split train --episodes 10 \
+        --max-steps 150 --record $E/$2/rec_train --out $E/$2/eval_train
+    $SKIL eval $1 --checkpoint $E/$2/policy/best.safetensors $ref --split test --episodes 10 \
+        --episodes-per-instance 1 --max-steps 150 --out $E/$2/eval_test
+    python3 docs/results/learning_quality_closing.py $E/$2/rec_train
+}
+own_keypoints $G/pick_mouse_tcp_mouse_mask.toml mouse_mask
+own_keypoints $G/pick_mouse_tcp_mouse16_mat4.toml m16
 # The camera at 448².
 C=$G/pick_mouse_camera448.toml
 $SKIL collect $C --episodes 20 --out $OUT/pick_mouse_448/data

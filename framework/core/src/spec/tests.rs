@@ -55,7 +55,7 @@ fn semantic_errors_are_all_reported() {
 
 #[test]
 fn the_unread_eval_ensemble_key_is_refused_naming_the_policys_own() {
-    // Lines 5–10: [policy] and its horizons, then [policy.eval] and its two keys.
+    // Lines 5–9: [policy] and its horizons; 10–12: [policy.eval] and its two keys.
     let text = format!(
         "{MINIMAL}[policy]\nplugin = \"skil\"\nobs_horizon = 2\nprediction_horizon = 4\naction_horizon = 2\n[policy.eval]\nepisodes_per_instance = 5\nensemble = 20\n"
     );

@@ -1,7 +1,8 @@
 //! ViT-S/14 forward at 224×224 on the CPU backend (`flex`).
 //!
 //! `cargo bench -p skil-backbone-dinov2 --bench vit`; `SKIL_BENCH_THREADS` (default 2) sets the
-//! thread count, to compare with `scripts/bench_onnxruntime.py --threads N`. The weights are
+//! thread count, to compare with `scripts/bench_onnxruntime.py --threads N`, and
+//! `SKIL_BENCH_SIZE` (default 224, a multiple of 14) the input size of the forward pass. The weights are
 //! random (timing does not depend on them), so the bench needs no cache.
 
 use burn::tensor::Device;
@@ -17,31 +18,36 @@ fn threads() -> usize {
         .unwrap_or(2)
 }
 
+fn size() -> usize {
+    std::env::var("SKIL_BENCH_SIZE")
+        .ok()
+        .and_then(|t| t.parse().ok())
+        .unwrap_or(224)
+}
+
 fn vit_s14(c: &mut Criterion) {
     let device = Device::flex();
     let config = DinoV2Config::vits14();
     let model = config.init(&device);
     let threads = threads();
+    let n = size();
     let mut ex = DinoV2Extractor::from_model(
         model,
         config,
         "vits14",
         "random".into(),
-        (224, 224),
+        (n as u32, n as u32),
         device.clone(),
         threads,
     )
     .expect("extractor");
-    let pixels: Vec<f32> = (0..3 * 224 * 224)
+    let pixels: Vec<f32> = (0..3 * n * n)
         .map(|i| ((i % 97) as f32 / 48.0) - 1.0)
         .collect();
-    let mut group = c.benchmark_group(format!("vit_s14_224/threads={threads}"));
+    let mut group = c.benchmark_group(format!("vit_s14_{n}/threads={threads}"));
     group.sample_size(20);
     group.bench_function("forward", |b| {
-        b.iter(|| {
-            ex.patch_tokens(pixels.clone(), (224, 224))
-                .expect("forward")
-        })
+        b.iter(|| ex.patch_tokens(pixels.clone(), (n, n)).expect("forward"))
     });
     // The plugin path: a 640×480 frame, resized and normalised, to a FeatureMap.
     let frame = RgbImage::from_raw(
@@ -56,5 +62,26 @@ fn vit_s14(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, vit_s14);
+/// The machine's matmul rate on this backend, the yardstick for the forward pass's GFLOP/s:
+/// one 1024³ product is 2.15 GFLOP.
+fn matmul_peak(c: &mut Criterion) {
+    use burn::tensor::{Distribution, Tensor};
+    let device = Device::flex();
+    let threads = threads();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("pool");
+    let n = 1024;
+    let a = Tensor::<2>::random([n, n], Distribution::Default, &device);
+    let b = Tensor::<2>::random([n, n], Distribution::Default, &device);
+    let mut group = c.benchmark_group(format!("matmul_1024/threads={threads}"));
+    group.sample_size(20);
+    group.bench_function("f32", |bench| {
+        bench.iter(|| pool.install(|| a.clone().matmul(b.clone()).into_data()))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, vit_s14, matmul_peak);
 criterion_main!(benches);

@@ -1,6 +1,6 @@
-//! CPU-preset SKIL policy: inference of one chunk (DDIM 10 steps) for batch 1 and the
-//! 20-sample ensemble (on one thread and split over the cores), and one training step at
-//! batch 64.
+//! SKIL policy: inference of one chunk of the CPU preset (DDIM 10 steps) for batch 1 and the
+//! 20-sample ensemble (on one thread and split over the cores), and one training step of the
+//! CPU preset at batch 64 and of the paper preset at batch 256.
 //!
 //! `cargo bench -p skil-policy-skil --bench inference` (set `RAYON_NUM_THREADS` to pin threads).
 
@@ -74,12 +74,25 @@ fn bench_inference(c: &mut Criterion) {
 }
 
 fn bench_train_step(c: &mut Criterion) {
-    let cfg = config();
+    train_steps(c, "cpu preset", config(), 64, true);
+    // The paper's widths (encoder 128, U-Net [256, 512, 1024]) at the paper's batch.
+    let paper = SkilPolicyConfig::paper(N, S, A).with_horizons(2, 4, 2);
+    train_steps(c, "paper preset", paper, 256, false);
+}
+
+/// One AdamW training step of `cfg` at batch `b`; with `as_skil_train` also the step as
+/// `skil train` runs it (token dropout, the loss read back, the EMA update).
+fn train_steps(
+    c: &mut Criterion,
+    preset: &str,
+    cfg: SkilPolicyConfig,
+    b: usize,
+    as_skil_train: bool,
+) {
     let device = Device::flex().autodiff();
     let schedule = cfg.schedule_config().init().expect("schedule");
     let mut model = SkilModel::init(&cfg, &device, 0).expect("init");
     let mut optim = OptimizerConfig::new().init();
-    let b = 64;
     let desc = Tensor::<4>::random([b, 2, N, N + 3], Distribution::Uniform(-1.0, 1.0), &device);
     let state = Tensor::<3>::random([b, 2, S], Distribution::Uniform(-1.0, 1.0), &device);
     let actions = Tensor::<3>::random([b, 4, A], Distribution::Uniform(-1.0, 1.0), &device);
@@ -106,22 +119,23 @@ fn bench_train_step(c: &mut Criterion) {
         let grads = GradientsParams::from_grads(loss.backward(), &*model);
         *model = optim.step(1e-4, model.clone(), grads);
     };
-    c.bench_function("cpu preset training step, batch 64", |bench| {
+    let mut group = c.benchmark_group(format!("{preset} training step"));
+    group.sample_size(10);
+    group.bench_function(format!("batch {b}"), |bench| {
         bench.iter(|| step(&mut model, None, false))
     });
-    // As `skil train` steps: 20 % keypoint-token dropout, the loss read back, the EMA update.
-    let keep =
-        Tensor::<2>::random([b * 2, N], Distribution::Uniform(0.0, 1.0), &device).greater_elem(0.2);
-    let mut ema = Ema::new(model.clone());
-    c.bench_function(
-        "cpu preset training step, batch 64, dropout + EMA",
-        |bench| {
+    if as_skil_train {
+        let keep = Tensor::<2>::random([b * 2, N], Distribution::Uniform(0.0, 1.0), &device)
+            .greater_elem(0.2);
+        let mut ema = Ema::new(model.clone());
+        group.bench_function(format!("batch {b}, dropout + EMA"), |bench| {
             bench.iter(|| {
                 step(&mut model, Some(keep.clone()), true);
                 ema.update(&model).expect("ema");
             })
-        },
-    );
+        });
+    }
+    group.finish();
 }
 
 criterion_group!(benches, bench_inference, bench_train_step);

@@ -11,19 +11,20 @@ Measures, on `--threads` threads (default 2, as the Rust bench with RAYON_NUM_TH
     ensemble with 20 % token dropout (encoder once, U-Net 10 times), median over samples;
   - one AdamW training step at batch 64 (sample-prediction MSE).
 
-Usage: python3 scripts/bench_torch.py [--threads 2] [--iters 50]
+Usage: python3 scripts/bench_torch.py [--threads 2] [--iters 50] [--preset paper --batch 256]
 Requires torch. PyPI's default Linux wheel (a CUDA build, ~5 GB with its dependencies) runs on the
 CPU: python3 -m venv /tmp/tv && /tmp/tv/bin/pip install torch numpy, then
 /tmp/tv/bin/python scripts/bench_torch.py (measured with torch 2.15.0).
 """
 
 import argparse
+import itertools
 import math
 import time
 
 import torch
-import torch.nn as nn
 import torch.nn.functional as F
+from torch import nn
 
 N, S, A, T_O, T_P = 20, 9, 4, 2, 4
 D, HEADS, FF = 64, 4, 128
@@ -45,8 +46,15 @@ class KeypointEncoder(nn.Module):
     def __init__(self):
         super().__init__()
         self.embed = nn.Linear(N + 3, D)
-        self.layer = nn.TransformerEncoderLayer(D, HEADS, FF, dropout=0.1, activation="relu",
-                                                batch_first=True, norm_first=False)
+        self.layer = nn.TransformerEncoderLayer(
+            D,
+            HEADS,
+            FF,
+            dropout=0.1,
+            activation="relu",
+            batch_first=True,
+            norm_first=False,
+        )
         self.register_buffer("pe", sinusoidal_positions(N, D))
 
     def forward(self, x, keep=None):  # x [B, N, N+3], keep [B, N] bool
@@ -61,8 +69,11 @@ class KeypointEncoder(nn.Module):
 class Conv1dBlock(nn.Module):
     def __init__(self, cin, cout, k, groups=8):
         super().__init__()
-        self.block = nn.Sequential(nn.Conv1d(cin, cout, k, padding=k // 2),
-                                   nn.GroupNorm(groups, cout), nn.Mish())
+        self.block = nn.Sequential(
+            nn.Conv1d(cin, cout, k, padding=k // 2),
+            nn.GroupNorm(groups, cout),
+            nn.Mish(),
+        )
 
     def forward(self, x):
         return self.block(x)
@@ -80,7 +91,7 @@ class CondResBlock(nn.Module):
     def forward(self, x, c):
         out = self.b1(x)
         e = self.cond(c).unsqueeze(-1)
-        out = e[:, : self.cout] * out + e[:, self.cout:]
+        out = e[:, : self.cout] * out + e[:, self.cout :]
         return self.b2(out) + self.res(x)
 
 
@@ -102,26 +113,45 @@ class ConditionalUnet1D(nn.Module):
         super().__init__()
         dims = [input_dim] + DOWN_DIMS
         d = STEP_EMB
-        self.step = nn.Sequential(SinusoidalPosEmb(d), nn.Linear(d, 4 * d), nn.Mish(),
-                                  nn.Linear(4 * d, d))
+        self.step = nn.Sequential(
+            SinusoidalPosEmb(d), nn.Linear(d, 4 * d), nn.Mish(), nn.Linear(4 * d, d)
+        )
         cd = d + global_cond_dim
-        io = list(zip(dims[:-1], dims[1:]))
+        io = list(itertools.pairwise(dims))
         self.down = nn.ModuleList()
         for i, (a, b) in enumerate(io):
             last = i == len(io) - 1
-            self.down.append(nn.ModuleList([
-                CondResBlock(a, b, cd, KERNEL, GROUPS), CondResBlock(b, b, cd, KERNEL, GROUPS),
-                nn.Conv1d(b, b, 3, 2, 1) if not last else nn.Identity()]))
+            self.down.append(
+                nn.ModuleList(
+                    [
+                        CondResBlock(a, b, cd, KERNEL, GROUPS),
+                        CondResBlock(b, b, cd, KERNEL, GROUPS),
+                        nn.Conv1d(b, b, 3, 2, 1) if not last else nn.Identity(),
+                    ]
+                )
+            )
         m = dims[-1]
-        self.mid = nn.ModuleList([CondResBlock(m, m, cd, KERNEL, GROUPS),
-                                  CondResBlock(m, m, cd, KERNEL, GROUPS)])
+        self.mid = nn.ModuleList(
+            [
+                CondResBlock(m, m, cd, KERNEL, GROUPS),
+                CondResBlock(m, m, cd, KERNEL, GROUPS),
+            ]
+        )
         self.up = nn.ModuleList()
         for a, b in reversed(io[1:]):
-            self.up.append(nn.ModuleList([
-                CondResBlock(2 * b, a, cd, KERNEL, GROUPS), CondResBlock(a, a, cd, KERNEL, GROUPS),
-                nn.ConvTranspose1d(a, a, 4, 2, 1)]))
-        self.final = nn.Sequential(Conv1dBlock(DOWN_DIMS[0], DOWN_DIMS[0], KERNEL),
-                                   nn.Conv1d(DOWN_DIMS[0], input_dim, 1))
+            self.up.append(
+                nn.ModuleList(
+                    [
+                        CondResBlock(2 * b, a, cd, KERNEL, GROUPS),
+                        CondResBlock(a, a, cd, KERNEL, GROUPS),
+                        nn.ConvTranspose1d(a, a, 4, 2, 1),
+                    ]
+                )
+            )
+        self.final = nn.Sequential(
+            Conv1dBlock(DOWN_DIMS[0], DOWN_DIMS[0], KERNEL),
+            nn.Conv1d(DOWN_DIMS[0], input_dim, 1),
+        )
 
     def forward(self, x, t, g):  # x [B, T, A]
         x = x.transpose(1, 2)
@@ -143,8 +173,11 @@ class Skil(nn.Module):
     def __init__(self):
         super().__init__()
         self.encoder = KeypointEncoder()
-        self.fusion = nn.Sequential(nn.Linear(T_O * (D + S), FUSION_HIDDEN), nn.Mish(),
-                                    nn.Linear(FUSION_HIDDEN, COND))
+        self.fusion = nn.Sequential(
+            nn.Linear(T_O * (D + S), FUSION_HIDDEN),
+            nn.Mish(),
+            nn.Linear(FUSION_HIDDEN, COND),
+        )
         self.unet = ConditionalUnet1D(A, COND)
 
     def condition(self, desc, state, keep=None):  # desc [B, T_o, N, N+3]
@@ -198,7 +231,25 @@ def main():
     p = argparse.ArgumentParser()
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--iters", type=int, default=50)
+    p.add_argument(
+        "--preset",
+        choices=["cpu", "paper"],
+        default="cpu",
+        help="paper: the paper preset's widths (encoder 128, U-Net [256, 512, 1024])",
+    )
+    p.add_argument("--batch", type=int, default=64, help="training batch size")
     args = p.parse_args()
+    if args.preset == "paper":
+        # The modules read these module-level widths when they are built.
+        globals().update(
+            D=128,
+            HEADS=8,
+            FF=512,
+            FUSION_HIDDEN=256,
+            COND=256,
+            DOWN_DIMS=[256, 512, 1024],
+            STEP_EMB=256,
+        )
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
     model = Skil()
@@ -206,11 +257,13 @@ def main():
     desc = torch.rand(1, T_O, N, N + 3)
     state = torch.rand(1, T_O, S)
     for e in (1, 20):
-        s = bench(lambda: infer(model, desc, state, e), args.iters)
+        s = bench(lambda e=e: infer(model, desc, state, e), args.iters)
         print(f"inference, ensemble {e:2d}, DDIM 10: {s * 1e3:.2f} ms")
     model.train()
-    opt = torch.optim.AdamW(model.parameters(), lr=1e-4, betas=(0.95, 0.999), weight_decay=1e-6)
-    b = 64
+    opt = torch.optim.AdamW(
+        model.parameters(), lr=1e-4, betas=(0.95, 0.999), weight_decay=1e-6
+    )
+    b = args.batch
     bd, bs = torch.rand(b, T_O, N, N + 3) * 2 - 1, torch.rand(b, T_O, S) * 2 - 1
     act, noise = torch.rand(b, T_P, A) * 2 - 1, torch.randn(b, T_P, A)
     ts = torch.tensor([(i * 37) % 100 for i in range(b)])
@@ -224,7 +277,9 @@ def main():
         opt.step()
 
     s = bench(step, args.iters)
-    print(f"training step, batch 64: {s * 1e3:.2f} ms ({b / s:.0f} samples/s)")
+    print(
+        f"{args.preset} preset training step, batch {b}: {s * 1e3:.2f} ms ({b / s:.0f} samples/s)"
+    )
 
 
 if __name__ == "__main__":

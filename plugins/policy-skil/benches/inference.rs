@@ -2,7 +2,8 @@
 //! 20-sample ensemble (on one thread and split over the cores), and one training step of the
 //! CPU preset at batch 64 and of the paper preset at batch 256.
 //!
-//! `cargo bench -p skil-policy-skil --bench inference` (set `RAYON_NUM_THREADS` to pin threads).
+//! `cargo bench -p skil-policy-skil --bench inference` (set `RAYON_NUM_THREADS` to pin threads,
+//! `SKIL_BENCH_KEYPOINTS` for another keypoint count N than 20).
 
 use std::hint::black_box;
 
@@ -14,13 +15,19 @@ use skil_nn::MinMaxNormalizer;
 use skil_nn::{DropoutStream, Ema, OptimizerConfig};
 use skil_policy_skil::{Checkpoint, PolicyNormalizer, SkilModel, SkilPolicy, SkilPolicyConfig};
 
-const N: usize = 20;
+/// Keypoints N: `SKIL_BENCH_KEYPOINTS`, default 20 (the specs' count).
+fn keypoints() -> usize {
+    std::env::var("SKIL_BENCH_KEYPOINTS")
+        .ok()
+        .and_then(|n| n.parse().ok())
+        .unwrap_or(20)
+}
 const S: usize = 9;
 const A: usize = 4;
 
 fn config() -> SkilPolicyConfig {
     // The paper's simulation horizons: T_o 2, T_p 4, T_a 2.
-    SkilPolicyConfig::cpu(N, S, A).with_horizons(2, 4, 2)
+    SkilPolicyConfig::cpu(keypoints(), S, A).with_horizons(2, 4, 2)
 }
 
 fn normalizer() -> PolicyNormalizer {
@@ -34,12 +41,13 @@ fn normalizer() -> PolicyNormalizer {
 }
 
 fn frames() -> Vec<ObsFrame> {
+    let n = keypoints();
     (0..2)
         .map(|t| ObsFrame {
             descriptors: Some(
                 DescriptorFrame::from_raw(
-                    N,
-                    (0..N * (N + 3))
+                    n,
+                    (0..n * (n + 3))
                         .map(|i| ((i * 7 + t) % 13) as f32 / 13.0)
                         .collect(),
                 )
@@ -76,7 +84,7 @@ fn bench_inference(c: &mut Criterion) {
 fn bench_train_step(c: &mut Criterion) {
     train_steps(c, "cpu preset", config(), 64, true);
     // The paper's widths (encoder 128, U-Net [256, 512, 1024]) at the paper's batch.
-    let paper = SkilPolicyConfig::paper(N, S, A).with_horizons(2, 4, 2);
+    let paper = SkilPolicyConfig::paper(keypoints(), S, A).with_horizons(2, 4, 2);
     train_steps(c, "paper preset", paper, 256, false);
 }
 
@@ -93,7 +101,8 @@ fn train_steps(
     let schedule = cfg.schedule_config().init().expect("schedule");
     let mut model = SkilModel::init(&cfg, &device, 0).expect("init");
     let mut optim = OptimizerConfig::new().init();
-    let desc = Tensor::<4>::random([b, 2, N, N + 3], Distribution::Uniform(-1.0, 1.0), &device);
+    let n = cfg.num_keypoints;
+    let desc = Tensor::<4>::random([b, 2, n, n + 3], Distribution::Uniform(-1.0, 1.0), &device);
     let state = Tensor::<3>::random([b, 2, S], Distribution::Uniform(-1.0, 1.0), &device);
     let actions = Tensor::<3>::random([b, 4, A], Distribution::Uniform(-1.0, 1.0), &device);
     let noise = Tensor::<3>::random([b, 4, A], Distribution::Normal(0.0, 1.0), &device);
@@ -125,7 +134,7 @@ fn train_steps(
         bench.iter(|| step(&mut model, None, false))
     });
     if as_skil_train {
-        let keep = Tensor::<2>::random([b * 2, N], Distribution::Uniform(0.0, 1.0), &device)
+        let keep = Tensor::<2>::random([b * 2, n], Distribution::Uniform(0.0, 1.0), &device)
             .greater_elem(0.2);
         let mut ema = Ema::new(model.clone());
         group.bench_function(format!("batch {b}, dropout + EMA"), |bench| {

@@ -1,9 +1,9 @@
-//! ViT-S/14 forward at 224×224 on the CPU backend (`flex`).
+//! ViT-S/14 forward on the CPU backend (`flex`), and a 1024³ matmul as the machine's yardstick.
 //!
 //! `cargo bench -p skil-backbone-dinov2 --bench vit`; `SKIL_BENCH_THREADS` (default 2) sets the
 //! thread count, to compare with `scripts/bench_onnxruntime.py --threads N`, and
-//! `SKIL_BENCH_SIZE` (default 224, a multiple of 14) the input size of the forward pass. The weights are
-//! random (timing does not depend on them), so the bench needs no cache.
+//! `SKIL_BENCH_SIZE` (default 224, a multiple of 14) the forward pass's input size. The weights
+//! are random (timing does not depend on them), so the bench needs no cache.
 
 use burn::tensor::Device;
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -11,18 +11,16 @@ use skil_backbone_dinov2::{DinoV2Config, DinoV2Extractor};
 use skil_core::plugin::FeatureExtractor;
 use skil_core::types::RgbImage;
 
-fn threads() -> usize {
-    std::env::var("SKIL_BENCH_THREADS")
+/// The number in environment variable `name`, else `default`.
+fn env_usize(name: &str, default: usize) -> usize {
+    std::env::var(name)
         .ok()
-        .and_then(|t| t.parse().ok())
-        .unwrap_or(2)
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
 }
 
-fn size() -> usize {
-    std::env::var("SKIL_BENCH_SIZE")
-        .ok()
-        .and_then(|t| t.parse().ok())
-        .unwrap_or(224)
+fn threads() -> usize {
+    env_usize("SKIL_BENCH_THREADS", 2)
 }
 
 fn vit_s14(c: &mut Criterion) {
@@ -30,7 +28,7 @@ fn vit_s14(c: &mut Criterion) {
     let config = DinoV2Config::vits14();
     let model = config.init(&device);
     let threads = threads();
-    let n = size();
+    let n = env_usize("SKIL_BENCH_SIZE", 224);
     let mut ex = DinoV2Extractor::from_model(
         model,
         config,

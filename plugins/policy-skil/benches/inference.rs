@@ -22,6 +22,7 @@ fn keypoints() -> usize {
         .and_then(|n| n.parse().ok())
         .unwrap_or(20)
 }
+
 const S: usize = 9;
 const A: usize = 4;
 
@@ -82,19 +83,22 @@ fn bench_inference(c: &mut Criterion) {
 }
 
 fn bench_train_step(c: &mut Criterion) {
-    train_steps(c, "cpu preset", config(), 64, true);
-    // The paper's widths (encoder 128, U-Net [256, 512, 1024]) at the paper's batch.
+    train_steps(c, "cpu preset", config(), 64, 100, true);
+    // The paper's widths (encoder 128, U-Net [256, 512, 1024]) at the paper's batch; a step
+    // takes about two seconds, so ten samples.
     let paper = SkilPolicyConfig::paper(keypoints(), S, A).with_horizons(2, 4, 2);
-    train_steps(c, "paper preset", paper, 256, false);
+    train_steps(c, "paper preset", paper, 256, 10, false);
 }
 
-/// One AdamW training step of `cfg` at batch `b`; with `as_skil_train` also the step as
-/// `skil train` runs it (token dropout, the loss read back, the EMA update).
+/// One AdamW training step of `cfg` at batch `b`, timed over `samples` samples; with
+/// `as_skil_train` also the step as `skil train` runs it (token dropout, the loss read back, the
+/// EMA update).
 fn train_steps(
     c: &mut Criterion,
     preset: &str,
     cfg: SkilPolicyConfig,
     b: usize,
+    samples: usize,
     as_skil_train: bool,
 ) {
     let device = Device::flex().autodiff();
@@ -129,7 +133,7 @@ fn train_steps(
         *model = optim.step(1e-4, model.clone(), grads);
     };
     let mut group = c.benchmark_group(format!("{preset} training step"));
-    group.sample_size(10);
+    group.sample_size(samples);
     group.bench_function(format!("batch {b}"), |bench| {
         bench.iter(|| step(&mut model, None, false))
     });

@@ -1,6 +1,7 @@
 //! SKIL policy: inference of one chunk of the CPU preset (DDIM 10 steps) for batch 1 and the
 //! 20-sample ensemble (on one thread and split over the cores), and one training step of the
-//! CPU preset at batch 64 and of the paper preset at batch 256.
+//! CPU preset at batch 64 (also as two half-batches on two threads) and of the paper preset at
+//! batch 256.
 //!
 //! `cargo bench -p skil-policy-skil --bench inference` (set `RAYON_NUM_THREADS` to pin threads,
 //! `SKIL_BENCH_KEYPOINTS` for another keypoint count N than 20).
@@ -151,5 +152,65 @@ fn train_steps(
     group.finish();
 }
 
-criterion_group!(benches, bench_inference, bench_train_step);
+/// The CPU-preset step as two half-batches on two threads, each on its own fork of the model
+/// (its own autodiff graph), the gradients summed: what a data-parallel `skil train` step would
+/// run. `tests/policy.rs` (`half_batches`) checks that the sum is the full batch's gradient.
+/// One autodiff graph cannot be shared: a second backward through it panics.
+fn bench_data_parallel(c: &mut Criterion) {
+    use burn::module::Module;
+    use burn::optim::GradientsAccumulator;
+    let cfg = config();
+    let b = 64;
+    let device = Device::flex().autodiff();
+    let schedule = cfg.schedule_config().init().expect("schedule");
+    let mut model = SkilModel::init(&cfg, &device, 0).expect("init");
+    let mut optim = OptimizerConfig::new().init();
+    let n = cfg.num_keypoints;
+    let desc = Tensor::<4>::random([b, 2, n, n + 3], Distribution::Uniform(-1.0, 1.0), &device);
+    let state = Tensor::<3>::random([b, 2, S], Distribution::Uniform(-1.0, 1.0), &device);
+    let actions = Tensor::<3>::random([b, 4, A], Distribution::Uniform(-1.0, 1.0), &device);
+    let noise = Tensor::<3>::random([b, 4, A], Distribution::Normal(0.0, 1.0), &device);
+    let steps: Vec<usize> = (0..b).map(|i| (i * 37) % 100).collect();
+    let half = b / 2;
+    c.bench_function(
+        "cpu preset training step/batch 64, two halves on two threads",
+        |bench| {
+            bench.iter(|| {
+                // Each half on its own copy of the model, so each builds its own autodiff graph.
+                let replica = model.clone().fork(&device);
+                let part = |model: &SkilModel, lo: usize| {
+                    let loss = model
+                        .loss(
+                            &schedule,
+                            desc.clone().narrow(0, lo, half),
+                            state.clone().narrow(0, lo, half),
+                            None,
+                            actions.clone().narrow(0, lo, half),
+                            noise.clone().narrow(0, lo, half),
+                            &steps[lo..lo + half],
+                            Some(&mut DropoutStream::new(lo as u64)),
+                        )
+                        .expect("loss");
+                    GradientsParams::from_grads((loss * 0.5).backward(), model)
+                };
+                let (g1, g2) = std::thread::scope(|s| {
+                    let h = s.spawn(|| part(&replica, half));
+                    let g1 = part(&model, 0);
+                    (g1, h.join().expect("thread"))
+                });
+                let mut acc = GradientsAccumulator::<SkilModel>::new();
+                acc.accumulate(&model, g1);
+                acc.accumulate(&model, g2);
+                model = optim.step(1e-4, model.clone(), acc.grads());
+            })
+        },
+    );
+}
+
+criterion_group!(
+    benches,
+    bench_inference,
+    bench_train_step,
+    bench_data_parallel
+);
 criterion_main!(benches);

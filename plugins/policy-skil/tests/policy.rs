@@ -576,3 +576,76 @@ fn the_ensemble_split_over_threads_gives_the_values_of_one_batch() {
         assert!(worst <= 1e-5, "{threads} threads differ by {worst}");
     }
 }
+
+/// The gradient of a batch equals the sum of its two halves' gradients taken on two copies of
+/// the model (`Module::fork`, each with its own autodiff graph), each half's loss weighted ½:
+/// the basis of a data-parallel training step. Checked through the parameters' ids (the halves
+/// give gradients for exactly the batch's parameters) and through one SGD step of size 1 from
+/// each, whose models must then agree.
+mod half_batches {
+    use burn::module::Module;
+    use burn::optim::{GradientsAccumulator, GradientsParams, SgdConfig};
+    use burn::tensor::{Device, Distribution, Tensor};
+    use skil_policy_skil::{SkilModel, SkilPolicyConfig};
+
+    #[test]
+    fn two_half_batches_on_forked_copies_give_the_full_batch_gradient() {
+        let (n, s, a, b) = (6, 5, 3, 8);
+        let cfg = SkilPolicyConfig::cpu(n, s, a).with_horizons(2, 4, 2);
+        let device = Device::flex().autodiff();
+        let schedule = cfg.schedule_config().init().unwrap();
+        let model = SkilModel::init(&cfg, &device, 0).unwrap();
+        let desc = Tensor::<4>::random([b, 2, n, n + 3], Distribution::Uniform(-1.0, 1.0), &device);
+        let state = Tensor::<3>::random([b, 2, s], Distribution::Uniform(-1.0, 1.0), &device);
+        let actions = Tensor::<3>::random([b, 4, a], Distribution::Uniform(-1.0, 1.0), &device);
+        let noise = Tensor::<3>::random([b, 4, a], Distribution::Normal(0.0, 1.0), &device);
+        let steps: Vec<usize> = (0..b).map(|i| (i * 37) % 100).collect();
+        // No dropout: both sides must see the same network.
+        let loss = |m: &SkilModel, lo: usize, len: usize| {
+            m.loss(
+                &schedule,
+                desc.clone().narrow(0, lo, len),
+                state.clone().narrow(0, lo, len),
+                None,
+                actions.clone().narrow(0, lo, len),
+                noise.clone().narrow(0, lo, len),
+                &steps[lo..lo + len],
+                None,
+            )
+            .unwrap()
+        };
+        let full = GradientsParams::from_grads(loss(&model, 0, b).backward(), &model);
+        let half = b / 2;
+        let mut acc = GradientsAccumulator::<SkilModel>::new();
+        for lo in [0, half] {
+            let copy = model.clone().fork(&device);
+            let g = GradientsParams::from_grads((loss(&copy, lo, half) * 0.5).backward(), &copy);
+            acc.accumulate(&model, g);
+        }
+        let halves = acc.grads();
+        assert_eq!(
+            halves.len(),
+            full.len(),
+            "the halves' gradients are of other parameters"
+        );
+        assert!(!full.is_empty());
+
+        let mut sgd = SgdConfig::new().init();
+        let from_full = sgd.step(1.0, model.clone(), full);
+        let mut sgd = SgdConfig::new().init();
+        let from_halves = sgd.step(1.0, model.clone(), halves);
+        let unmoved = loss(&model, 0, b).into_scalar::<f32>();
+        let (x, y) = (
+            loss(&from_full, 0, b).into_scalar::<f32>(),
+            loss(&from_halves, 0, b).into_scalar::<f32>(),
+        );
+        assert!(
+            (x - unmoved).abs() > 1e-4,
+            "the step moved nothing: {unmoved} → {x}"
+        );
+        assert!(
+            (x - y).abs() < 1e-4 * x.abs().max(1.0),
+            "full {x}, halves {y}"
+        );
+    }
+}

@@ -91,6 +91,30 @@ fn bench_train_step(c: &mut Criterion) {
     train_steps(c, "paper preset", paper, 256, 10, false);
 }
 
+/// A random training batch of `b` samples for `cfg`: descriptors, states, clean actions, noise
+/// and diffusion steps.
+struct Batch {
+    desc: Tensor<4>,
+    state: Tensor<3>,
+    actions: Tensor<3>,
+    noise: Tensor<3>,
+    steps: Vec<usize>,
+}
+
+impl Batch {
+    fn random(cfg: &SkilPolicyConfig, b: usize, device: &Device) -> Self {
+        let n = cfg.num_keypoints;
+        let uniform = Distribution::Uniform(-1.0, 1.0);
+        Self {
+            desc: Tensor::<4>::random([b, 2, n, n + 3], uniform, device),
+            state: Tensor::<3>::random([b, 2, S], uniform, device),
+            actions: Tensor::<3>::random([b, 4, A], uniform, device),
+            noise: Tensor::<3>::random([b, 4, A], Distribution::Normal(0.0, 1.0), device),
+            steps: (0..b).map(|i| (i * 37) % 100).collect(),
+        }
+    }
+}
+
 /// One AdamW training step of `cfg` at batch `b`, timed over `samples` samples; with
 /// `as_skil_train` also the step as `skil train` runs it (token dropout, the loss read back, the
 /// EMA update).
@@ -106,12 +130,13 @@ fn train_steps(
     let schedule = cfg.schedule_config().init().expect("schedule");
     let mut model = SkilModel::init(&cfg, &device, 0).expect("init");
     let mut optim = OptimizerConfig::new().init();
-    let n = cfg.num_keypoints;
-    let desc = Tensor::<4>::random([b, 2, n, n + 3], Distribution::Uniform(-1.0, 1.0), &device);
-    let state = Tensor::<3>::random([b, 2, S], Distribution::Uniform(-1.0, 1.0), &device);
-    let actions = Tensor::<3>::random([b, 4, A], Distribution::Uniform(-1.0, 1.0), &device);
-    let noise = Tensor::<3>::random([b, 4, A], Distribution::Normal(0.0, 1.0), &device);
-    let steps: Vec<usize> = (0..b).map(|i| (i * 37) % 100).collect();
+    let Batch {
+        desc,
+        state,
+        actions,
+        noise,
+        steps,
+    } = Batch::random(&cfg, b, &device);
     // One AdamW step; `read_loss` reads the loss back first, as `skil train` does for its
     // progress bar.
     let mut step = |model: &mut SkilModel, keep: Option<Tensor<2, Bool>>, read_loss: bool| {
@@ -139,8 +164,12 @@ fn train_steps(
         bench.iter(|| step(&mut model, None, false))
     });
     if as_skil_train {
-        let keep = Tensor::<2>::random([b * 2, n], Distribution::Uniform(0.0, 1.0), &device)
-            .greater_elem(0.2);
+        let keep = Tensor::<2>::random(
+            [b * 2, cfg.num_keypoints],
+            Distribution::Uniform(0.0, 1.0),
+            &device,
+        )
+        .greater_elem(0.2);
         let mut ema = Ema::new(model.clone());
         group.bench_function(format!("batch {b}, dropout + EMA"), |bench| {
             bench.iter(|| {
@@ -165,12 +194,13 @@ fn bench_data_parallel(c: &mut Criterion) {
     let schedule = cfg.schedule_config().init().expect("schedule");
     let mut model = SkilModel::init(&cfg, &device, 0).expect("init");
     let mut optim = OptimizerConfig::new().init();
-    let n = cfg.num_keypoints;
-    let desc = Tensor::<4>::random([b, 2, n, n + 3], Distribution::Uniform(-1.0, 1.0), &device);
-    let state = Tensor::<3>::random([b, 2, S], Distribution::Uniform(-1.0, 1.0), &device);
-    let actions = Tensor::<3>::random([b, 4, A], Distribution::Uniform(-1.0, 1.0), &device);
-    let noise = Tensor::<3>::random([b, 4, A], Distribution::Normal(0.0, 1.0), &device);
-    let steps: Vec<usize> = (0..b).map(|i| (i * 37) % 100).collect();
+    let Batch {
+        desc,
+        state,
+        actions,
+        noise,
+        steps,
+    } = Batch::random(&cfg, b, &device);
     let half = b / 2;
     c.bench_function(
         "cpu preset training step/batch 64, two halves on two threads",

@@ -8,7 +8,8 @@
 
 use std::hint::black_box;
 
-use burn::optim::GradientsParams;
+use burn::module::Module;
+use burn::optim::{GradientsAccumulator, GradientsParams};
 use burn::tensor::{Bool, Device, Distribution, Tensor};
 use criterion::{Criterion, criterion_group, criterion_main};
 use skil_core::types::{DescriptorFrame, ObsFrame};
@@ -116,15 +117,15 @@ impl Batch {
 }
 
 /// One AdamW training step of `cfg` at batch `b`, timed over `samples` samples; with
-/// `as_skil_train` also the step as `skil train` runs it (token dropout, the loss read back, the
-/// EMA update).
+/// `variants` also the step as `skil train` runs it (token dropout, the loss read back, the EMA
+/// update) and as two half-batches on two threads.
 fn train_steps(
     c: &mut Criterion,
     preset: &str,
     cfg: SkilPolicyConfig,
     b: usize,
     samples: usize,
-    as_skil_train: bool,
+    variants: bool,
 ) {
     let device = Device::flex().autodiff();
     let schedule = cfg.schedule_config().init().expect("schedule");
@@ -163,7 +164,7 @@ fn train_steps(
     group.bench_function(format!("batch {b}"), |bench| {
         bench.iter(|| step(&mut model, None, false))
     });
-    if as_skil_train {
+    if variants {
         let keep = Tensor::<2>::random(
             [b * 2, cfg.num_keypoints],
             Distribution::Uniform(0.0, 1.0),
@@ -177,36 +178,13 @@ fn train_steps(
                 ema.update(&model).expect("ema");
             })
         });
-    }
-    group.finish();
-}
-
-/// The CPU-preset step as two half-batches on two threads, each on its own fork of the model
-/// (its own autodiff graph), the gradients summed: what a data-parallel `skil train` step would
-/// run. `tests/policy.rs` (`half_batches`) checks that the sum is the full batch's gradient.
-/// One autodiff graph cannot be shared: a second backward through it panics.
-fn bench_data_parallel(c: &mut Criterion) {
-    use burn::module::Module;
-    use burn::optim::GradientsAccumulator;
-    let cfg = config();
-    let b = 64;
-    let device = Device::flex().autodiff();
-    let schedule = cfg.schedule_config().init().expect("schedule");
-    let mut model = SkilModel::init(&cfg, &device, 0).expect("init");
-    let mut optim = OptimizerConfig::new().init();
-    let Batch {
-        desc,
-        state,
-        actions,
-        noise,
-        steps,
-    } = Batch::random(&cfg, b, &device);
-    let half = b / 2;
-    c.bench_function(
-        "cpu preset training step/batch 64, two halves on two threads",
-        |bench| {
+        // Two half-batches on two threads, each on its own fork of the model (its own autodiff
+        // graph: a second backward through one graph panics), the gradients summed: what a
+        // data-parallel `skil train` step would run. `tests/policy.rs` (`half_batches`) checks
+        // that the sum is the full batch's gradient.
+        let half = b / 2;
+        group.bench_function(format!("batch {b}, two halves on two threads"), |bench| {
             bench.iter(|| {
-                // Each half on its own copy of the model, so each builds its own autodiff graph.
                 let replica = model.clone().fork(&device);
                 let part = |model: &SkilModel, lo: usize| {
                     let loss = model
@@ -224,23 +202,19 @@ fn bench_data_parallel(c: &mut Criterion) {
                     GradientsParams::from_grads((loss * 0.5).backward(), model)
                 };
                 let (g1, g2) = std::thread::scope(|s| {
-                    let h = s.spawn(|| part(&replica, half));
+                    let other = s.spawn(|| part(&replica, half));
                     let g1 = part(&model, 0);
-                    (g1, h.join().expect("thread"))
+                    (g1, other.join().expect("thread"))
                 });
                 let mut acc = GradientsAccumulator::<SkilModel>::new();
                 acc.accumulate(&model, g1);
                 acc.accumulate(&model, g2);
                 model = optim.step(1e-4, model.clone(), acc.grads());
             })
-        },
-    );
+        });
+    }
+    group.finish();
 }
 
-criterion_group!(
-    benches,
-    bench_inference,
-    bench_train_step,
-    bench_data_parallel
-);
+criterion_group!(benches, bench_inference, bench_train_step);
 criterion_main!(benches);

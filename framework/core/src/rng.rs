@@ -35,6 +35,12 @@ impl SplitMix64 {
         mix64(self.state)
     }
 
+    /// Skips the next `n` outputs in constant time (the state is a counter), so that a part of
+    /// a stream can be drawn without drawing what comes before it.
+    pub fn advance(&mut self, n: u64) {
+        self.state = self.state.wrapping_add(n.wrapping_mul(GOLDEN_GAMMA));
+    }
+
     /// Uniform in [0, 1), with 53 random bits.
     pub fn unit(&mut self) -> f64 {
         (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
@@ -73,6 +79,19 @@ mod tests {
         assert_eq!(r.next_u64(), 0xE220_A839_7B1D_CDAF);
         assert_eq!(r.next_u64(), 0x6E78_9E6A_A1B9_65F4);
         assert_eq!(r.next_u64(), 0x06C4_5D18_8009_454F);
+    }
+
+    #[test]
+    fn advancing_skips_exactly_that_many_outputs() {
+        let mut drawn = SplitMix64::new(11);
+        for _ in 0..1000 {
+            drawn.next_u64();
+        }
+        let mut skipped = SplitMix64::new(11);
+        skipped.advance(1000);
+        assert_eq!(skipped, drawn);
+        skipped.advance(0);
+        assert_eq!(skipped.next_u64(), drawn.next_u64());
     }
 
     #[test]

@@ -15,6 +15,7 @@
 //! - [`ResNetEncoder`] and [`SpatialSoftmax`]: Diffusion Policy's image encoder — a ResNet-18
 //!   layout with GroupNorm, trained from scratch — and its robomimic pooling;
 //!   [`PointEncoder`]: 3D Diffusion Policy's point-cloud encoder.
+//! - [`parallel`]: the gradient of a batch computed in parts, one thread and model copy each.
 //! - [`params`]: the burn-facing half of SKIL's tensor I/O — exporting and loading a module's
 //!   parameters by name in PyTorch layouts, from a name → tensor map or from any source that
 //!   maps module paths to a file's names ([`params::load_params_from`]); the files themselves
@@ -35,6 +36,7 @@ mod error;
 mod init_lock;
 mod normalizer;
 mod optim;
+pub mod parallel;
 pub mod params;
 mod point_encoder;
 mod resnet;

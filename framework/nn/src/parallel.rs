@@ -1,0 +1,137 @@
+//! The gradient of one batch computed in parts on the cores of one machine.
+//!
+//! A small network's training step is many small ops; burn parallelises inside each op, and on
+//! 2 cores the second thread adds only 6–18 % to a CPU-preset SKIL step. Cutting the batch into
+//! contiguous parts, each with its own copy of the model ([`Module::fork`]: its own autodiff
+//! graph, since one graph takes one backward pass) on its own thread, keeps both cores busy: two
+//! half-batches take 39–48 ms where one batch of 64 takes 64–69 ms
+//! (`docs/results/performance.md`).
+//!
+//! Each part's loss is the mean over its samples, weighted by its share of the batch, so the
+//! summed gradient is that of the batch's mean loss, up to the order of float additions. With
+//! the dropout masks of [`DropoutStream::rows`](crate::DropoutStream::rows) and batch draws
+//! made for the whole batch before it is cut, a step computes the same update in any number of
+//! parts.
+
+use std::num::NonZeroUsize;
+use std::ops::Range;
+
+use burn::module::Module;
+use burn::optim::{GradientsAccumulator, GradientsParams};
+use burn::tensor::{Device, Tensor};
+
+/// Environment variable that sets [`default_parts`] (a positive integer).
+pub const PARTS_VAR: &str = "SKIL_TRAIN_PARTS";
+
+/// The default number of parts a CPU training step cuts its batch into: `SKIL_TRAIN_PARTS` when
+/// set, else the cores available to the process, at most 2 (the case measured; beyond two
+/// cores burn's own parallelism inside each op also grows, so more parts are not assumed to
+/// help). An unreadable `SKIL_TRAIN_PARTS` is an error naming it.
+pub fn default_parts() -> Result<usize, String> {
+    match std::env::var(PARTS_VAR) {
+        Ok(v) => match v.trim().parse::<usize>() {
+            Ok(n) if n >= 1 => Ok(n),
+            _ => Err(format!("{PARTS_VAR}={v:?}: expected a positive integer")),
+        },
+        Err(std::env::VarError::NotPresent) => Ok(std::thread::available_parallelism()
+            .map_or(1, NonZeroUsize::get)
+            .min(2)),
+        Err(e) => Err(format!("{PARTS_VAR}: {e}")),
+    }
+}
+
+/// `batch` samples cut into at most `parts` contiguous, non-empty ranges whose lengths differ by
+/// at most one (the first ones longer); one range when `parts` ≤ 1, none for an empty batch.
+pub fn batch_parts(batch: usize, parts: usize) -> Vec<Range<usize>> {
+    let parts = parts.clamp(1, batch.max(1));
+    let (base, extra) = (batch / parts, batch % parts);
+    let mut start = 0;
+    (0..parts)
+        .map(|i| {
+            let len = base + usize::from(i < extra);
+            let r = start..start + len;
+            start += len;
+            r
+        })
+        .filter(|r| !r.is_empty())
+        .collect()
+}
+
+/// The gradient and the loss value of a batch of `batch` samples whose mean loss over a range of
+/// samples `loss` computes (on the model it is given), in the parts `parts` (from
+/// [`batch_parts`]): the first part on the calling thread with `model`, each other one on its own
+/// thread with a fork of `model` on `device`. With one part it is
+/// `loss(model, 0..batch).backward()`, unweighted and on this thread.
+///
+/// The returned loss is the batch's mean (the parts' weighted sum), read from the parts' scalars.
+/// An error of any part is returned (the first part's first); a panic in a part is resumed here.
+pub fn parallel_gradients<M, E, F>(
+    model: &M,
+    device: &Device,
+    batch: usize,
+    parts: &[Range<usize>],
+    loss: F,
+) -> Result<(GradientsParams, f32), E>
+where
+    M: Module + Sync,
+    E: Send,
+    F: Fn(&M, Range<usize>) -> Result<Tensor<1>, E> + Sync,
+{
+    let one = |m: &M, range: Range<usize>| -> Result<(GradientsParams, f32), E> {
+        let mut value = loss(m, range.clone())?;
+        if parts.len() > 1 {
+            value = value * (range.len() as f64 / batch as f64);
+        }
+        let scalar = value.clone().into_scalar::<f32>();
+        Ok((GradientsParams::from_grads(value.backward(), m), scalar))
+    };
+    match parts {
+        [] => one(model, 0..batch),
+        [only] => one(model, only.clone()),
+        [first, rest @ ..] => {
+            let replicas: Vec<M> = rest.iter().map(|_| model.clone().fork(device)).collect();
+            let one = &one;
+            let results = std::thread::scope(|s| {
+                let handles: Vec<_> = replicas
+                    .iter()
+                    .zip(rest)
+                    .map(|(m, r)| s.spawn(move || one(m, r.clone())))
+                    .collect();
+                let mut results = vec![one(model, first.clone())];
+                for h in handles {
+                    results.push(h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)));
+                }
+                results
+            });
+            let mut acc = GradientsAccumulator::<M>::new();
+            let mut total = 0.0f32;
+            for r in results {
+                let (grads, value) = r?;
+                acc.accumulate(model, grads);
+                total += value;
+            }
+            Ok((acc.grads(), total))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parts_cover_the_batch_in_order() {
+        assert_eq!(batch_parts(64, 2), vec![0..32, 32..64]);
+        assert_eq!(batch_parts(7, 3), vec![0..3, 3..5, 5..7]);
+        assert_eq!(batch_parts(3, 8), vec![0..1, 1..2, 2..3]);
+        assert_eq!(batch_parts(5, 1), vec![0..5]);
+        assert_eq!(batch_parts(5, 0), vec![0..5]);
+        assert!(batch_parts(0, 2).is_empty());
+        for (b, k) in [(1, 1), (10, 4), (33, 2), (100, 7)] {
+            let p = batch_parts(b, k);
+            assert_eq!(p.first().map(|r| r.start), Some(0));
+            assert_eq!(p.last().map(|r| r.end), Some(b));
+            assert!(p.windows(2).all(|w| w[0].end == w[1].start));
+        }
+    }
+}

@@ -1,6 +1,8 @@
 //! Training data: episodes of descriptors, states and actions; the normalisers; Diffusion
 //! Policy's padded window sampling; batch assembly with noise and token dropout.
 
+use std::ops::Range;
+
 use burn::tensor::{Bool, Device, Tensor, TensorData};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -614,6 +616,31 @@ pub(crate) struct DeviceBatch {
     pub keep: Option<Tensor<2, Bool>>,
     pub actions: Tensor<3>,
     pub noise: Tensor<3>,
+}
+
+impl DeviceBatch {
+    /// Samples `rows` of the batch (the tensors themselves when `rows` is the whole batch);
+    /// `obs_horizon` keep rows per sample.
+    pub fn part(&self, rows: Range<usize>, obs_horizon: usize) -> DeviceBatch {
+        let whole = rows.start == 0 && rows.end == self.descriptors.dims()[0];
+        fn cut<const D: usize>(t: &Tensor<D>, rows: &Range<usize>, whole: bool) -> Tensor<D> {
+            if whole {
+                t.clone()
+            } else {
+                t.clone().narrow(0, rows.start, rows.len())
+            }
+        }
+        DeviceBatch {
+            descriptors: cut(&self.descriptors, &rows, whole),
+            states: cut(&self.states, &rows, whole),
+            keep: self.keep.clone().map(|k| match whole {
+                true => k,
+                false => k.narrow(0, rows.start * obs_horizon, rows.len() * obs_horizon),
+            }),
+            actions: cut(&self.actions, &rows, whole),
+            noise: cut(&self.noise, &rows, whole),
+        }
+    }
 }
 
 impl HostBatch {

@@ -11,12 +11,14 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use std::ops::Range;
+
 use burn::module::Module;
-use burn::optim::GradientsParams;
 use burn::tensor::{Bytes, Device};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
+use skil_nn::parallel::{batch_parts, default_parts, parallel_gradients};
 use skil_nn::params::export_params;
 use skil_nn::{CosineWarmup, DdpmSchedule, DropoutStream, Ema, OptimizerConfig};
 
@@ -70,6 +72,12 @@ pub struct TrainOptions<'a> {
     /// Where the network trains (`[policy.params] device`; default the CPU). Not a training
     /// setting: a run resumes on any device.
     pub device: Device,
+    /// Parts each batch's gradient is computed in, one thread and model copy each
+    /// ([`skil_nn::parallel`]); `None`: [`default_parts`] on the CPU, 1 on other devices. Not a
+    /// training setting either: the parts draw the whole batch's random values, so a step's
+    /// update is the same in any number of parts up to float rounding, and a run may resume
+    /// with another number.
+    pub parts: Option<usize>,
 }
 
 impl TrainOptions<'_> {
@@ -83,6 +91,7 @@ impl TrainOptions<'_> {
             progress: None,
             loss_curve: true,
             device: Device::flex(),
+            parts: None,
         }
     }
 }
@@ -272,6 +281,16 @@ pub fn train(
     let last_path = out.join(LAST_CHECKPOINT);
     let best_path = out.join(BEST_CHECKPOINT);
 
+    let parts = match options.parts {
+        Some(k) => k.max(1),
+        None if options.device.clone().inner() == Device::flex() => {
+            default_parts().map_err(|message| PolicyError::Config {
+                field: skil_nn::parallel::PARTS_VAR.into(),
+                message,
+            })?
+        }
+        None => 1,
+    };
     let device = options.device.clone().autodiff();
     let optim_config = OptimizerConfig::new()
         .with_lr(settings.lr)
@@ -450,24 +469,35 @@ pub fn train(
         )?;
         let b = host.upload(config, &device);
         // The step's dropout masks come from (seed, step) alone, so a resumed run draws the
-        // masks of an uninterrupted one and nothing else in the process can change them.
-        let mut dropout = DropoutStream::new(mix(settings.seed, STREAM_DROPOUT, step as u64));
-        let loss = model.loss(
-            &run.schedule,
-            b.descriptors,
-            b.states,
-            b.keep,
-            b.actions,
-            b.noise,
-            &host.timesteps,
-            Some(&mut dropout),
+        // masks of an uninterrupted one and nothing else in the process can change them; each
+        // part of the batch draws its rows of the whole batch's masks, as it takes its rows of
+        // the batch's noise, steps and token masks, so the update does not depend on `parts`.
+        let dropout_seed = mix(settings.seed, STREAM_DROPOUT, step as u64);
+        let (grads, value) = parallel_gradients(
+            &model,
+            &device,
+            batch.len(),
+            &batch_parts(batch.len(), parts),
+            |m: &SkilModel, rows: Range<usize>| {
+                let mut dropout =
+                    DropoutStream::rows(dropout_seed, rows.start, rows.len(), batch.len())?;
+                let part = b.part(rows.clone(), config.obs_horizon);
+                m.loss(
+                    &run.schedule,
+                    part.descriptors,
+                    part.states,
+                    part.keep,
+                    part.actions,
+                    part.noise,
+                    &host.timesteps[rows],
+                    Some(&mut dropout),
+                )
+            },
         )?;
-        let value = loss.clone().into_scalar::<f32>();
         if !value.is_finite() {
             return Err(run.loss_error(step, "training", value, &batch));
         }
         let lr = lr_schedule.lr_at(step);
-        let grads = GradientsParams::from_grads(loss.backward(), &model);
         model = optim.step(lr, model, grads);
         ema.update(&model)?;
         step += 1;

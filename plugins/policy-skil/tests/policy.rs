@@ -351,6 +351,52 @@ fn resume_matches_an_uninterrupted_run() {
     assert!(err.to_string().contains("cond_dim"), "{err}");
 }
 
+/// The number of parts a step's batch is computed in (one thread each) is not a training
+/// setting: 12 steps in one part, and 12 steps in two parts interrupted at 8 and resumed in
+/// three, end at the same weights up to float rounding (the parts draw their rows of the whole
+/// batch's dropout masks, noise and token masks).
+#[test]
+fn the_parts_of_a_batch_do_not_change_training() {
+    let eps = dataset(6);
+    let cfg = tiny_config();
+    let mut s = settings(12);
+    s.checkpoint_every = 4;
+    s.validate_every = 4;
+    let whole_dir = tempfile::tempdir().expect("tempdir");
+    let mut whole = TrainOptions::new(whole_dir.path());
+    whole.parts = Some(1);
+    let whole = train(&cfg, &s, &eps, whole).expect("one part");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut first = TrainOptions::new(dir.path());
+    first.parts = Some(2);
+    first.stop_after = Some(8);
+    train(&cfg, &s, &eps, first).expect("two parts");
+    let mut second = TrainOptions::new(dir.path());
+    second.parts = Some(3);
+    second.resume = true;
+    let split = train(&cfg, &s, &eps, second).expect("three parts");
+    let a = Checkpoint::read(whole_dir.path().join(LAST_CHECKPOINT)).expect("a");
+    let b = Checkpoint::read(dir.path().join(LAST_CHECKPOINT)).expect("b");
+    let (x, y) = (
+        a.model.as_ref().expect("model"),
+        b.model.as_ref().expect("model"),
+    );
+    let worst = x
+        .iter()
+        .flat_map(|(k, t)| t.values.iter().zip(&y[k].values))
+        .map(|(p, q)| (p - q).abs())
+        .fold(0.0f32, f32::max);
+    eprintln!("parts 1 against 2 then 3: max |Δ| weights {worst}");
+    assert!(worst <= 1e-4, "weights differ by {worst}");
+    for (p, q) in whole.history.iter().zip(&split.history) {
+        assert!(
+            (p.train_loss - q.train_loss).abs() <= 1e-4 * p.train_loss.abs().max(1.0),
+            "{p:?} vs {q:?}"
+        );
+    }
+    assert_eq!(whole.history.len(), split.history.len());
+}
+
 #[test]
 fn nan_in_a_batch_names_step_episode_and_frame() {
     let mut eps = dataset(3);
@@ -595,10 +641,14 @@ mod half_batches {
         let device = Device::flex().autodiff();
         let schedule = cfg.schedule_config().init().unwrap();
         let model = SkilModel::init(&cfg, &device, 0).unwrap();
+        // The draws take the initialisation lock: burn's generator is process-wide, and drawing
+        // from it while another test initialises a network would change that network.
+        let guard = skil_nn::init_lock();
         let desc = Tensor::<4>::random([b, 2, n, n + 3], Distribution::Uniform(-1.0, 1.0), &device);
         let state = Tensor::<3>::random([b, 2, s], Distribution::Uniform(-1.0, 1.0), &device);
         let actions = Tensor::<3>::random([b, 4, a], Distribution::Uniform(-1.0, 1.0), &device);
         let noise = Tensor::<3>::random([b, 4, a], Distribution::Normal(0.0, 1.0), &device);
+        drop(guard);
         let steps: Vec<usize> = (0..b).map(|i| (i * 37) % 100).collect();
         // No dropout: both sides must see the same network.
         let loss = |m: &SkilModel, lo: usize, len: usize| {

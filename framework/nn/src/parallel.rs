@@ -3,9 +3,10 @@
 //! A small network's training step is many small ops; burn parallelises inside each op, and on
 //! 2 cores the second thread adds only 6–18 % to a CPU-preset SKIL step. Cutting the batch into
 //! contiguous parts, each with its own copy of the model ([`Module::fork`]: its own autodiff
-//! graph, since one graph takes one backward pass) on its own thread, keeps both cores busy: two
-//! half-batches take 39–48 ms where one batch of 64 takes 64–69 ms
-//! (`docs/results/performance.md`).
+//! graph, since one graph takes one backward pass) and run as a task of rayon's pool, keeps both
+//! cores busy: two half-batches take 28 ms where one batch of 64 takes 42 ms (criterion, one
+//! sitting; `docs/results/performance.md`). On `std` threads of their own beside the pool the
+//! same parts took 42 ms against 44: four threads then compete for two cores.
 //!
 //! Each part's loss is the mean over its samples, weighted by its share of the batch, so the
 //! summed gradient is that of the batch's mean loss, up to the order of float additions. With
@@ -59,9 +60,9 @@ pub fn batch_parts(batch: usize, parts: usize) -> Vec<Range<usize>> {
 
 /// The gradient and the loss value of a batch of `batch` samples whose mean loss over a range of
 /// samples `loss` computes (on the model it is given), in the parts `parts` (from
-/// [`batch_parts`]): the first part on the calling thread with `model`, each other one on its own
-/// thread with a fork of `model` on `device`. With one part it is
-/// `loss(model, 0..batch).backward()`, unweighted and on this thread.
+/// [`batch_parts`]): the first part with `model`, each other one with a fork of `model` on
+/// `device`, all as tasks of rayon's global pool. With one part it is
+/// `loss(model, 0..batch).backward()`, unweighted and on the calling thread.
 ///
 /// The returned loss is the batch's mean (the parts' weighted sum), read from the parts' scalars.
 /// An error of any part is returned (the first part's first); a panic in a part is resumed here.
@@ -90,19 +91,22 @@ where
         [only] => one(model, only.clone()),
         [first, rest @ ..] => {
             let replicas: Vec<M> = rest.iter().map(|_| model.clone().fork(device)).collect();
+            // The parts run as tasks of rayon's pool, the one burn's CPU kernels use, so a part
+            // waiting on a kernel helps run the other part's instead of a fifth thread
+            // competing for the cores.
             let one = &one;
-            let results = std::thread::scope(|s| {
-                let handles: Vec<_> = replicas
-                    .iter()
-                    .zip(rest)
-                    .map(|(m, r)| s.spawn(move || one(m, r.clone())))
-                    .collect();
-                let mut results = vec![one(model, first.clone())];
-                for h in handles {
-                    results.push(h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)));
-                }
-                results
-            });
+            let mut results: Vec<Option<Result<(GradientsParams, f32), E>>> =
+                (0..parts.len()).map(|_| None).collect();
+            {
+                let (head, tail) = results.split_at_mut(1);
+                rayon::scope(|s| {
+                    for ((slot, m), r) in tail.iter_mut().zip(&replicas).zip(rest) {
+                        s.spawn(move |_| *slot = Some(one(m, r.clone())));
+                    }
+                    head[0] = Some(one(model, first.clone()));
+                });
+            }
+            let results = results.into_iter().flatten();
             let mut acc = GradientsAccumulator::<M>::new();
             let mut total = 0.0f32;
             for r in results {

@@ -8,12 +8,12 @@
 
 use std::hint::black_box;
 
-use burn::module::Module;
-use burn::optim::{GradientsAccumulator, GradientsParams};
+use burn::optim::GradientsParams;
 use burn::tensor::{Bool, Device, Distribution, Tensor};
 use criterion::{Criterion, criterion_group, criterion_main};
 use skil_core::types::{DescriptorFrame, ObsFrame};
 use skil_nn::MinMaxNormalizer;
+use skil_nn::parallel::{batch_parts, parallel_gradients};
 use skil_nn::{DropoutStream, Ema, OptimizerConfig};
 use skil_policy_skil::{Checkpoint, PolicyNormalizer, SkilModel, SkilPolicy, SkilPolicyConfig};
 
@@ -178,38 +178,34 @@ fn train_steps(
                 ema.update(&model).expect("ema");
             })
         });
-        // Two half-batches on two threads, each on its own fork of the model (its own autodiff
-        // graph: a second backward through one graph panics), the gradients summed: what a
-        // data-parallel `skil train` step would run. `tests/policy.rs` (`half_batches`) checks
-        // that the sum is the full batch's gradient.
-        let half = b / 2;
+        // The step as `skil train` runs it on two cores: the batch in two parts, one thread and
+        // model copy each (`skil_nn::parallel`), dropout masks drawn for the whole batch.
+        let parts = batch_parts(b, 2);
         group.bench_function(format!("batch {b}, two halves on two threads"), |bench| {
             bench.iter(|| {
-                let replica = model.clone().fork(&device);
-                let part = |model: &SkilModel, lo: usize| {
-                    let loss = model
-                        .loss(
+                let (grads, loss) = parallel_gradients(
+                    &model,
+                    &device,
+                    b,
+                    &parts,
+                    |m: &SkilModel, r: std::ops::Range<usize>| {
+                        let (lo, len) = (r.start, r.len());
+                        let mut stream = DropoutStream::rows(0, lo, len, b)?;
+                        m.loss(
                             &schedule,
-                            desc.clone().narrow(0, lo, half),
-                            state.clone().narrow(0, lo, half),
+                            desc.clone().narrow(0, lo, len),
+                            state.clone().narrow(0, lo, len),
                             None,
-                            actions.clone().narrow(0, lo, half),
-                            noise.clone().narrow(0, lo, half),
-                            &steps[lo..lo + half],
-                            Some(&mut DropoutStream::new(lo as u64)),
+                            actions.clone().narrow(0, lo, len),
+                            noise.clone().narrow(0, lo, len),
+                            &steps[r],
+                            Some(&mut stream),
                         )
-                        .expect("loss");
-                    GradientsParams::from_grads((loss * 0.5).backward(), model)
-                };
-                let (g1, g2) = std::thread::scope(|s| {
-                    let other = s.spawn(|| part(&replica, half));
-                    let g1 = part(&model, 0);
-                    (g1, other.join().expect("thread"))
-                });
-                let mut acc = GradientsAccumulator::<SkilModel>::new();
-                acc.accumulate(&model, g1);
-                acc.accumulate(&model, g2);
-                model = optim.step(1e-4, model.clone(), acc.grads());
+                    },
+                )
+                .expect("gradients");
+                black_box(loss);
+                model = optim.step(1e-4, model.clone(), grads);
             })
         });
     }

@@ -75,6 +75,31 @@ pub struct DpBatch {
     pub states: Tensor<3>,
 }
 
+impl DpBatch {
+    /// Samples `rows` of the batch (`T_o` observation frames each); the tensors themselves
+    /// when `rows` is the whole batch.
+    pub fn part(&self, rows: std::ops::Range<usize>) -> DpBatch {
+        let [b, t_o, _] = self.states.dims();
+        if rows.start == 0 && rows.end == b {
+            return DpBatch {
+                obs: match &self.obs {
+                    ObsTensor::Images(t) => ObsTensor::Images(t.clone()),
+                    ObsTensor::Points(t) => ObsTensor::Points(t.clone()),
+                },
+                states: self.states.clone(),
+            };
+        }
+        let (start, len) = (rows.start * t_o, rows.len() * t_o);
+        DpBatch {
+            obs: match &self.obs {
+                ObsTensor::Images(t) => ObsTensor::Images(t.clone().narrow(0, start, len)),
+                ObsTensor::Points(t) => ObsTensor::Points(t.clone().narrow(0, start, len)),
+            },
+            states: self.states.clone().narrow(0, rows.start, rows.len()),
+        }
+    }
+}
+
 impl DpModel {
     /// A network with burn's default initialisation drawn from `seed` (under
     /// [`skil_nn::init_lock`]), every parameter materialised and numbered in visiting order.

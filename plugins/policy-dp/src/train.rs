@@ -4,15 +4,16 @@
 //! ([`skil_policy_skil::split`], [`skil_policy_skil::mix`] seeds, [`TrainSettings`]) so that
 //! the two policies are compared on the same footing.
 
+use std::ops::Range;
 use std::path::PathBuf;
 use std::time::Instant;
 
 use burn::module::Module;
-use burn::optim::GradientsParams;
-use burn::tensor::{Bytes, Device};
+use burn::tensor::{Bytes, Device, Tensor};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
+use skil_nn::parallel::{batch_parts, default_parts, parallel_gradients};
 use skil_nn::{CosineWarmup, DdpmSchedule, Ema, OptimizerConfig};
 use skil_policy_skil::{
     LossRecord, METRICS, MetricsLog, TrainSettings, TrainState, first_difference, mix, split,
@@ -137,6 +138,10 @@ pub struct DpTrainOptions<'a> {
     pub stop_after: Option<usize>,
     /// Where the network trains (`[policy.params] device`); a run resumes on any device.
     pub device: Device,
+    /// Parts each batch's gradient is computed in, one per core (`skil_nn::parallel`); `None`:
+    /// `skil_nn::parallel::default_parts` on the CPU, 1 on other devices. Not a training
+    /// setting: a run may resume with another number.
+    pub parts: Option<usize>,
 }
 
 /// What a training run did.
@@ -230,6 +235,16 @@ pub fn train(
     skil_dataset::remove_stale_temporaries(&out)?;
     let (last_path, best_path) = (out.join(LAST_CHECKPOINT), out.join(BEST_CHECKPOINT));
 
+    let parts = match options.parts {
+        Some(k) => k.max(1),
+        None if options.device.clone().inner() == Device::flex() => {
+            default_parts().map_err(|message| DpError::Config {
+                field: skil_nn::parallel::PARTS_VAR.into(),
+                message,
+            })?
+        }
+        None => 1,
+    };
     let device = options.device.clone().autodiff();
     let optim_config = OptimizerConfig::new()
         .with_lr(settings.lr)
@@ -395,8 +410,28 @@ pub fn train(
         let host = assemble(&prepared, &batch, config, &mut rng, true)?;
         let timesteps = host.timesteps.clone();
         let (obs, actions, noise) = host.upload(config, &device);
-        let loss = model.loss(&schedule, obs, actions, noise, &timesteps)?;
-        let value = loss.clone().into_scalar::<f32>();
+        // The batch in parts, one per core (`skil_nn::parallel`); nothing in DP's step is drawn
+        // on the device, so the update is the whole batch's in any number of parts.
+        let (grads, value) = parallel_gradients(
+            &model,
+            &device,
+            batch.len(),
+            &batch_parts(batch.len(), parts),
+            |m: &DpModel, rows: Range<usize>| {
+                let whole = rows.len() == batch.len();
+                let cut = |t: &Tensor<3>| match whole {
+                    true => t.clone(),
+                    false => t.clone().narrow(0, rows.start, rows.len()),
+                };
+                m.loss(
+                    &schedule,
+                    obs.part(rows.clone()),
+                    cut(&actions),
+                    cut(&noise),
+                    &timesteps[rows.clone()],
+                )
+            },
+        )?;
         if !value.is_finite() {
             return Err(DpError::NonFiniteLoss {
                 step,
@@ -406,7 +441,6 @@ pub fn train(
             });
         }
         let lr = lr_schedule.lr_at(step);
-        let grads = GradientsParams::from_grads(loss.backward(), &model);
         model = optim.step(lr, model, grads);
         ema.update(&model)?;
         step += 1;

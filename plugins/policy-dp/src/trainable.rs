@@ -232,6 +232,7 @@ impl PolicyTrainer for DpTrainer {
                 progress: Some(run.progress),
                 stop_after: None,
                 device: self.device.clone(),
+                parts: None,
             },
         )?;
         Ok(TrainSummary {

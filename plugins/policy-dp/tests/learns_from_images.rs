@@ -105,6 +105,7 @@ fn a_briefly_trained_policy_acts_by_what_it_sees() {
             progress: None,
             stop_after: None,
             device: burn::tensor::Device::flex(),
+            parts: None,
         },
     )
     .expect("train");

@@ -118,6 +118,7 @@ fn a_briefly_trained_point_cloud_policy_acts_by_where_the_object_is() {
             progress: None,
             stop_after: None,
             device: burn::tensor::Device::flex(),
+            parts: None,
         },
     )
     .expect("train");

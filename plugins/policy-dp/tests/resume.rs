@@ -1,7 +1,8 @@
 //! A run stopped after 5 of 12 steps and resumed ends exactly where an uninterrupted run
 //! does: every random draw of a step (batch order, crops, noise, diffusion steps) comes from
 //! `(seed, step)`, and the resume checkpoint carries the weights, the EMA, the optimiser
-//! moments and the loss bookkeeping.
+//! moments and the loss bookkeeping. The number of parts a step's batch is computed in (one
+//! per core) changes the losses only by float rounding.
 
 use skil_core::types::RgbImage;
 use skil_policy_dp::{
@@ -47,13 +48,12 @@ fn options(
         progress: None,
         stop_after,
         device: burn::tensor::Device::flex(),
+        parts: None,
     }
 }
 
-#[test]
-fn a_stopped_and_resumed_run_matches_an_uninterrupted_one() {
-    let config = config();
-    let settings = TrainSettings {
+fn settings() -> TrainSettings {
+    TrainSettings {
         epochs: 100,
         batch_size: 4,
         lr: 1e-3,
@@ -64,7 +64,13 @@ fn a_stopped_and_resumed_run_matches_an_uninterrupted_one() {
         validate_every: 3,
         seed: 7,
         max_steps: Some(12),
-    };
+    }
+}
+
+#[test]
+fn a_stopped_and_resumed_run_matches_an_uninterrupted_one() {
+    let config = config();
+    let settings = settings();
     let whole = tempfile::tempdir().expect("dir");
     let a = train(
         &config,
@@ -112,4 +118,36 @@ fn a_stopped_and_resumed_run_matches_an_uninterrupted_one() {
     )
     .expect_err("other settings");
     assert!(err.to_string().contains("policy.train.lr"), "{err}");
+}
+
+#[test]
+fn one_part_and_two_parts_train_to_the_same_weights() {
+    let config = config();
+    let run = |parts: usize| {
+        let dir = tempfile::tempdir().expect("dir");
+        let mut opts = options(dir.path(), false, None);
+        opts.parts = Some(parts);
+        let report = train(&config, &settings(), episodes(&config), opts).expect("train");
+        let ckpt = DpCheckpoint::read(dir.path().join(LAST_CHECKPOINT)).expect("checkpoint");
+        (report.history, ckpt.model.expect("training weights"))
+    };
+    let (h1, w1) = run(1);
+    let (h2, w2) = run(2);
+    let worst = w1
+        .iter()
+        .flat_map(|(name, t)| t.values.iter().zip(&w2[name].values))
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0f32, f32::max);
+    // AdamW moves a parameter whose gradient is rounding noise by up to lr a step in either
+    // direction, so the weights may part by that much; the losses, which a wrongly cut batch
+    // would change at the first step, stay within rounding.
+    let bound = settings().lr as f32 * 12.0;
+    assert!(worst <= bound, "one part and two differ by {worst}");
+    assert_eq!(h1.len(), h2.len());
+    for (a, b) in h1.iter().zip(&h2) {
+        assert!(
+            (a.train_loss - b.train_loss).abs() <= 1e-4 * a.train_loss.abs().max(1.0),
+            "{a:?} vs {b:?}"
+        );
+    }
 }

@@ -15,15 +15,16 @@
 //! distribution there.
 
 use std::collections::HashMap;
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use burn::module::Module;
-use burn::optim::GradientsParams;
 use burn::tensor::{Bool, Bytes, Device, Tensor, TensorData};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
+use skil_nn::parallel::{batch_parts, default_parts, parallel_gradients};
 use skil_nn::params::export_params;
 use skil_nn::{CosineWarmup, DdpmSchedule, DropoutStream, Ema, OptimizerConfig};
 use skil_policy_skil::{
@@ -86,6 +87,10 @@ pub struct TrainOptions<'a> {
     pub progress: Option<&'a mut dyn FnMut(&TrainProgress)>,
     /// Where the networks train.
     pub device: Device,
+    /// Parts each batch's gradient is computed in, one per core (`skil_nn::parallel`); `None`:
+    /// `skil_nn::parallel::default_parts` on the CPU, 1 on other devices. Not a training
+    /// setting: a run may resume with another number.
+    pub parts: Option<usize>,
 }
 
 impl TrainOptions<'_> {
@@ -98,6 +103,7 @@ impl TrainOptions<'_> {
             spec_hash: None,
             progress: None,
             device: Device::flex(),
+            parts: None,
         }
     }
 }
@@ -136,23 +142,43 @@ pub struct TrainReport {
 /// Called with each new best EMA network of a stage and its step.
 type OnBest<'a, M> = dyn FnMut(&M, usize) -> Result<(), PolicyError> + 'a;
 
-/// One module's part of the loop: its network and the loss of a batch of windows.
-trait Stage {
-    type Model: Module;
+/// One module's part of the loop: its network, the tensors of a batch of windows and the loss
+/// of a range of the batch's samples.
+trait Stage: Sync {
+    type Model: Module + Sync;
+    /// A batch's tensors on the device.
+    type Batch: Sync;
     /// `trajectory` or `action`, the prefix of its files.
     const NAME: &'static str;
     /// Its stream index in the seeds, so that the modules draw apart.
     const STREAM: u64;
     fn init(&self, device: &Device, seed: u64) -> Result<Self::Model, PolicyError>;
-    /// The loss of `batch`; `dropout` is `Some` while training (then token dropout too).
+    /// The tensors of `batch`; with `training`, SKIL's token dropout too.
+    fn batch(
+        &self,
+        batch: &[Window],
+        rng: &mut ChaCha8Rng,
+        training: bool,
+        device: &Device,
+    ) -> Result<Self::Batch, PolicyError>;
+    /// The mean loss of samples `rows` of `batch`; `dropout` is `Some` while training.
     fn loss(
         &self,
         model: &Self::Model,
-        batch: &[Window],
-        rng: &mut ChaCha8Rng,
+        batch: &Self::Batch,
+        rows: Range<usize>,
         dropout: Option<&mut DropoutStream>,
-        device: &Device,
     ) -> Result<Tensor<1>, PolicyError>;
+}
+
+/// Samples `rows` of a batch-major tensor of `total` samples (the tensor itself when `rows` is
+/// the whole batch).
+fn rows_of<const D: usize>(t: &Tensor<D>, rows: &Range<usize>, total: usize) -> Tensor<D> {
+    if rows.len() == total {
+        t.clone()
+    } else {
+        t.clone().narrow(0, rows.start, rows.len())
+    }
 }
 
 struct TrajectoryStage<'a> {
@@ -162,8 +188,18 @@ struct TrajectoryStage<'a> {
     episodes: &'a [NormEpisode],
 }
 
+/// The trajectory module's batch on the device.
+struct TrajectoryTensors {
+    descriptors: Tensor<4>,
+    keep: Option<Tensor<2, Bool>>,
+    targets: Tensor<3>,
+    noise: Tensor<3>,
+    timesteps: Vec<usize>,
+}
+
 impl Stage for TrajectoryStage<'_> {
     type Model = TrajectoryPredictor;
+    type Batch = TrajectoryTensors;
     const NAME: &'static str = "trajectory";
     const STREAM: u64 = 10;
 
@@ -171,14 +207,13 @@ impl Stage for TrajectoryStage<'_> {
         TrajectoryPredictor::init(self.config, device, seed)
     }
 
-    fn loss(
+    fn batch(
         &self,
-        model: &Self::Model,
         batch: &[Window],
         rng: &mut ChaCha8Rng,
-        dropout: Option<&mut DropoutStream>,
+        training: bool,
         device: &Device,
-    ) -> Result<Tensor<1>, PolicyError> {
+    ) -> Result<TrajectoryTensors, PolicyError> {
         let c = &self.config.skil;
         let (n, w, h) = (
             c.num_keypoints,
@@ -191,25 +226,44 @@ impl Stage for TrajectoryStage<'_> {
             self.normalizer,
             self.config,
             rng,
-            dropout.is_some(),
+            training,
         )?;
-        let desc = Tensor::<4>::from_data(
-            TensorData::new(b.descriptors, [b.size, c.obs_horizon, n, w]),
-            device,
-        );
-        let keep = b.keep.map(|k| {
-            Tensor::<2, Bool>::from_data(TensorData::new(k, [b.size * c.obs_horizon, n]), device)
-        });
         let shape = [b.size, h, 3 * n];
-        let targets = Tensor::<3>::from_data(TensorData::new(b.targets, shape), device);
-        let noise = Tensor::<3>::from_data(TensorData::new(b.noise, shape), device);
+        Ok(TrajectoryTensors {
+            descriptors: Tensor::<4>::from_data(
+                TensorData::new(b.descriptors, [b.size, c.obs_horizon, n, w]),
+                device,
+            ),
+            keep: b.keep.map(|k| {
+                Tensor::<2, Bool>::from_data(
+                    TensorData::new(k, [b.size * c.obs_horizon, n]),
+                    device,
+                )
+            }),
+            targets: Tensor::<3>::from_data(TensorData::new(b.targets, shape), device),
+            noise: Tensor::<3>::from_data(TensorData::new(b.noise, shape), device),
+            timesteps: b.timesteps,
+        })
+    }
+
+    fn loss(
+        &self,
+        model: &Self::Model,
+        b: &TrajectoryTensors,
+        rows: Range<usize>,
+        dropout: Option<&mut DropoutStream>,
+    ) -> Result<Tensor<1>, PolicyError> {
+        let (total, t_o) = (b.timesteps.len(), self.config.skil.obs_horizon);
         model.loss(
             self.schedule,
-            desc,
-            keep,
-            targets,
-            noise,
-            &b.timesteps,
+            rows_of(&b.descriptors, &rows, total),
+            b.keep.as_ref().map(|k| match rows.len() == total {
+                true => k.clone(),
+                false => k.clone().narrow(0, rows.start * t_o, rows.len() * t_o),
+            }),
+            rows_of(&b.targets, &rows, total),
+            rows_of(&b.noise, &rows, total),
+            &b.timesteps[rows],
             dropout,
         )
     }
@@ -223,8 +277,18 @@ struct ActionStage<'a> {
     predicted: &'a HashMap<Window, Vec<f32>>,
 }
 
+/// The action module's batch on the device.
+struct ActionTensors {
+    tokens: Tensor<3>,
+    states: Tensor<3>,
+    actions: Tensor<3>,
+    noise: Tensor<3>,
+    timesteps: Vec<usize>,
+}
+
 impl Stage for ActionStage<'_> {
     type Model = TrajectoryActionModel;
+    type Batch = ActionTensors;
     const NAME: &'static str = "action";
     const STREAM: u64 = 20;
 
@@ -232,32 +296,44 @@ impl Stage for ActionStage<'_> {
         TrajectoryActionModel::init(self.config, device, seed)
     }
 
-    fn loss(
+    fn batch(
         &self,
-        model: &Self::Model,
         batch: &[Window],
         rng: &mut ChaCha8Rng,
-        dropout: Option<&mut DropoutStream>,
+        _training: bool,
         device: &Device,
-    ) -> Result<Tensor<1>, PolicyError> {
+    ) -> Result<ActionTensors, PolicyError> {
         let c = &self.config.skil;
         let b = action_batch(self.episodes, batch, self.predicted, self.config, rng);
         let (n, t) = (c.num_keypoints, self.config.trajectory_token_dim());
-        let tokens = Tensor::<3>::from_data(TensorData::new(b.tokens, [b.size, n, t]), device);
-        let states = Tensor::<3>::from_data(
-            TensorData::new(b.states, [b.size, c.obs_horizon, c.state_dim]),
-            device,
-        );
         let shape = [b.size, c.prediction_horizon, c.action_dim];
-        let actions = Tensor::<3>::from_data(TensorData::new(b.actions, shape), device);
-        let noise = Tensor::<3>::from_data(TensorData::new(b.noise, shape), device);
+        Ok(ActionTensors {
+            tokens: Tensor::<3>::from_data(TensorData::new(b.tokens, [b.size, n, t]), device),
+            states: Tensor::<3>::from_data(
+                TensorData::new(b.states, [b.size, c.obs_horizon, c.state_dim]),
+                device,
+            ),
+            actions: Tensor::<3>::from_data(TensorData::new(b.actions, shape), device),
+            noise: Tensor::<3>::from_data(TensorData::new(b.noise, shape), device),
+            timesteps: b.timesteps,
+        })
+    }
+
+    fn loss(
+        &self,
+        model: &Self::Model,
+        b: &ActionTensors,
+        rows: Range<usize>,
+        dropout: Option<&mut DropoutStream>,
+    ) -> Result<Tensor<1>, PolicyError> {
+        let total = b.timesteps.len();
         model.loss(
             self.schedule,
-            tokens,
-            states,
-            actions,
-            noise,
-            &b.timesteps,
+            rows_of(&b.tokens, &rows, total),
+            rows_of(&b.states, &rows, total),
+            rows_of(&b.actions, &rows, total),
+            rows_of(&b.noise, &rows, total),
+            &b.timesteps[rows],
             dropout,
         )
     }
@@ -271,6 +347,8 @@ struct Context<'a> {
     spec_hash: Option<String>,
     out: &'a Path,
     device: Device,
+    /// Parts of each batch, one per core.
+    parts: usize,
     episodes: &'a [NormEpisode],
 }
 
@@ -367,8 +445,9 @@ impl Context<'_> {
         let mut rng = ChaCha8Rng::seed_from_u64(mix(self.settings.seed, STREAM_VAL, S::STREAM));
         let mut sum = 0.0f64;
         for chunk in val.chunks(self.settings.batch_size) {
+            let batch = stage.batch(chunk, &mut rng, false, &self.device)?;
             let loss = stage
-                .loss(model, chunk, &mut rng, None, &self.device)?
+                .loss(model, &batch, 0..chunk.len(), None)?
                 .into_scalar::<f32>();
             if !loss.is_finite() {
                 return Err(PolicyError::NonFiniteLoss {
@@ -521,9 +600,21 @@ impl Context<'_> {
                 .map(|i| plan.train[*i])
                 .collect();
             let mut rng = ChaCha8Rng::seed_from_u64(seed(STREAM_STEP, step));
-            let mut dropout = DropoutStream::new(seed(STREAM_DROPOUT, step));
-            let loss = stage.loss(&model, &batch, &mut rng, Some(&mut dropout), &device)?;
-            let value = loss.clone().into_scalar::<f32>();
+            let tensors = stage.batch(&batch, &mut rng, true, &device)?;
+            // Each part of the batch (one per core) draws its rows of the whole batch's dropout
+            // masks, so the update does not depend on the number of parts.
+            let dropout_seed = seed(STREAM_DROPOUT, step);
+            let (grads, value) = parallel_gradients(
+                &model,
+                &device,
+                batch.len(),
+                &batch_parts(batch.len(), self.parts),
+                |m: &S::Model, rows: Range<usize>| {
+                    let mut dropout =
+                        DropoutStream::rows(dropout_seed, rows.start, rows.len(), batch.len())?;
+                    stage.loss(m, &tensors, rows, Some(&mut dropout))
+                },
+            )?;
             if !value.is_finite() {
                 return Err(PolicyError::NonFiniteLoss {
                     step,
@@ -533,7 +624,6 @@ impl Context<'_> {
                 });
             }
             let lr = lr_schedule.lr_at(step);
-            let grads = GradientsParams::from_grads(loss.backward(), &model);
             model = optim.step(lr, model, grads);
             ema.update(&model)?;
             step += 1;
@@ -729,6 +819,16 @@ pub fn train(
         spec_hash: options.spec_hash.clone(),
         out: &out,
         device: options.device.clone(),
+        parts: match options.parts {
+            Some(k) => k.max(1),
+            None if options.device.clone().inner() == Device::flex() => {
+                default_parts().map_err(|message| PolicyError::Config {
+                    field: skil_nn::parallel::PARTS_VAR.into(),
+                    message,
+                })?
+            }
+            None => 1,
+        },
         episodes: &episodes,
     };
     let join = |a: &[usize], b: &[usize]| -> Vec<usize> { a.iter().chain(b).copied().collect() };

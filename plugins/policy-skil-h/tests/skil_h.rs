@@ -265,6 +265,33 @@ fn resume_matches_an_uninterrupted_run_in_either_module() {
     assert!(e.to_string().contains(TRAJECTORY_LAST), "{e}");
 }
 
+/// The parts a step's batch is computed in (one per core) change the losses of both modules
+/// only by float rounding: the parts draw their rows of the whole batch's dropout masks, noise
+/// and token masks.
+#[test]
+fn one_part_and_two_parts_give_the_same_losses_in_both_modules() {
+    let (demos, videos) = data();
+    let run = |parts: usize| {
+        let dir = tempfile::tempdir().expect("dir");
+        let mut options = TrainOptions::new(dir.path());
+        options.parts = Some(parts);
+        train(&config(), &settings(20), &demos, &videos, options)
+            .expect("train")
+            .history
+    };
+    let (one, two) = (run(1), run(2));
+    for (a, b) in [(&one.0, &two.0), (&one.1, &two.1)] {
+        assert!(!a.is_empty());
+        assert_eq!(a.len(), b.len());
+        for (x, y) in a.iter().zip(b) {
+            assert!(
+                (x.train_loss - y.train_loss).abs() <= 1e-4 * x.train_loss.abs().max(1.0),
+                "{x:?} vs {y:?}"
+            );
+        }
+    }
+}
+
 #[test]
 fn the_trajectory_module_learns_the_motion_from_videos() {
     // One robot demonstration, forty human videos: the object's motion is learnt from the

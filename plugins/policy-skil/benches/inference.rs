@@ -1,7 +1,7 @@
 //! SKIL policy: inference of one chunk of the CPU preset (DDIM 10 steps) for batch 1 and the
 //! 20-sample ensemble (on one thread and split over the cores), and one training step of the
-//! CPU preset at batch 64 (also as two half-batches on two threads) and of the paper preset at
-//! batch 256.
+//! CPU preset at batch 64 and of the paper preset at batch 256, each also as two half-batches
+//! on two threads.
 //!
 //! `cargo bench -p skil-policy-skil --bench inference` (set `RAYON_NUM_THREADS` to pin threads,
 //! `SKIL_BENCH_KEYPOINTS` for another keypoint count N than 20).
@@ -116,9 +116,9 @@ impl Batch {
     }
 }
 
-/// One AdamW training step of `cfg` at batch `b`, timed over `samples` samples; with
-/// `variants` also the step as `skil train` runs it (token dropout, the loss read back, the EMA
-/// update) and as two half-batches on two threads.
+/// One AdamW training step of `cfg` at batch `b`, timed over `samples` samples, whole and as two
+/// half-batches on two threads (as `skil train` runs it on two cores); with `variants` also with
+/// token dropout, the loss read back and the EMA update.
 fn train_steps(
     c: &mut Criterion,
     preset: &str,
@@ -178,8 +178,10 @@ fn train_steps(
                 ema.update(&model).expect("ema");
             })
         });
-        // The step as `skil train` runs it on two cores: the batch in two parts, one thread and
-        // model copy each (`skil_nn::parallel`), dropout masks drawn for the whole batch.
+    }
+    // The step as `skil train` runs it on two cores: the batch in two parts, one thread and
+    // model copy each (`skil_nn::parallel`), dropout masks drawn for the whole batch.
+    {
         let parts = batch_parts(b, 2);
         group.bench_function(format!("batch {b}, two halves on two threads"), |bench| {
             bench.iter(|| {

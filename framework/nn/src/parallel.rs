@@ -41,6 +41,17 @@ pub fn default_parts() -> Result<usize, String> {
     }
 }
 
+/// The parts a training step on `device` runs in: `requested` when given (at least 1), else
+/// [`default_parts`] on the CPU and 1 on other devices (there the kernels of one part already
+/// have the device to themselves).
+pub fn resolve_parts(requested: Option<usize>, device: &Device) -> Result<usize, String> {
+    match requested {
+        Some(k) => Ok(k.max(1)),
+        None if device.clone().inner() == Device::flex() => default_parts(),
+        None => Ok(1),
+    }
+}
+
 /// `batch` samples cut into at most `parts` contiguous, non-empty ranges whose lengths differ by
 /// at most one (the first ones longer); one range when `parts` ≤ 1, none for an empty batch.
 pub fn batch_parts(batch: usize, parts: usize) -> Vec<Range<usize>> {

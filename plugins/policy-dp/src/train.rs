@@ -13,7 +13,7 @@ use burn::tensor::{Bytes, Device, Tensor};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
-use skil_nn::parallel::{batch_parts, default_parts, parallel_gradients};
+use skil_nn::parallel::{batch_parts, parallel_gradients, resolve_parts};
 use skil_nn::{CosineWarmup, DdpmSchedule, Ema, OptimizerConfig};
 use skil_policy_skil::{
     LossRecord, METRICS, MetricsLog, TrainSettings, TrainState, first_difference, mix, split,
@@ -235,16 +235,11 @@ pub fn train(
     skil_dataset::remove_stale_temporaries(&out)?;
     let (last_path, best_path) = (out.join(LAST_CHECKPOINT), out.join(BEST_CHECKPOINT));
 
-    let parts = match options.parts {
-        Some(k) => k.max(1),
-        None if options.device.clone().inner() == Device::flex() => {
-            default_parts().map_err(|message| DpError::Config {
-                field: skil_nn::parallel::PARTS_VAR.into(),
-                message,
-            })?
-        }
-        None => 1,
-    };
+    let parts =
+        resolve_parts(options.parts, &options.device).map_err(|message| DpError::Config {
+            field: skil_nn::parallel::PARTS_VAR.into(),
+            message,
+        })?;
     let device = options.device.clone().autodiff();
     let optim_config = OptimizerConfig::new()
         .with_lr(settings.lr)

@@ -24,7 +24,7 @@ use burn::tensor::{Bool, Bytes, Device, Tensor, TensorData};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
-use skil_nn::parallel::{batch_parts, default_parts, parallel_gradients};
+use skil_nn::parallel::{batch_parts, parallel_gradients, resolve_parts};
 use skil_nn::params::export_params;
 use skil_nn::{CosineWarmup, DdpmSchedule, DropoutStream, Ema, OptimizerConfig};
 use skil_policy_skil::{
@@ -819,16 +819,12 @@ pub fn train(
         spec_hash: options.spec_hash.clone(),
         out: &out,
         device: options.device.clone(),
-        parts: match options.parts {
-            Some(k) => k.max(1),
-            None if options.device.clone().inner() == Device::flex() => {
-                default_parts().map_err(|message| PolicyError::Config {
-                    field: skil_nn::parallel::PARTS_VAR.into(),
-                    message,
-                })?
+        parts: resolve_parts(options.parts, &options.device).map_err(|message| {
+            PolicyError::Config {
+                field: skil_nn::parallel::PARTS_VAR.into(),
+                message,
             }
-            None => 1,
-        },
+        })?,
         episodes: &episodes,
     };
     let join = |a: &[usize], b: &[usize]| -> Vec<usize> { a.iter().chain(b).copied().collect() };

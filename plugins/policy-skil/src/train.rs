@@ -7,6 +7,11 @@
 //! `(seed, e)`, the validation draws from `(seed)` alone. The training state after step `s` is
 //! therefore the weights, the EMA, the optimiser moments and the loss bookkeeping, all of which
 //! a resume checkpoint stores, and a resumed run computes the same steps as an uninterrupted one.
+//!
+//! A step's gradient is computed in parts, one per core ([`TrainOptions::parts`],
+//! [`skil_nn::parallel`]). The draws are made for the whole batch and each part takes its rows,
+//! so the number of parts changes an update only by the order of float additions: a run resumed
+//! with the same number computes exactly the same steps, with another one the same to rounding.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -18,7 +23,7 @@ use burn::tensor::{Bytes, Device};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
-use skil_nn::parallel::{batch_parts, default_parts, parallel_gradients};
+use skil_nn::parallel::{batch_parts, parallel_gradients, resolve_parts};
 use skil_nn::params::export_params;
 use skil_nn::{CosineWarmup, DdpmSchedule, DropoutStream, Ema, OptimizerConfig};
 
@@ -73,7 +78,7 @@ pub struct TrainOptions<'a> {
     /// setting: a run resumes on any device.
     pub device: Device,
     /// Parts each batch's gradient is computed in, one thread and model copy each
-    /// ([`skil_nn::parallel`]); `None`: [`default_parts`] on the CPU, 1 on other devices. Not a
+    /// ([`skil_nn::parallel`]); `None`: [`skil_nn::parallel::default_parts`] on the CPU, 1 on other devices. Not a
     /// training setting either: the parts draw the whole batch's random values, so a step's
     /// update is the same in any number of parts up to float rounding, and a run may resume
     /// with another number.
@@ -281,16 +286,11 @@ pub fn train(
     let last_path = out.join(LAST_CHECKPOINT);
     let best_path = out.join(BEST_CHECKPOINT);
 
-    let parts = match options.parts {
-        Some(k) => k.max(1),
-        None if options.device.clone().inner() == Device::flex() => {
-            default_parts().map_err(|message| PolicyError::Config {
-                field: skil_nn::parallel::PARTS_VAR.into(),
-                message,
-            })?
-        }
-        None => 1,
-    };
+    let parts =
+        resolve_parts(options.parts, &options.device).map_err(|message| PolicyError::Config {
+            field: skil_nn::parallel::PARTS_VAR.into(),
+            message,
+        })?;
     let device = options.device.clone().autodiff();
     let optim_config = OptimizerConfig::new()
         .with_lr(settings.lr)

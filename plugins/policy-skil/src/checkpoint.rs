@@ -24,7 +24,7 @@ use crate::{PolicyError, PolicyNormalizer, SkilModel, SkilPolicyConfig};
 /// The value of the `format` field.
 pub const CHECKPOINT_FORMAT: &str = "skil-policy-checkpoint";
 /// The current checkpoint version. Version 2 added the TCP-relative fields of the
-/// configuration ([`ADDED_FIELDS`]); version 1 checkpoints read with their defaults.
+/// configuration (`ADDED_FIELDS`); version 1 checkpoints read with their defaults.
 pub const CHECKPOINT_VERSION: u32 = 2;
 /// The oldest checkpoint version this build reads.
 pub const OLDEST_CHECKPOINT_VERSION: u32 = 1;

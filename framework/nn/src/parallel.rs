@@ -24,11 +24,17 @@ use burn::tensor::{Device, Tensor};
 /// Environment variable that sets [`default_parts`] (a positive integer).
 pub const PARTS_VAR: &str = "SKIL_TRAIN_PARTS";
 
-/// The default number of parts a CPU training step cuts its batch into: `SKIL_TRAIN_PARTS` when
-/// set, else the cores available to the process, at most 2 (the case measured; beyond two
-/// cores burn's own parallelism inside each op also grows, so more parts are not assumed to
-/// help). An unreadable `SKIL_TRAIN_PARTS` is an error naming it.
-pub fn default_parts() -> Result<usize, String> {
+/// The fewest samples a part gets by default. On 2 cores, CPU-preset SKIL steps in two parts
+/// gave 0.93× the samples/s of one part at batch 32 (parts of 16), 1.12× at 64, 1.36× at 128
+/// and 1.74× at 256 (`docs/results/performance.md`, "Scaling").
+pub const MIN_PART_SAMPLES: usize = 32;
+
+/// The default number of parts a CPU training step with batches of `batch_size` cuts each batch
+/// into: `SKIL_TRAIN_PARTS` when set, else the cores available to the process, at most 2 (the
+/// case measured; beyond two cores burn's own parallelism inside each op also grows, so more
+/// parts are not assumed to help), and no more than leave [`MIN_PART_SAMPLES`] in each. An
+/// unreadable `SKIL_TRAIN_PARTS` is an error naming it.
+pub fn default_parts(batch_size: usize) -> Result<usize, String> {
     match std::env::var(PARTS_VAR) {
         Ok(v) => match v.trim().parse::<usize>() {
             Ok(n) if n >= 1 => Ok(n),
@@ -36,18 +42,24 @@ pub fn default_parts() -> Result<usize, String> {
         },
         Err(std::env::VarError::NotPresent) => Ok(std::thread::available_parallelism()
             .map_or(1, NonZeroUsize::get)
-            .min(2)),
+            .min(2)
+            .min(batch_size / MIN_PART_SAMPLES)
+            .max(1)),
         Err(e) => Err(format!("{PARTS_VAR}: {e}")),
     }
 }
 
-/// The parts a training step on `device` runs in: `requested` when given (at least 1), else
-/// [`default_parts`] on the CPU and 1 on other devices (there the kernels of one part already
-/// have the device to themselves).
-pub fn resolve_parts(requested: Option<usize>, device: &Device) -> Result<usize, String> {
+/// The parts a training step on `device` with batches of `batch_size` runs in: `requested` when
+/// given (at least 1), else [`default_parts`] on the CPU and 1 on other devices (there the
+/// kernels of one part already have the device to themselves).
+pub fn resolve_parts(
+    requested: Option<usize>,
+    device: &Device,
+    batch_size: usize,
+) -> Result<usize, String> {
     match requested {
         Some(k) => Ok(k.max(1)),
-        None if device.clone().inner() == Device::flex() => default_parts(),
+        None if device.clone().inner() == Device::flex() => default_parts(batch_size),
         None => Ok(1),
     }
 }
@@ -133,6 +145,19 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn small_batches_stay_whole_by_default() {
+        if std::env::var_os(PARTS_VAR).is_some() {
+            return; // the user's setting wins; nothing of the default to check
+        }
+        assert_eq!(default_parts(16), Ok(1));
+        assert_eq!(default_parts(63), Ok(1));
+        let cores = std::thread::available_parallelism().map_or(1, NonZeroUsize::get);
+        assert_eq!(default_parts(64), Ok(cores.clamp(1, 2)));
+        assert_eq!(resolve_parts(Some(3), &Device::flex(), 8), Ok(3));
+        assert_eq!(resolve_parts(Some(0), &Device::flex(), 8), Ok(1));
+    }
 
     #[test]
     fn parts_cover_the_batch_in_order() {

@@ -819,12 +819,12 @@ pub fn train(
         spec_hash: options.spec_hash.clone(),
         out: &out,
         device: options.device.clone(),
-        parts: resolve_parts(options.parts, &options.device).map_err(|message| {
-            PolicyError::Config {
+        parts: resolve_parts(options.parts, &options.device, settings.batch_size).map_err(
+            |message| PolicyError::Config {
                 field: skil_nn::parallel::PARTS_VAR.into(),
                 message,
-            }
-        })?,
+            },
+        )?,
         episodes: &episodes,
     };
     let join = |a: &[usize], b: &[usize]| -> Vec<usize> { a.iter().chain(b).copied().collect() };

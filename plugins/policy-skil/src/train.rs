@@ -287,9 +287,11 @@ pub fn train(
     let best_path = out.join(BEST_CHECKPOINT);
 
     let parts =
-        resolve_parts(options.parts, &options.device).map_err(|message| PolicyError::Config {
-            field: skil_nn::parallel::PARTS_VAR.into(),
-            message,
+        resolve_parts(options.parts, &options.device, settings.batch_size).map_err(|message| {
+            PolicyError::Config {
+                field: skil_nn::parallel::PARTS_VAR.into(),
+                message,
+            }
         })?;
     let device = options.device.clone().autodiff();
     let optim_config = OptimizerConfig::new()

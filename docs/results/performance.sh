@@ -12,7 +12,7 @@ set -euo pipefail
 
 ROUNDS=${1:-3}
 THREADS=${THREADS:-2}
-OUT=docs/results/performance_runs
+OUT=${OUT:-docs/results/performance_runs}
 mkdir -p "$OUT"
 export SKIL_BENCH_THREADS=$THREADS RAYON_NUM_THREADS=$THREADS
 

@@ -196,6 +196,8 @@ impl Command {
 pub fn main_with(
     extend: impl FnOnce(&Registry, &mut TrainableRegistry) -> anyhow::Result<()>,
 ) -> ExitCode {
+    // Before any tensor exists: freed tensor buffers are then reused, not mapped again.
+    skil_nn::allocator::keep_freed_tensor_buffers();
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_env("SKIL_LOG")

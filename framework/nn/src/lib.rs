@@ -27,6 +27,7 @@
 
 #![warn(missing_docs)]
 
+pub mod allocator;
 mod conv;
 pub mod device;
 mod dropout;

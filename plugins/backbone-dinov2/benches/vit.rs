@@ -24,6 +24,8 @@ fn threads() -> usize {
 }
 
 fn vit_s14(c: &mut Criterion) {
+    // The allocator as the `skil` binary sets it up (`skil_nn::allocator`).
+    skil_nn::allocator::keep_freed_tensor_buffers();
     let device = Device::flex();
     let config = DinoV2Config::vits14();
     let model = config.init(&device);

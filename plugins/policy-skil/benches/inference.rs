@@ -64,6 +64,8 @@ fn frames() -> Vec<ObsFrame> {
 }
 
 fn bench_inference(c: &mut Criterion) {
+    // The allocator as the `skil` binary sets it up (`skil_nn::allocator`).
+    skil_nn::allocator::keep_freed_tensor_buffers();
     let cfg = config();
     let model = SkilModel::init(&cfg, &Device::flex(), 0).expect("init");
     let ckpt = Checkpoint::from_model(&model, &cfg, &normalizer(), None).expect("ckpt");
@@ -85,6 +87,8 @@ fn bench_inference(c: &mut Criterion) {
 }
 
 fn bench_train_step(c: &mut Criterion) {
+    // The allocator as the `skil` binary sets it up (`skil_nn::allocator`).
+    skil_nn::allocator::keep_freed_tensor_buffers();
     train_steps(c, "cpu preset", config(), 64, 100, true);
     // The paper's widths (encoder 128, U-Net [256, 512, 1024]) at the paper's batch; a step
     // takes about two seconds, so ten samples.

@@ -20,6 +20,7 @@ use std::ops::Range;
 use burn::module::Module;
 use burn::optim::{GradientsAccumulator, GradientsParams};
 use burn::tensor::{Device, Tensor};
+use rayon::prelude::*;
 
 /// Environment variable that sets [`default_parts`] (a positive integer).
 pub const PARTS_VAR: &str = "SKIL_TRAIN_PARTS";
@@ -112,24 +113,17 @@ where
     match parts {
         [] => one(model, 0..batch),
         [only] => one(model, only.clone()),
-        [first, rest @ ..] => {
+        [_, rest @ ..] => {
             let replicas: Vec<M> = rest.iter().map(|_| model.clone().fork(device)).collect();
+            let models: Vec<&M> = std::iter::once(model).chain(&replicas).collect();
             // The parts run as tasks of rayon's pool, the one burn's CPU kernels use, so a part
             // waiting on a kernel helps run the other part's instead of a fifth thread
-            // competing for the cores.
-            let one = &one;
-            let mut results: Vec<Option<Result<(GradientsParams, f32), E>>> =
-                (0..parts.len()).map(|_| None).collect();
-            {
-                let (head, tail) = results.split_at_mut(1);
-                rayon::scope(|s| {
-                    for ((slot, m), r) in tail.iter_mut().zip(&replicas).zip(rest) {
-                        s.spawn(move |_| *slot = Some(one(m, r.clone())));
-                    }
-                    head[0] = Some(one(model, first.clone()));
-                });
-            }
-            let results = results.into_iter().flatten();
+            // competing for the cores. The collect keeps the parts' order.
+            let results: Vec<_> = models
+                .par_iter()
+                .zip(parts)
+                .map(|(m, r)| one(m, r.clone()))
+                .collect();
             let mut acc = GradientsAccumulator::<M>::new();
             let mut total = 0.0f32;
             for r in results {

@@ -76,19 +76,10 @@ pub struct DpBatch {
 }
 
 impl DpBatch {
-    /// Samples `rows` of the batch (`T_o` observation frames each); the tensors themselves
-    /// when `rows` is the whole batch.
+    /// Samples `rows` of the batch (`T_o` observation frames each; a view: slicing the leading
+    /// dimension copies nothing).
     pub fn part(&self, rows: std::ops::Range<usize>) -> DpBatch {
-        let [b, t_o, _] = self.states.dims();
-        if rows.start == 0 && rows.end == b {
-            return DpBatch {
-                obs: match &self.obs {
-                    ObsTensor::Images(t) => ObsTensor::Images(t.clone()),
-                    ObsTensor::Points(t) => ObsTensor::Points(t.clone()),
-                },
-                states: self.states.clone(),
-            };
-        }
+        let t_o = self.states.dims()[1];
         let (start, len) = (rows.start * t_o, rows.len() * t_o);
         DpBatch {
             obs: match &self.obs {

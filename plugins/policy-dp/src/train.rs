@@ -9,7 +9,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use burn::module::Module;
-use burn::tensor::{Bytes, Device, Tensor};
+use burn::tensor::{Bytes, Device};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
@@ -415,17 +415,12 @@ pub fn train(
             batch.len(),
             &batch_parts(batch.len(), parts),
             |m: &DpModel, rows: Range<usize>| {
-                let whole = rows.len() == batch.len();
-                let cut = |t: &Tensor<3>| match whole {
-                    true => t.clone(),
-                    false => t.clone().narrow(0, rows.start, rows.len()),
-                };
                 m.loss(
                     &schedule,
                     obs.part(rows.clone()),
-                    cut(&actions),
-                    cut(&noise),
-                    &timesteps[rows.clone()],
+                    actions.clone().narrow(0, rows.start, rows.len()),
+                    noise.clone().narrow(0, rows.start, rows.len()),
+                    &timesteps[rows],
                 )
             },
         )?;

@@ -171,16 +171,6 @@ trait Stage: Sync {
     ) -> Result<Tensor<1>, PolicyError>;
 }
 
-/// Samples `rows` of a batch-major tensor of `total` samples (the tensor itself when `rows` is
-/// the whole batch).
-fn rows_of<const D: usize>(t: &Tensor<D>, rows: &Range<usize>, total: usize) -> Tensor<D> {
-    if rows.len() == total {
-        t.clone()
-    } else {
-        t.clone().narrow(0, rows.start, rows.len())
-    }
-}
-
 struct TrajectoryStage<'a> {
     config: &'a SkilHConfig,
     normalizer: &'a SkilHNormalizer,
@@ -253,16 +243,14 @@ impl Stage for TrajectoryStage<'_> {
         rows: Range<usize>,
         dropout: Option<&mut DropoutStream>,
     ) -> Result<Tensor<1>, PolicyError> {
-        let (total, t_o) = (b.timesteps.len(), self.config.skil.obs_horizon);
+        // Slicing the leading dimension is a view: a part copies nothing.
+        let (start, len, t_o) = (rows.start, rows.len(), self.config.skil.obs_horizon);
         model.loss(
             self.schedule,
-            rows_of(&b.descriptors, &rows, total),
-            b.keep.as_ref().map(|k| match rows.len() == total {
-                true => k.clone(),
-                false => k.clone().narrow(0, rows.start * t_o, rows.len() * t_o),
-            }),
-            rows_of(&b.targets, &rows, total),
-            rows_of(&b.noise, &rows, total),
+            b.descriptors.clone().narrow(0, start, len),
+            (b.keep.clone()).map(|k| k.narrow(0, start * t_o, len * t_o)),
+            b.targets.clone().narrow(0, start, len),
+            b.noise.clone().narrow(0, start, len),
             &b.timesteps[rows],
             dropout,
         )
@@ -326,13 +314,13 @@ impl Stage for ActionStage<'_> {
         rows: Range<usize>,
         dropout: Option<&mut DropoutStream>,
     ) -> Result<Tensor<1>, PolicyError> {
-        let total = b.timesteps.len();
+        let (start, len) = (rows.start, rows.len());
         model.loss(
             self.schedule,
-            rows_of(&b.tokens, &rows, total),
-            rows_of(&b.states, &rows, total),
-            rows_of(&b.actions, &rows, total),
-            rows_of(&b.noise, &rows, total),
+            b.tokens.clone().narrow(0, start, len),
+            b.states.clone().narrow(0, start, len),
+            b.actions.clone().narrow(0, start, len),
+            b.noise.clone().narrow(0, start, len),
             &b.timesteps[rows],
             dropout,
         )

@@ -619,26 +619,16 @@ pub(crate) struct DeviceBatch {
 }
 
 impl DeviceBatch {
-    /// Samples `rows` of the batch (the tensors themselves when `rows` is the whole batch);
+    /// Samples `rows` of the batch (a view: slicing the leading dimension copies nothing);
     /// `obs_horizon` keep rows per sample.
     pub fn part(&self, rows: Range<usize>, obs_horizon: usize) -> DeviceBatch {
-        let whole = rows.start == 0 && rows.end == self.descriptors.dims()[0];
-        fn cut<const D: usize>(t: &Tensor<D>, rows: &Range<usize>, whole: bool) -> Tensor<D> {
-            if whole {
-                t.clone()
-            } else {
-                t.clone().narrow(0, rows.start, rows.len())
-            }
-        }
+        let (start, len) = (rows.start, rows.len());
         DeviceBatch {
-            descriptors: cut(&self.descriptors, &rows, whole),
-            states: cut(&self.states, &rows, whole),
-            keep: self.keep.clone().map(|k| match whole {
-                true => k,
-                false => k.narrow(0, rows.start * obs_horizon, rows.len() * obs_horizon),
-            }),
-            actions: cut(&self.actions, &rows, whole),
-            noise: cut(&self.noise, &rows, whole),
+            descriptors: self.descriptors.clone().narrow(0, start, len),
+            states: self.states.clone().narrow(0, start, len),
+            keep: (self.keep.clone()).map(|k| k.narrow(0, start * obs_horizon, len * obs_horizon)),
+            actions: self.actions.clone().narrow(0, start, len),
+            noise: self.noise.clone().narrow(0, start, len),
         }
     }
 }

@@ -13,10 +13,9 @@
 //! so the number of parts changes an update only by the order of float additions: a run resumed
 //! with the same number computes exactly the same steps, with another one the same to rounding.
 
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-
-use std::ops::Range;
 
 use burn::module::Module;
 use burn::tensor::{Bytes, Device};
@@ -78,10 +77,10 @@ pub struct TrainOptions<'a> {
     /// setting: a run resumes on any device.
     pub device: Device,
     /// Parts each batch's gradient is computed in, one thread and model copy each
-    /// ([`skil_nn::parallel`]); `None`: [`skil_nn::parallel::default_parts`] on the CPU, 1 on other devices. Not a
-    /// training setting either: the parts draw the whole batch's random values, so a step's
-    /// update is the same in any number of parts up to float rounding, and a run may resume
-    /// with another number.
+    /// ([`skil_nn::parallel`]); `None`: [`skil_nn::parallel::default_parts`] on the CPU, 1 on
+    /// other devices. Not a training setting either: the parts draw the whole batch's random
+    /// values, so a step's update is the same in any number of parts up to float rounding, and
+    /// a run may resume with another number.
     pub parts: Option<usize>,
 }
 

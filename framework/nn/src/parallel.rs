@@ -22,6 +22,8 @@ use burn::optim::{GradientsAccumulator, GradientsParams};
 use burn::tensor::{Device, Tensor};
 use rayon::prelude::*;
 
+use crate::NnError;
+
 /// Environment variable that sets [`default_parts`] (a positive integer).
 pub const PARTS_VAR: &str = "SKIL_TRAIN_PARTS";
 
@@ -35,18 +37,20 @@ pub const MIN_PART_SAMPLES: usize = 32;
 /// case measured; beyond two cores burn's own parallelism inside each op also grows, so more
 /// parts are not assumed to help), and no more than leave [`MIN_PART_SAMPLES`] in each. An
 /// unreadable `SKIL_TRAIN_PARTS` is an error naming it.
-pub fn default_parts(batch_size: usize) -> Result<usize, String> {
+pub fn default_parts(batch_size: usize) -> Result<usize, NnError> {
     match std::env::var(PARTS_VAR) {
         Ok(v) => match v.trim().parse::<usize>() {
             Ok(n) if n >= 1 => Ok(n),
-            _ => Err(format!("{PARTS_VAR}={v:?}: expected a positive integer")),
+            _ => Err(NnError::Config(format!(
+                "{PARTS_VAR}={v:?}: expected a positive integer"
+            ))),
         },
         Err(std::env::VarError::NotPresent) => Ok(std::thread::available_parallelism()
             .map_or(1, NonZeroUsize::get)
             .min(2)
             .min(batch_size / MIN_PART_SAMPLES)
             .max(1)),
-        Err(e) => Err(format!("{PARTS_VAR}: {e}")),
+        Err(e) => Err(NnError::Config(format!("{PARTS_VAR}: {e}"))),
     }
 }
 
@@ -57,7 +61,7 @@ pub fn resolve_parts(
     requested: Option<usize>,
     device: &Device,
     batch_size: usize,
-) -> Result<usize, String> {
+) -> Result<usize, NnError> {
     match requested {
         Some(k) => Ok(k.max(1)),
         None if device.clone().inner() == Device::flex() => default_parts(batch_size),
@@ -145,12 +149,12 @@ mod tests {
         if std::env::var_os(PARTS_VAR).is_some() {
             return; // the user's setting wins; nothing of the default to check
         }
-        assert_eq!(default_parts(16), Ok(1));
-        assert_eq!(default_parts(63), Ok(1));
+        assert_eq!(default_parts(16).ok(), Some(1));
+        assert_eq!(default_parts(63).ok(), Some(1));
         let cores = std::thread::available_parallelism().map_or(1, NonZeroUsize::get);
-        assert_eq!(default_parts(64), Ok(cores.clamp(1, 2)));
-        assert_eq!(resolve_parts(Some(3), &Device::flex(), 8), Ok(3));
-        assert_eq!(resolve_parts(Some(0), &Device::flex(), 8), Ok(1));
+        assert_eq!(default_parts(64).ok(), Some(cores.clamp(1, 2)));
+        assert_eq!(resolve_parts(Some(3), &Device::flex(), 8).ok(), Some(3));
+        assert_eq!(resolve_parts(Some(0), &Device::flex(), 8).ok(), Some(1));
     }
 
     #[test]

@@ -235,13 +235,7 @@ pub fn train(
     skil_dataset::remove_stale_temporaries(&out)?;
     let (last_path, best_path) = (out.join(LAST_CHECKPOINT), out.join(BEST_CHECKPOINT));
 
-    let parts =
-        resolve_parts(options.parts, &options.device, settings.batch_size).map_err(|message| {
-            DpError::Config {
-                field: skil_nn::parallel::PARTS_VAR.into(),
-                message,
-            }
-        })?;
+    let parts = resolve_parts(options.parts, &options.device, settings.batch_size)?;
     let device = options.device.clone().autodiff();
     let optim_config = OptimizerConfig::new()
         .with_lr(settings.lr)

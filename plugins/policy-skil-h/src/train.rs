@@ -807,12 +807,7 @@ pub fn train(
         spec_hash: options.spec_hash.clone(),
         out: &out,
         device: options.device.clone(),
-        parts: resolve_parts(options.parts, &options.device, settings.batch_size).map_err(
-            |message| PolicyError::Config {
-                field: skil_nn::parallel::PARTS_VAR.into(),
-                message,
-            },
-        )?,
+        parts: resolve_parts(options.parts, &options.device, settings.batch_size)?,
         episodes: &episodes,
     };
     let join = |a: &[usize], b: &[usize]| -> Vec<usize> { a.iter().chain(b).copied().collect() };

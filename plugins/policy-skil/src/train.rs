@@ -285,13 +285,7 @@ pub fn train(
     let last_path = out.join(LAST_CHECKPOINT);
     let best_path = out.join(BEST_CHECKPOINT);
 
-    let parts =
-        resolve_parts(options.parts, &options.device, settings.batch_size).map_err(|message| {
-            PolicyError::Config {
-                field: skil_nn::parallel::PARTS_VAR.into(),
-                message,
-            }
-        })?;
+    let parts = resolve_parts(options.parts, &options.device, settings.batch_size)?;
     let device = options.device.clone().autodiff();
     let optim_config = OptimizerConfig::new()
         .with_lr(settings.lr)

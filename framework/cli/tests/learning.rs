@@ -127,6 +127,59 @@ fn run_trains_and_evaluates_one_episode_and_bench_times_it() {
     // The demonstrations move, so holding still is off by more than nothing.
     assert!(r["all"]["hold_mean"].as_f64().unwrap_or(0.0) > 0.0, "{r}");
 
+    // Episodes two at a time, each in its own runtime, end exactly as one at a time: the same
+    // ends and lengths, and the same frames (each episode's GIF, byte for byte).
+    let ckpt_s = data.join("policy/best.safetensors").display().to_string();
+    let eval_with = |workers: &str| {
+        let report = dir.path().join(format!("eval-{workers}"));
+        let o = skil(&[
+            "eval",
+            &spec_s,
+            "--checkpoint",
+            &ckpt_s,
+            "--split",
+            "test",
+            "--episodes",
+            "3",
+            "--max-steps",
+            "12",
+            "--gifs",
+            "--workers",
+            workers,
+            "--out",
+            &report.display().to_string(),
+        ]);
+        assert!(o.status.success(), "{}", text(&o));
+        report
+    };
+    let (one, two) = (eval_with("1"), eval_with("2"));
+    let (r1, r2) = (
+        json(&one.join("report.json")),
+        json(&two.join("report.json")),
+    );
+    assert_eq!(
+        (r1["workers"].clone(), r2["workers"].clone()),
+        (1.into(), 2.into())
+    );
+    assert_eq!(r1["episodes"], r2["episodes"], "episode results");
+    assert_eq!(r1["episodes"].as_array().map(Vec::len), Some(3), "{r1}");
+    for seed in 10_000..10_003 {
+        let gif = format!("test_s0_seed{seed}.gif");
+        let (a, b) = (std::fs::read(one.join(&gif)), std::fs::read(two.join(&gif)));
+        assert!(a.is_ok() && a.ok() == b.ok(), "{gif} differs or is missing");
+    }
+    let latency = |r: &Value| {
+        r["latency"]
+            .as_array()
+            .and_then(|l| l.iter().find(|l| l["stage"] == "backbone"))
+            .map(|l| l["count"].clone())
+    };
+    assert_eq!(
+        latency(&r1),
+        latency(&r2),
+        "every runtime's ticks are counted"
+    );
+
     // skil bench on the checkpoint: per-set and per-stage tick latency, then the policy alone.
     let bench_json = dir.path().join("bench.json");
     let o = skil(&[

@@ -215,6 +215,50 @@ fn eval_min_success_fails_below_the_bar_and_keeps_the_report() {
     assert!(text(&o).contains("outside 0–1"), "{}", text(&o));
 }
 
+/// The scripted expert's episodes two at a time end as they do one at a time; recording a
+/// dataset with more than one worker is refused, and the error says why.
+#[test]
+fn eval_workers_give_the_same_episodes_and_refuse_to_record() {
+    let dir = tempfile::tempdir().unwrap();
+    let eval = |workers: &str, extra: &[&str]| {
+        let out = dir.path().join(format!("report-{workers}"));
+        let mut args = vec![
+            "eval",
+            "tasks/metaworld/button_press.toml",
+            "--expert",
+            "--split",
+            "train",
+            "--episodes",
+            "3",
+            "--workers",
+            workers,
+        ];
+        args.extend_from_slice(extra);
+        let out_s = out.display().to_string();
+        args.extend_from_slice(&["--out", &out_s]);
+        (skil(&args), out)
+    };
+    let episodes = |out: &std::path::Path| {
+        let report = std::fs::read_to_string(out.join("report.json")).expect("report");
+        let report: serde_json::Value = serde_json::from_str(&report).expect("JSON");
+        report["episodes"].clone()
+    };
+    let (o, one) = eval("1", &[]);
+    assert!(o.status.success(), "{}", text(&o));
+    let (o, two) = eval("2", &[]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(episodes(&one), episodes(&two));
+    let rollouts = dir.path().join("rollouts").display().to_string();
+    let (o, _) = eval("2", &["--record", &rollouts]);
+    assert!(!o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o)
+            .contains("--workers 2: the episodes run one at a time because recording a dataset"),
+        "{}",
+        text(&o)
+    );
+}
+
 /// Human videos join a robot dataset (`--embodiment human --append`); training skips them with
 /// a message, and `skil dataset info` counts them.
 #[test]

@@ -49,6 +49,11 @@ impl LatencyStats {
             p99: rank(0.99),
         }
     }
+
+    /// Adds every sample of `other` (statistics of the same stage from another runtime).
+    pub fn extend(&mut self, other: &LatencyStats) {
+        self.samples.extend_from_slice(&other.samples);
+    }
 }
 
 /// Runtime metrics: latency per system set and per named stage, and event counters (guard
@@ -103,6 +108,19 @@ impl Metrics {
     pub fn counters(&self) -> &BTreeMap<String, u64> {
         &self.counters
     }
+    /// Adds the samples and counts of `other`, e.g. of another runtime that ran some of the
+    /// same evaluation's episodes: the summaries are then over the ticks of both.
+    pub fn merge(&mut self, other: &Metrics) {
+        for (set, stats) in &other.sets {
+            self.sets.entry(*set).or_default().extend(stats);
+        }
+        for (stage, stats) in &other.stages {
+            self.stages.entry(stage.clone()).or_default().extend(stats);
+        }
+        for (counter, n) in &other.counters {
+            self.add(counter, *n);
+        }
+    }
 }
 
 /// Records boundary `I` of the tick; at the last boundary, turns the boundaries into per-set
@@ -135,5 +153,32 @@ mod tests {
         assert_eq!(sum.p50, 50.0);
         assert_eq!(sum.p99, 99.0);
         assert!((sum.mean - 50.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn merged_metrics_summarise_the_samples_and_counts_of_both() {
+        let (mut a, mut b) = (Metrics::default(), Metrics::default());
+        for i in 1..=3 {
+            a.record_stage("backbone", i as f64);
+        }
+        b.record_stage("backbone", 10.0);
+        b.record_stage("render", 2.0);
+        a.add("guard_clamp", 2);
+        b.add("guard_clamp", 5);
+        b.count("guard_reject/collision");
+        a.merge(&b);
+        let backbone = a.stage("backbone");
+        assert_eq!(
+            (backbone.count, backbone.mean, backbone.p99),
+            (4, 4.0, 10.0)
+        );
+        assert_eq!(a.stage("render").count, 1);
+        assert_eq!(a.counter("guard_clamp"), 7);
+        assert_eq!(a.counter("guard_reject/collision"), 1);
+        assert_eq!(
+            b.counter("guard_clamp"),
+            5,
+            "the merged-in metrics are unchanged"
+        );
     }
 }

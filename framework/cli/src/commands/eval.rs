@@ -72,6 +72,11 @@ pub struct Args {
     /// refusing. A checkpoint of other dimensions is always refused.
     #[arg(long)]
     allow_spec_change: bool,
+    /// Episodes to run at a time, each in its own runtime on its own thread (default:
+    /// `SKIL_EVAL_WORKERS`, else the cores available, at most 2). The results do not depend on
+    /// it; `--record`, `--rerun`, an environment plugin and a GPU run one at a time.
+    #[arg(long, value_name = "N", value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
+    workers: Option<usize>,
     /// Exit with status 1 when any evaluated split and situation succeeds less often than this
     /// (a fraction, `0.9`, or a percentage, `90%`), after writing the report; for CI.
     #[arg(long, value_name = "RATE", value_parser = parse_rate)]
@@ -138,6 +143,7 @@ pub fn run(args: &Args, pipeline: &Pipeline) -> anyhow::Result<ExitCode> {
             gifs: args.gifs,
             overwrite: args.overwrite,
             allow_spec_change: args.allow_spec_change,
+            workers: args.workers,
         },
     )?;
     if let Some(min) = args.min_success {

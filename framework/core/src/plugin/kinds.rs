@@ -79,7 +79,9 @@ pub struct PolicyInfo {
 pub trait Policy: Send {
     /// Horizons and dimensions.
     fn info(&self) -> PolicyInfo;
-    /// Clears per-episode state (called at every episode start).
+    /// Clears per-episode state (called at every episode start), random generators included:
+    /// after it, the actions depend only on the episode's observations, so an evaluation may
+    /// run its episodes in any order and on several copies of the policy at once.
     fn reset(&mut self);
     /// The actions to execute next, `action_horizon × action_dim`, oldest first.
     fn act(&mut self, obs: &ObsWindow) -> PluginResult<ActionChunk>;

@@ -8,6 +8,8 @@
 mod report;
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::mpsc;
 
 use anyhow::Context;
 use skil_core::plugin::{Environment, EpisodeSetup, PluginContext, Policy, Split, kind};
@@ -72,6 +74,10 @@ pub struct EvalOptions {
     /// Evaluate a checkpoint trained with an earlier version of this spec whose dimensions and
     /// network settings still match (it warns instead of refusing).
     pub allow_spec_change: bool,
+    /// Episodes run at a time, each by its own runtime on its own thread (default:
+    /// [`default_workers`]). More than one needs the built-in simulator on the CPU and neither
+    /// `record` nor an observer (see [`eval_workers`]). The results do not depend on it.
+    pub workers: Option<usize>,
 }
 
 impl EvalOptions {
@@ -94,6 +100,7 @@ impl EvalOptions {
             gifs: false,
             overwrite: false,
             allow_spec_change: false,
+            workers: None,
         }
     }
 
@@ -181,6 +188,7 @@ pub fn eval(pipeline: &Pipeline, args: &EvalOptions) -> anyhow::Result<EvalRepor
             .map_or_else(|| PathBuf::from("."), |d| d.join("eval"))
     });
     check_first_instance(&spec, &splits, args.first_instance)?;
+    let workers = eval_workers(pipeline, &spec, args)?;
     let mut outputs = vec![out.join(REPORT_JSON), out.join(REPORT_MD)];
     if args.gifs {
         for &split in &splits {
@@ -193,23 +201,29 @@ pub fn eval(pipeline: &Pipeline, args: &EvalOptions) -> anyhow::Result<EvalRepor
     if !args.overwrite {
         crate::outputs::refuse_existing(&outputs, "--overwrite to replace it")?;
     }
-    let (mut rt, policy) = match checkpoint_path {
+    let (mut runtimes, policy) = match checkpoint_path {
         Some(path) => {
             let checkpoint =
                 crate::checkpoint_compat::check(pipeline, &spec, path, args.allow_spec_change)?;
-            let rt = policy_runtime(pipeline, &spec, &checkpoint, reference.as_deref())?;
-            (rt, checkpoint.path.display().to_string())
+            let runtimes = (0..workers)
+                .map(|_| policy_runtime(pipeline, &spec, &checkpoint, reference.as_deref()))
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            (runtimes, checkpoint.path.display().to_string())
         }
         None => (
-            expert_runtime(pipeline, &spec)?,
+            (0..workers)
+                .map(|_| expert_runtime(pipeline, &spec))
+                .collect::<anyhow::Result<Vec<_>>>()?,
             "the scripted expert".to_string(),
         ),
     };
-    pipeline.attach_observers(&mut rt)?;
+    for rt in &mut runtimes {
+        pipeline.attach_observers(rt)?;
+    }
     let mut report = evaluate(
         pipeline,
         &spec,
-        &mut rt,
+        &mut runtimes,
         &policy,
         &splits,
         args.situation,
@@ -237,6 +251,80 @@ pub fn reference_beside(checkpoint: &Path) -> Option<PathBuf> {
         .parent()
         .and_then(Path::parent)
         .map(|d| d.join("reference.safetensors"))
+}
+
+/// The environment variable that sets the default number of evaluation workers.
+pub const WORKERS_VAR: &str = "SKIL_EVAL_WORKERS";
+
+/// The default number of episodes an evaluation runs at a time: `SKIL_EVAL_WORKERS` when set,
+/// else the cores available to the process, at most 2 (the case measured: one DINOv2 forward
+/// already keeps both cores busy for most of a tick, and a second episode fills the serial
+/// rest — rendering, physics, the guard, the small ops of the policy). An unreadable
+/// `SKIL_EVAL_WORKERS` is an error naming it.
+pub fn default_workers() -> anyhow::Result<usize> {
+    match std::env::var(WORKERS_VAR) {
+        Ok(v) => match v.trim().parse::<usize>() {
+            Ok(n) if n >= 1 => Ok(n),
+            _ => anyhow::bail!("{WORKERS_VAR}={v:?}: expected a positive integer"),
+        },
+        Err(std::env::VarError::NotPresent) => Ok(std::thread::available_parallelism()
+            .map_or(1, std::num::NonZeroUsize::get)
+            .min(2)),
+        Err(e) => anyhow::bail!("{WORKERS_VAR}: {e}"),
+    }
+}
+
+/// Why an evaluation of `spec` must run its episodes one at a time, if it must: recording a
+/// dataset (its episodes are written in order), an observer (a recording stream shows one
+/// episode at a time), an environment plugin (a remote or user environment is one connection,
+/// not a scene the evaluation can open twice), or networks on an accelerator (one runtime's
+/// kernels already have it to themselves).
+fn sequential_reason(pipeline: &Pipeline, spec: &TaskSpec, args: &EvalOptions) -> Option<String> {
+    if args.record.is_some() {
+        return Some("recording a dataset (--record) writes the episodes in order".into());
+    }
+    if !pipeline.observers().is_empty() {
+        return Some("an observer (--rerun) follows one episode at a time".into());
+    }
+    if let Some(env) = &spec.task.environment {
+        return Some(format!(
+            "the environment plugin `{env}` ([task] environment) is one environment"
+        ));
+    }
+    let device = |params: &toml::Table| {
+        params
+            .get("device")
+            .and_then(toml::Value::as_str)
+            .filter(|d| *d != "cpu")
+            .map(str::to_string)
+    };
+    let on_device = spec
+        .policy
+        .as_ref()
+        .and_then(|p| device(&p.params))
+        .or_else(|| spec.features.as_ref().and_then(|f| device(&f.params)));
+    on_device.map(|d| format!("the networks run on `{d}`"))
+}
+
+/// The episodes `args` runs at a time: [`EvalOptions::workers`] (or [`default_workers`]), no
+/// more than the episodes of one split, and 1 where [`sequential_reason`] gives a reason — an
+/// error when more were asked for explicitly.
+pub fn eval_workers(
+    pipeline: &Pipeline,
+    spec: &TaskSpec,
+    args: &EvalOptions,
+) -> anyhow::Result<usize> {
+    let requested = match args.workers {
+        Some(n) => n.max(1),
+        None => default_workers()?,
+    };
+    if let Some(reason) = sequential_reason(pipeline, spec, args) {
+        if args.workers.is_some_and(|n| n > 1) {
+            anyhow::bail!("--workers {requested}: the episodes run one at a time because {reason}");
+        }
+        return Ok(1);
+    }
+    Ok(requested.min(args.episodes).max(1))
 }
 
 /// The GIF of one episode in the report folder.
@@ -301,118 +389,82 @@ pub struct Outputs<'a> {
     pub overwrite: bool,
 }
 
-/// Evaluates the policy of `rt` (named `policy` in the report: a checkpoint, or the expert) on
-/// `episodes` of each split at `situation`; writes GIFs and a dataset when `outputs` asks, but
-/// no report.
+/// Evaluates the policy of `runtimes` (named `policy` in the report: a checkpoint, or the
+/// expert) on `episodes` of each split at `situation`; writes GIFs and a dataset when `outputs`
+/// asks, but no report.
+///
+/// With one runtime the episodes run in turn on the calling thread. With several, each runtime
+/// runs on a thread of its own and takes the next episode when it finishes one. An episode
+/// depends only on its setup (the simulator resets from its seed, and policies reseed at every
+/// reset), so its result does not depend on which runtime ran it or in what order. Results come
+/// in episode order, and the latency statistics are over the ticks of all runtimes. Recording
+/// a dataset needs exactly one runtime.
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate(
     pipeline: &Pipeline,
     spec: &TaskSpec,
-    rt: &mut Runtime,
+    runtimes: &mut [Runtime],
     policy: &str,
     splits: &[Split],
     situation: u8,
     episodes: Episodes,
     outputs: Outputs<'_>,
 ) -> anyhow::Result<EvalReport> {
-    let gifs = outputs.gifs;
+    let workers = runtimes.len();
+    if workers == 0 {
+        anyhow::bail!("an evaluation needs a runtime");
+    }
+    if outputs.record.is_some() && workers > 1 {
+        anyhow::bail!(
+            "recording a dataset writes the episodes in order: evaluate with one runtime, not {workers}"
+        );
+    }
     let mut recorder = match outputs.record {
-        Some(dir) => Some(EpisodeRecording::create(spec, rt, dir, outputs.overwrite)?),
+        Some(dir) => Some(EpisodeRecording::create(
+            spec,
+            &mut runtimes[0],
+            dir,
+            outputs.overwrite,
+        )?),
         None => None,
     };
-    if let Some(dir) = gifs {
+    if let Some(dir) = outputs.gifs {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    let dt = 1.0 / spec.task.control_hz;
+    let gifs = outputs.gifs.map(|dir| (dir, 1.0 / spec.task.control_hz));
     let per_instance = spec
         .policy
         .as_ref()
         .and_then(|p| p.eval.as_ref())
         .map_or(1, |e| e.episodes_per_instance.max(1));
-    // Parsed once: `name instance` labels of each episode (none for a spec the simulator does
-    // not read).
-    let sim = SimSpec::from_task(spec).ok();
-    let mut results = Vec::new();
-    let reporter = pipeline.reporter();
-    let total = (splits.len() * episodes.count) as u64;
-    for &split in splits {
-        let mut succeeded = 0;
-        for k in 0..episodes.count {
-            let instance = episodes.first_instance + k / per_instance;
-            let setup = EpisodeSetup {
+    let jobs: Vec<EpisodeSetup> = splits
+        .iter()
+        .flat_map(|&split| {
+            (0..episodes.count).map(move |k| EpisodeSetup {
                 seed: episodes.seed + k as u64,
                 split,
                 situation,
-                instance: Some(instance),
-            };
-            let mut frames: Vec<RgbImage> = Vec::new();
-            let (end, steps) = match rt.reset_episode(setup.clone()) {
-                Err(e) => (EpisodeEnd::Fault(e.to_string()), 0),
-                Ok(()) => loop {
-                    let end = rt.tick();
-                    if gifs.is_some() {
-                        // What the policy predicted (SKIL-H: keypoint trajectories), drawn in.
-                        let paths = rt
-                            .world_mut()
-                            .get_resource_mut::<PolicyPlugin>()
-                            .map(|mut p| p.get().predicted_paths())
-                            .unwrap_or_default();
-                        if let Some(f) = rt
-                            .world()
-                            .get::<LatestFrame>(rt.camera_entity())
-                            .and_then(|f| f.0.as_ref())
-                        {
-                            frames.push(if paths.is_empty() {
-                                f.rgb.clone()
-                            } else {
-                                draw_paths(f, &paths)
-                            });
-                        }
-                    }
-                    if let Some(end) = end {
-                        break (end, rt.world().resource::<skil_runtime::Clock>().tick);
-                    }
-                },
-            };
-            let split_name = skil_sim::collect::split_name(split).to_string();
-            let success = end == EpisodeEnd::Success;
+                instance: Some(episodes.first_instance + k / per_instance),
+            })
+        })
+        .collect();
+    let mut tally = Tally::new(pipeline, spec, jobs.len());
+    if let [rt] = runtimes {
+        for (i, setup) in jobs.iter().enumerate() {
+            let run = run_episode(rt, setup, gifs)?;
             if let Some(r) = recorder.as_mut() {
-                r.write(rt, &setup, success)?;
+                r.write(rt, setup, run.end == EpisodeEnd::Success)?;
             }
-            if let Some(dir) = gifs {
-                let gif = dir.join(gif_name(split, situation, setup.seed));
-                write_gif(&frames, dt, &gif)?;
-            }
-            succeeded += usize::from(success);
-            reporter.progress(&ProgressEvent {
-                stage: Stage::Eval,
-                done: results.len() as u64 + 1,
-                total,
-                message: &format!("{split_name}: {succeeded}/{} succeeded", k + 1),
-            });
-            results.push(EpisodeResult {
-                split: split_name,
-                situation,
-                seed: setup.seed,
-                instances: sim
-                    .as_ref()
-                    .map_or_else(String::new, |s| s.instance_names(split, instance)),
-                instance_index: instance,
-                success,
-                end: match &end {
-                    EpisodeEnd::Success => "success".into(),
-                    EpisodeEnd::Timeout => "timeout".into(),
-                    EpisodeEnd::Failed => "failed".into(),
-                    EpisodeEnd::Fault(r) => format!("fault: {r}"),
-                },
-                steps,
-            });
+            tally.done(i, setup, run);
         }
+    } else {
+        run_in_parallel(runtimes, &jobs, gifs, &mut tally)?;
     }
-    reporter.progress_done(Stage::Eval);
+    pipeline.reporter().progress_done(Stage::Eval);
     if let Some(r) = recorder {
         r.writer.finish();
     }
+    let results = tally.into_results();
     let mut cells = Vec::new();
     for &split in splits {
         let name = skil_sim::collect::split_name(split);
@@ -428,8 +480,11 @@ pub fn evaluate(
             mean_steps: of.iter().map(|r| r.steps as f64).sum::<f64>() / of.len().max(1) as f64,
         });
     }
-    let m = rt.metrics();
-    let latency = stage_latency(m, &STAGES);
+    let mut m = runtimes[0].metrics().clone();
+    for rt in &runtimes[1..] {
+        m.merge(rt.metrics());
+    }
+    let latency = stage_latency(&m, &STAGES);
     Ok(EvalReport {
         task: spec.task.name.clone(),
         checkpoint: policy.to_string(),
@@ -439,11 +494,185 @@ pub fn evaluate(
         episodes: results,
         guard_clamps: m.counter("guard_clamp"),
         guard_rejections: m.counter("guard_reject"),
-        guard_rejections_by_reason: rejections_by_reason(m),
+        guard_rejections_by_reason: rejections_by_reason(&m),
         guard_gripper_applied: m.counter(skil_runtime::GUARD_GRIPPER_APPLIED),
         latency,
+        workers,
         files: Vec::new(),
     })
+}
+
+/// How one episode ended.
+#[derive(Debug)]
+struct EpisodeRun {
+    end: EpisodeEnd,
+    steps: u64,
+}
+
+/// Runs the episode of `setup` in `rt` to its end; with `gif` (folder, seconds per tick),
+/// writes its frames, with what the policy predicted drawn in, as a GIF.
+fn run_episode(
+    rt: &mut Runtime,
+    setup: &EpisodeSetup,
+    gif: Option<(&Path, f64)>,
+) -> anyhow::Result<EpisodeRun> {
+    let mut frames: Vec<RgbImage> = Vec::new();
+    let run = match rt.reset_episode(setup.clone()) {
+        Err(e) => EpisodeRun {
+            end: EpisodeEnd::Fault(e.to_string()),
+            steps: 0,
+        },
+        Ok(()) => loop {
+            let end = rt.tick();
+            if gif.is_some() {
+                // What the policy predicted (SKIL-H: keypoint trajectories), drawn in.
+                let paths = rt
+                    .world_mut()
+                    .get_resource_mut::<PolicyPlugin>()
+                    .map(|mut p| p.get().predicted_paths())
+                    .unwrap_or_default();
+                if let Some(f) = rt
+                    .world()
+                    .get::<LatestFrame>(rt.camera_entity())
+                    .and_then(|f| f.0.as_ref())
+                {
+                    frames.push(if paths.is_empty() {
+                        f.rgb.clone()
+                    } else {
+                        draw_paths(f, &paths)
+                    });
+                }
+            }
+            if let Some(end) = end {
+                break EpisodeRun {
+                    end,
+                    steps: rt.world().resource::<skil_runtime::Clock>().tick,
+                };
+            }
+        },
+    };
+    if let Some((dir, dt)) = gif {
+        write_gif(
+            &frames,
+            dt,
+            &dir.join(gif_name(setup.split, setup.situation, setup.seed)),
+        )?;
+    }
+    Ok(run)
+}
+
+/// Runs `jobs` on all `runtimes` at once, one thread each, every runtime taking the next
+/// episode when it finishes one; the calling thread reports each episode as it ends. The first
+/// error stops the runtimes from taking more episodes and is returned.
+fn run_in_parallel(
+    runtimes: &mut [Runtime],
+    jobs: &[EpisodeSetup],
+    gif: Option<(&Path, f64)>,
+    tally: &mut Tally<'_>,
+) -> anyhow::Result<()> {
+    let next = AtomicUsize::new(0);
+    let failed = AtomicBool::new(false);
+    let (sender, ended) = mpsc::channel::<(usize, anyhow::Result<EpisodeRun>)>();
+    std::thread::scope(|scope| {
+        for rt in runtimes.iter_mut() {
+            let (sender, next, failed) = (sender.clone(), &next, &failed);
+            scope.spawn(move || {
+                while !failed.load(Ordering::Relaxed) {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(setup) = jobs.get(i) else { break };
+                    let run = run_episode(rt, setup, gif);
+                    failed.fetch_or(run.is_err(), Ordering::Relaxed);
+                    if sender.send((i, run)).is_err() {
+                        break;
+                    }
+                }
+            });
+        }
+        // The workers hold the only senders left: the loop ends when the last one finishes.
+        drop(sender);
+        let mut first_error = None;
+        for (i, run) in ended {
+            match run {
+                Ok(run) => tally.done(i, &jobs[i], run),
+                Err(e) => {
+                    first_error.get_or_insert(e);
+                }
+            }
+        }
+        first_error.map_or(Ok(()), Err)
+    })
+}
+
+/// The episodes' results as they end, in any order, and the progress they make.
+struct Tally<'a> {
+    reporter: &'a dyn crate::report::Reporter,
+    /// Parsed once: `name instance` labels of each episode (none for a spec the simulator
+    /// does not read).
+    sim: Option<SimSpec>,
+    results: Vec<Option<EpisodeResult>>,
+    ended: usize,
+    /// Per split: episodes ended and succeeded.
+    splits: Vec<(Split, usize, usize)>,
+}
+
+impl<'a> Tally<'a> {
+    fn new(pipeline: &'a Pipeline, spec: &TaskSpec, jobs: usize) -> Self {
+        Self {
+            reporter: pipeline.reporter(),
+            sim: SimSpec::from_task(spec).ok(),
+            results: (0..jobs).map(|_| None).collect(),
+            ended: 0,
+            splits: Vec::new(),
+        }
+    }
+
+    /// Episode `i` (of `setup`) ended with `run`.
+    fn done(&mut self, i: usize, setup: &EpisodeSetup, run: EpisodeRun) {
+        let split = setup.split;
+        let instance = setup.instance.unwrap_or(0);
+        let success = run.end == EpisodeEnd::Success;
+        let at = match self.splits.iter().position(|(s, ..)| *s == split) {
+            Some(at) => at,
+            None => {
+                self.splits.push((split, 0, 0));
+                self.splits.len() - 1
+            }
+        };
+        let (_, ended, succeeded) = &mut self.splits[at];
+        *ended += 1;
+        *succeeded += usize::from(success);
+        let split_name = skil_sim::collect::split_name(split);
+        self.ended += 1;
+        self.reporter.progress(&ProgressEvent {
+            stage: Stage::Eval,
+            done: self.ended as u64,
+            total: self.results.len() as u64,
+            message: &format!("{split_name}: {succeeded}/{ended} succeeded"),
+        });
+        self.results[i] = Some(EpisodeResult {
+            split: split_name.to_string(),
+            situation: setup.situation,
+            seed: setup.seed,
+            instances: self
+                .sim
+                .as_ref()
+                .map_or_else(String::new, |s| s.instance_names(split, instance)),
+            instance_index: instance,
+            success,
+            end: match &run.end {
+                EpisodeEnd::Success => "success".into(),
+                EpisodeEnd::Timeout => "timeout".into(),
+                EpisodeEnd::Failed => "failed".into(),
+                EpisodeEnd::Fault(r) => format!("fault: {r}"),
+            },
+            steps: run.steps,
+        });
+    }
+
+    /// The results in episode order; every episode has ended.
+    fn into_results(self) -> Vec<EpisodeResult> {
+        self.results.into_iter().flatten().collect()
+    }
 }
 
 /// The guard's rejections per kind of reason, most first (ties by name).

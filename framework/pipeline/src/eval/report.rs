@@ -106,6 +106,9 @@ pub struct EvalReport {
     pub guard_gripper_applied: u64,
     /// Per-stage latency.
     pub latency: Vec<StageLatency>,
+    /// Episodes that ran at a time, each in its own runtime (the latency above is measured
+    /// with that many sharing the cores).
+    pub workers: usize,
     /// The report files written (Markdown, JSON); empty before they are.
     #[serde(skip)]
     pub files: Vec<PathBuf>,
@@ -234,6 +237,17 @@ pub fn markdown(r: &EvalReport) -> String {
         "\nGuard: {} clamped, {} rejected commands{reasons}{gripper}.\n\n| stage | mean ms | p50 ms | p99 ms | samples |\n|---|---|---|---|---|\n",
         r.guard_clamps, r.guard_rejections
     );
+    if r.workers > 1 {
+        s = s.replacen(
+            "\n\n| stage | mean ms",
+            &format!(
+                "\n\nLatency with {} episodes running at a time on the same cores \
+                 (`--workers 1` for one at a time).\n\n| stage | mean ms",
+                r.workers
+            ),
+            1,
+        );
+    }
     for l in &r.latency {
         s += &format!(
             "| {} | {:.2} | {:.2} | {:.2} | {} |\n",
@@ -327,6 +341,7 @@ mod tests {
             guard_rejections_by_reason: by_reason,
             guard_gripper_applied: 0,
             latency: Vec::new(),
+            workers: 1,
             files: Vec::new(),
         };
         let md = markdown(&report(vec![

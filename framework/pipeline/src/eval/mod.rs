@@ -257,10 +257,10 @@ pub fn reference_beside(checkpoint: &Path) -> Option<PathBuf> {
 pub const WORKERS_VAR: &str = "SKIL_EVAL_WORKERS";
 
 /// The default number of episodes an evaluation runs at a time: `SKIL_EVAL_WORKERS` when set,
-/// else the cores available to the process, at most 2 (the case measured: one DINOv2 forward
-/// already keeps both cores busy for most of a tick, and a second episode fills the serial
-/// rest — rendering, physics, the guard, the small ops of the policy). An unreadable
-/// `SKIL_EVAL_WORKERS` is an error naming it.
+/// else the cores available to the process, at most 2 (the case measured: on 2 cores two
+/// workers of one thread each evaluate 1.4–1.6× as fast as one worker on both, since a second
+/// core speeds one DINOv2 forward by only 1.3×). An unreadable `SKIL_EVAL_WORKERS` is an error
+/// naming it.
 pub fn default_workers() -> anyhow::Result<usize> {
     match std::env::var(WORKERS_VAR) {
         Ok(v) => match v.trim().parse::<usize>() {
@@ -570,22 +570,25 @@ fn run_in_parallel(
     gif: Option<(&Path, f64)>,
     tally: &mut Tally<'_>,
 ) -> anyhow::Result<()> {
+    let pools = worker_pools(runtimes.len())?;
     let next = AtomicUsize::new(0);
     let failed = AtomicBool::new(false);
     let (sender, ended) = mpsc::channel::<(usize, anyhow::Result<EpisodeRun>)>();
     std::thread::scope(|scope| {
-        for rt in runtimes.iter_mut() {
+        for (rt, pool) in runtimes.iter_mut().zip(&pools) {
             let (sender, next, failed) = (sender.clone(), &next, &failed);
             scope.spawn(move || {
-                while !failed.load(Ordering::Relaxed) {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(setup) = jobs.get(i) else { break };
-                    let run = run_episode(rt, setup, gif);
-                    failed.fetch_or(run.is_err(), Ordering::Relaxed);
-                    if sender.send((i, run)).is_err() {
-                        break;
+                pool.install(|| {
+                    while !failed.load(Ordering::Relaxed) {
+                        let i = next.fetch_add(1, Ordering::Relaxed);
+                        let Some(setup) = jobs.get(i) else { break };
+                        let run = run_episode(rt, setup, gif);
+                        failed.fetch_or(run.is_err(), Ordering::Relaxed);
+                        if sender.send((i, run)).is_err() {
+                            break;
+                        }
                     }
-                }
+                });
             });
         }
         // The workers hold the only senders left: the loop ends when the last one finishes.
@@ -601,6 +604,25 @@ fn run_in_parallel(
         }
         first_error.map_or(Ok(()), Err)
     })
+}
+
+/// One thread pool per worker, sharing the cores available between them (at least one thread
+/// each), for the networks' ops to run in. Measured on 2 cores (`docs/results/performance.md`):
+/// two workers on one thread each evaluate 1.6× as fast as one worker on two, but only 1.15× as
+/// fast when they share the global pool, where the small ops of each forward wait on the
+/// other's.
+fn worker_pools(workers: usize) -> anyhow::Result<Vec<rayon::ThreadPool>> {
+    let cores = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
+    let threads = (cores / workers.max(1)).max(1);
+    (0..workers)
+        .map(|w| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .thread_name(move |t| format!("skil-eval-{w}-{t}"))
+                .build()
+                .with_context(|| format!("starting the thread pool of evaluation worker {w}"))
+        })
+        .collect()
 }
 
 /// The episodes' results as they end, in any order, and the progress they make.

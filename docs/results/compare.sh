@@ -19,8 +19,13 @@ $SKIL train tasks/metaworld/button_press.toml --dataset $B/data --out $B/skil
 $SKIL eval tasks/metaworld/button_press.toml --checkpoint $B/skil/best.safetensors \
     --reference $B/data/reference.safetensors --episodes 50 --split test --out $B/skil/eval
 
-# Not run yet (days on 2 cores): the paper's comparisons in one command each.
-# $SKIL compare tasks/real/grasp_cup_handle.toml --policies skil,dp,dp3 --situations 0,1,2,3 \
-#     --episodes 50 --out $OUT/grasp_cup_handle
+# grasp_cup_handle, 20 demonstrations, the unseen cups, situation 0, the bar's 3000 steps
+# (about 1 h 05 min on 2 cores).
+$SKIL compare tasks/real/grasp_cup_handle.toml --policies skil,dp,dp3 --max-steps 3000 \
+    --episodes 50 --out $OUT/grasp_cup_handle
+
+# Not run yet (hours on 2 cores): the situations and pick_mouse.
+# $SKIL compare tasks/real/grasp_cup_handle.toml --policies skil,dp,dp3 --max-steps 3000 \
+#     --situations 0,1,2,3 --episodes 50 --out $OUT/grasp_cup_handle
 # $SKIL compare tasks/real/pick_mouse.toml --policies skil,dp,dp3 --episodes 10 \
 #     --episodes-per-instance 1 --out $OUT/pick_mouse

@@ -608,9 +608,9 @@ fn run_in_parallel(
 
 /// One thread pool per worker, sharing the cores available between them (at least one thread
 /// each), for the networks' ops to run in. Measured on 2 cores (`docs/results/performance.md`):
-/// two workers on one thread each evaluate 1.6× as fast as one worker on two, but only 1.15× as
-/// fast when they share the global pool, where the small ops of each forward wait on the
-/// other's.
+/// two workers on one thread each evaluate 1.42–1.55× as fast as one worker on two, but only
+/// 1.16× as fast when they share the global pool, where the small ops of each forward wait on
+/// the other's.
 fn worker_pools(workers: usize) -> anyhow::Result<Vec<rayon::ThreadPool>> {
     let cores = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
     let threads = (cores / workers.max(1)).max(1);
@@ -631,10 +631,8 @@ struct Tally<'a> {
     /// Parsed once: `name instance` labels of each episode (none for a spec the simulator
     /// does not read).
     sim: Option<SimSpec>,
+    /// One per episode, in episode order; `None` until it ends.
     results: Vec<Option<EpisodeResult>>,
-    ended: usize,
-    /// Per split: episodes ended and succeeded.
-    splits: Vec<(Split, usize, usize)>,
 }
 
 impl<'a> Tally<'a> {
@@ -643,8 +641,6 @@ impl<'a> Tally<'a> {
             reporter: pipeline.reporter(),
             sim: SimSpec::from_task(spec).ok(),
             results: (0..jobs).map(|_| None).collect(),
-            ended: 0,
-            splits: Vec::new(),
         }
     }
 
@@ -652,25 +648,7 @@ impl<'a> Tally<'a> {
     fn done(&mut self, i: usize, setup: &EpisodeSetup, run: EpisodeRun) {
         let split = setup.split;
         let instance = setup.instance.unwrap_or(0);
-        let success = run.end == EpisodeEnd::Success;
-        let at = match self.splits.iter().position(|(s, ..)| *s == split) {
-            Some(at) => at,
-            None => {
-                self.splits.push((split, 0, 0));
-                self.splits.len() - 1
-            }
-        };
-        let (_, ended, succeeded) = &mut self.splits[at];
-        *ended += 1;
-        *succeeded += usize::from(success);
         let split_name = skil_sim::collect::split_name(split);
-        self.ended += 1;
-        self.reporter.progress(&ProgressEvent {
-            stage: Stage::Eval,
-            done: self.ended as u64,
-            total: self.results.len() as u64,
-            message: &format!("{split_name}: {succeeded}/{ended} succeeded"),
-        });
         self.results[i] = Some(EpisodeResult {
             split: split_name.to_string(),
             situation: setup.situation,
@@ -680,7 +658,7 @@ impl<'a> Tally<'a> {
                 .as_ref()
                 .map_or_else(String::new, |s| s.instance_names(split, instance)),
             instance_index: instance,
-            success,
+            success: run.end == EpisodeEnd::Success,
             end: match &run.end {
                 EpisodeEnd::Success => "success".into(),
                 EpisodeEnd::Timeout => "timeout".into(),
@@ -688,6 +666,16 @@ impl<'a> Tally<'a> {
                 EpisodeEnd::Fault(r) => format!("fault: {r}"),
             },
             steps: run.steps,
+        });
+        let ended = self.results.iter().flatten();
+        let of_split: Vec<&EpisodeResult> =
+            ended.clone().filter(|r| r.split == split_name).collect();
+        let succeeded = of_split.iter().filter(|r| r.success).count();
+        self.reporter.progress(&ProgressEvent {
+            stage: Stage::Eval,
+            done: ended.count() as u64,
+            total: self.results.len() as u64,
+            message: &format!("{split_name}: {succeeded}/{} succeeded", of_split.len()),
         });
     }
 
